@@ -1,0 +1,175 @@
+#pragma once
+
+#include "varcal/geometry/camera_models.h"
+#include "varcal/geometry/rigid3.h"
+#include "varcal/util/types.h"
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+struct sqlite3;
+
+namespace varcal {
+
+// COLMAP's TwoViewGeometry::ConfigurationType.
+enum class TwoViewConfig : int {
+  kUndefined = 0,
+  kDegenerate = 1,
+  kCalibrated = 2,
+  kUncalibrated = 3,
+  kPlanar = 4,
+  kPanoramic = 5,
+  kPlanarOrPanoramic = 6,
+  kWatermark = 7,
+  kMultiple = 8,
+  kCalibratedRig = 9,
+};
+
+struct Image {
+  image_t image_id = 0;
+  std::string name;  // relative to the image folder
+  camera_t camera_id = 0;
+};
+
+// A row of two_view_geometries, seen from (image_id1, image_id2) in the order the caller asked for.
+struct TwoViewGeometry {
+  TwoViewConfig config = TwoViewConfig::kUndefined;
+  std::vector<FeatureMatch> inlier_matches;
+  std::optional<Eigen::Matrix3d> F;  // x2^T F x1 = 0, pixels
+  std::optional<Eigen::Matrix3d> E;  // x2^T E x1 = 0, normalized coordinates
+  std::optional<Eigen::Matrix3d> H;  // x2 ~ H x1, pixels
+  std::optional<Rigid3d> cam2_from_cam1;
+
+  // The same geometry seen from (image_id2, image_id1): columns swapped, F^T, E^T, H^-1, inverse
+  // pose. The one place where COLMAP's swap/invert rule is implemented.
+  TwoViewGeometry Inverted() const;
+};
+
+// A row of varcal_two_view_covariances: the 6x6 covariance of [dtheta (3); dt (3)] about the pair's
+// stored cam2_from_cam1 (R, t), |t| = 1: the true pose is Exp([dtheta]x) R and (t + dt)/|t + dt|
+// with dt orthogonal to t (rank 5).
+struct TwoViewCovariance {
+  Matrix6d covariance = Matrix6d::Zero();
+  int num_inliers = 0;
+  double chi2 = 0;
+  double variance_factor = 1;
+  double sigma_px = 0;
+  std::string scaling;  // "a_priori" or "a_posteriori"
+  std::string method;   // e.g. "trivedi_lm"
+
+  // The covariance of the inverse pair (image_id2, image_id1) for the inverse pose
+  // (R^T, -R^T t): dtheta' = -R^T dtheta, dt' = -R^T (dt - [t]x dtheta ...) linearised.
+  TwoViewCovariance Inverted(const Rigid3d& cam2_from_cam1) const;
+};
+
+// The layout of a database, detected from its columns (never from user_version).
+struct DatabaseLayout {
+  bool images_have_priors = false;   // 3.8/3.9: images.prior_qw..prior_tz
+  bool has_pose_priors = false;      // >= 3.10
+  bool has_rigs = false;             // >= 3.12: rigs, frames, frame_data
+  bool descriptors_have_type = false;  // >= 4.0
+  bool two_view_have_cameras = false;  // >= 4.2.0.dev: camera1, camera2
+};
+
+// A COLMAP database (SQLite) opened with the C API. Not copyable; one connection per object.
+// Every write method must be called inside a transaction (BeginTransaction/Commit, or Transaction).
+// Bad content (missing tables, wrong blob sizes, unknown camera models, unknown image ids) throws
+// InputError with a one-line message naming the table, the row and the problem.
+class Database {
+ public:
+  enum class OpenMode { kReadOnly, kReadWrite, kCreate };
+
+  // kReadOnly/kReadWrite: the file must exist and hold COLMAP's tables (InputError otherwise).
+  // kCreate: creates the file with the 3.8 schema if missing; refuses a path that exists but is not
+  // a COLMAP database. Sets a busy timeout; never changes user_version nor the journal mode.
+  Database(const std::string& path, OpenMode mode);
+  ~Database();
+  Database(const Database&) = delete;
+  Database& operator=(const Database&) = delete;
+
+  const std::string& Path() const { return path_; }
+  const DatabaseLayout& Layout() const { return layout_; }
+
+  // Transactions: Begin ... Commit; the destructor of an uncommitted transaction rolls back.
+  class Transaction {
+   public:
+    explicit Transaction(Database* database);
+    ~Transaction();
+    void Commit();
+    Transaction(const Transaction&) = delete;
+    Transaction& operator=(const Transaction&) = delete;
+
+   private:
+    Database* database_;
+    bool done_ = false;
+  };
+
+  // Whether any keypoints, matches or two-view geometries (rows > 0) are stored: a database whose
+  // results a write would touch, so that a backup is made first.
+  bool HoldsResults() const;
+
+  // Copies the database file (and a -wal file, after a checkpoint) to
+  // "<path>.varcal-backup-<YYYYmmdd-HHMMSS>" and returns the new path.
+  std::string Backup() const;
+
+  // --- cameras ---
+  std::vector<Camera> ReadAllCameras() const;   // throws InputError for an unknown model id
+  std::optional<Camera> ReadCamera(camera_t camera_id) const;
+  camera_t WriteCamera(const Camera& camera);   // camera_id 0 = new id; returns the id
+  void UpdateCamera(const Camera& camera);
+
+  // --- images ---
+  std::vector<Image> ReadAllImages() const;
+  std::optional<Image> ReadImage(image_t image_id) const;
+  std::optional<Image> ReadImageWithName(const std::string& name) const;
+  image_t WriteImage(const Image& image);       // image_id 0 = new id; adds frames rows if needed
+
+  // --- keypoints (x, y in COLMAP's pixel convention) and descriptors ---
+  // Reads 2, 4 or 6 columns, returns x, y. An image without a row gives an empty vector.
+  std::vector<Eigen::Vector2d> ReadKeypoints(image_t image_id) const;
+  int NumKeypoints(image_t image_id) const;
+  // Writes rows = N, cols = 2 (also when N = 0).
+  void WriteKeypoints(image_t image_id, const std::vector<Eigen::Vector2d>& keypoints);
+  // uint8 N x cols, row-major.
+  void WriteDescriptors(image_t image_id,
+                        const Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>&
+                            descriptors);
+
+  // --- matches (raw) ---
+  // Matches of (image_id1, image_id2) in that order (columns swapped when id1 > id2).
+  std::vector<FeatureMatch> ReadMatches(image_t image_id1, image_t image_id2) const;
+  // All pairs with rows > 0, canonical order, sorted by pair_id.
+  std::vector<std::pair<image_t, image_t>> ReadMatchedImagePairs() const;
+  int NumMatches(image_t image_id1, image_t image_id2) const;
+  void WriteMatches(image_t image_id1, image_t image_id2, const std::vector<FeatureMatch>& matches);
+  void DeleteMatches(image_t image_id1, image_t image_id2);
+
+  // --- two-view geometries ---
+  std::optional<TwoViewGeometry> ReadTwoViewGeometry(image_t image_id1, image_t image_id2) const;
+  // All rows (any rows count), canonical order, sorted by pair_id.
+  std::vector<std::pair<image_t, image_t>> ReadTwoViewGeometryPairs() const;
+  // Inserts or replaces; NULL for every unset matrix/pose.
+  void WriteTwoViewGeometry(image_t image_id1, image_t image_id2, const TwoViewGeometry& geometry);
+  void DeleteTwoViewGeometry(image_t image_id1, image_t image_id2);
+
+  // --- varcal_two_view_covariances (created when first written) ---
+  std::optional<TwoViewCovariance> ReadTwoViewCovariance(image_t image_id1,
+                                                         image_t image_id2) const;
+  // Requires the pair's two-view geometry pose (for inverting when id1 > id2); inserts or replaces.
+  void WriteTwoViewCovariance(image_t image_id1, image_t image_id2, const Rigid3d& cam2_from_cam1,
+                              const TwoViewCovariance& covariance);
+  void DeleteTwoViewCovariance(image_t image_id1, image_t image_id2);
+  bool HasCovarianceTable() const;
+
+ private:
+  std::string path_;
+  sqlite3* db_ = nullptr;
+  DatabaseLayout layout_;
+  friend class Transaction;
+};
+
+}  // namespace varcal

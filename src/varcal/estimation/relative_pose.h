@@ -1,0 +1,122 @@
+#pragma once
+
+// Relative pose of an image pair with a covariance that can be trusted: a robust start (5-point
+// RANSAC with local optimisation, or a prior pose), Trivedi's variational refinement (Thacker and
+// Mayhew 1991; method.md section 3) with anisotropic pixel noise carried through the camera models,
+// iterative rogue-point removal, and the 5x5 information matrix at the optimum.
+
+#include "varcal/estimation/relative_pose_ransac.h"
+#include "varcal/geometry/camera_models.h"
+#include "varcal/geometry/rigid3.h"
+#include "varcal/util/types.h"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace varcal {
+
+enum class TrivediMinimizer { kLevenbergMarquardt, kNelderMead };
+enum class CovarianceScaling { kAPosteriori, kAPriori };
+
+// "levenberg_marquardt" / "nelder_mead"; "a_posteriori" / "a_priori". The parsers return false for
+// an unknown name.
+std::string TrivediMinimizerToString(TrivediMinimizer minimizer);
+bool TrivediMinimizerFromString(const std::string& name, TrivediMinimizer* minimizer);
+std::string CovarianceScalingToString(CovarianceScaling scaling);
+bool CovarianceScalingFromString(const std::string& name, CovarianceScaling* scaling);
+
+struct TrivediOptions {
+  // Corner accuracy in y, pixels (sy); sx = aspect_ratio * sy. S = diag(sx^2, sy^2, 0).
+  double sigma_px = 0.3;
+  double aspect_ratio = 1.0;
+  TrivediMinimizer minimizer = TrivediMinimizer::kLevenbergMarquardt;
+  CovarianceScaling covariance_scaling = CovarianceScaling::kAPosteriori;
+  // Iteration cap of one minimisation (LM iterations or Nelder-Mead evaluations / 100).
+  int max_iterations = 100;
+  // A correspondence is a rogue point when its normalized error e_i exceeds the chi-square
+  // quantile with 1 degree of freedom at this probability.
+  double rogue_probability = 0.999;
+  // Rounds of remove-and-refit at most.
+  int max_rogue_rounds = 20;
+
+  bool Check() const;
+};
+
+struct RelativePoseOptions {
+  RansacOptions ransac;
+  TrivediOptions trivedi;
+  // Fewer matches than this: kTooFewMatches (8 is the least for a unique, checkable solution).
+  int min_num_matches = 8;
+  // Fewer inliers after rogue removal than this: kTooFewInliers.
+  int min_num_inliers = 15;
+  // Start from this pose instead of RANSAC (e.g. R = I, t along x for side-by-side stereo).
+  std::optional<Rigid3d> prior_cam2_from_cam1;
+
+  bool Check() const;
+};
+
+enum class RelativePoseStatus {
+  kSuccess,
+  kTooFewMatches,
+  kTooFewInliers,
+  kDegeneratePureRotation,
+  kDegeneratePlanar,
+  kNoConvergence,
+};
+// "ok", "too_few_matches", "too_few_inliers", "degenerate_pure_rotation", "degenerate_planar",
+// "no_convergence".
+std::string RelativePoseStatusToString(RelativePoseStatus status);
+
+// Angles derived from a pose and its covariance, in degrees, standard deviations to first order.
+struct PoseAngles {
+  // Rotation vector of R (axis * angle), component by component: rotation about x, y, z.
+  Eigen::Vector3d rotation_deg = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rotation_std_deg = Eigen::Vector3d::Zero();
+  double rotation_angle_deg = 0;
+  double rotation_angle_std_deg = 0;
+  // Translation direction t (unit): azimuth = atan2(t_z, t_x) in the x-z plane, elevation =
+  // asin(t_y) (docs/conventions.md).
+  double azimuth_deg = 0;
+  double azimuth_std_deg = 0;
+  double elevation_deg = 0;
+  double elevation_std_deg = 0;
+};
+// covariance: the 6x6 [dtheta; dt] covariance (see TwoViewCovariance in colmap_io/database.h).
+PoseAngles ComputePoseAngles(const Rigid3d& cam2_from_cam1, const Matrix6d& covariance);
+
+struct RelativePoseResult {
+  RelativePoseStatus status = RelativePoseStatus::kTooFewMatches;
+  // One line saying why a pair failed (empty on success).
+  std::string message;
+  Rigid3d cam2_from_cam1;  // |translation| = 1
+  std::vector<char> inlier_mask;  // one per input correspondence
+  int num_inliers = 0;
+  // sum_i e_i over the inliers, with S from sigma_px and aspect_ratio.
+  double chi2 = 0;
+  // chi2 / (num_inliers - 5).
+  double variance_factor = 0;
+  // RMS of the distance of the inlier points to their epipolar lines, pixels (both images).
+  double epipolar_rms_px = 0;
+  // Inverse of the 5x5 information matrix in the [dtheta; dt] convention of the covariance table,
+  // embedded in 6x6 (rank 5, t in the null space of the dt block): a priori, and scaled as
+  // options.trivedi.covariance_scaling says.
+  Matrix6d covariance_a_priori = Matrix6d::Zero();
+  Matrix6d covariance = Matrix6d::Zero();
+  int num_iterations = 0;  // of the final minimisation
+  int num_rogue_rounds = 0;
+};
+
+// Estimates cam2_from_cam1 from matched pixel points (COLMAP's pixel convention) of two cameras.
+// Throws InputError if a camera model is not supported, std::invalid_argument on bad options or
+// mismatched sizes. Degenerate or failed pairs come back with a status, never as a wrong pose
+// marked kSuccess.
+RelativePoseResult EstimateRelativePose(const Camera& camera1,
+                                        const Camera& camera2,
+                                        const std::vector<Eigen::Vector2d>& points1_px,
+                                        const std::vector<Eigen::Vector2d>& points2_px,
+                                        const RelativePoseOptions& options);
+
+}  // namespace varcal
