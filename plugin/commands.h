@@ -1,0 +1,45 @@
+#pragma once
+
+// The commands of the varcal executable. Each is Run<Cmd>(argc, argv): parse options, then call
+// Run<Cmd>Impl, which tests can call directly. Exit status: 0 success, 2 bad input or options,
+// 1 internal failure (main turns exceptions into these).
+
+#include "varcal/estimation/relative_pose.h"
+
+#include <string>
+#include <vector>
+
+namespace varcal {
+
+struct Command {
+  const char* name;
+  const char* summary;
+  int (*run)(int argc, char** argv);
+};
+// In the order `varcal help` lists them.
+const std::vector<Command>& Commands();
+
+// varcal export: cameras, images and pairs of a database as JSON or CSV (by the file's extension).
+int RunExport(int argc, char** argv);
+void RunExportImpl(const std::string& database_path, const std::string& output_path);
+
+// varcal refine: relative pose and covariance of every matched pair (or of the listed pairs).
+struct RefineOptions {
+  std::string database_path;
+  std::string pairs_path;   // empty: every pair with matches
+  std::string report_path;  // optional per-pair CSV report
+  bool overwrite = false;   // replace existing two-view geometries
+  bool backup = true;       // copy the database before writing into one that holds results
+  int num_threads = -1;     // -1: all cores
+  // "none" (5-point RANSAC), "side_by_side" (R = I, t = (-1, 0, 0): camera 2 to the right of
+  // camera 1) or "given" (prior_qvec, prior_tvec).
+  std::string prior = "none";
+  std::vector<double> prior_qvec = {1, 0, 0, 0};
+  std::vector<double> prior_tvec = {-1, 0, 0};
+  RelativePoseOptions relative_pose;
+};
+int RunRefine(int argc, char** argv);
+// Returns the number of pairs that failed.
+int RunRefineImpl(const RefineOptions& options);
+
+}  // namespace varcal

@@ -1,0 +1,97 @@
+#include "plugin/option_manager.h"
+
+#include <iostream>
+
+namespace varcal {
+namespace {
+
+// INI reader that keeps the section as a prefix of the key ("[Trivedi] sigma_px" is the option
+// --Trivedi.sigma_px), which CLI11's own reader would treat as a subcommand.
+class SectionPrefixedIni : public CLI::ConfigINI {
+ public:
+  std::vector<CLI::ConfigItem> from_config(std::istream& input) const override {
+    std::vector<CLI::ConfigItem> items = CLI::ConfigINI::from_config(input);
+    for (auto& item : items) {
+      std::string name;
+      for (const auto& parent : item.parents) name += parent + ".";
+      item.name = name + item.name;
+      item.parents.clear();
+    }
+    return items;
+  }
+};
+
+}  // namespace
+
+OptionManager::OptionManager(const std::string& command, const std::string& description)
+    : app_(std::make_unique<CLI::App>(description, "varcal " + command)) {
+  // Must precede every add_option: a repeated option takes its last value.
+  app_->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  app_->set_config("--project_path", "", "INI preset; options given on the command line win");
+  app_->config_formatter(std::make_shared<SectionPrefixedIni>());
+  // A preset holds the options of every command; each command takes the ones it knows.
+  app_->allow_config_extras(CLI::config_extras_mode::ignore);
+  app_->set_help_flag("-h,--help", "Print the options with their defaults and exit");
+}
+
+void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
+  relative_pose_options_ = options;
+  RansacOptions& ransac = options->ransac;
+  AddDefaultOption("Ransac.max_error_px", &ransac.max_error_px,
+                   "Inlier threshold of the robust start (Sampson distance), pixels");
+  AddDefaultOption("Ransac.confidence", &ransac.confidence, "RANSAC confidence");
+  AddDefaultOption("Ransac.min_num_trials", &ransac.min_num_trials, "Fewest RANSAC trials");
+  AddDefaultOption("Ransac.max_num_trials", &ransac.max_num_trials, "Most RANSAC trials");
+  AddDefaultOption("Ransac.local_optimization", &ransac.local_optimization,
+                   "Refit every new best model on its inliers (LO-RANSAC), 0 or 1");
+  AddDefaultOption("Ransac.random_seed", &ransac.random_seed,
+                   "Seed of the sampler (combined with each pair's id)");
+
+  TrivediOptions& trivedi = options->trivedi;
+  AddDefaultOption("Trivedi.sigma_px", &trivedi.sigma_px,
+                   "Corner accuracy (standard deviation in y), pixels");
+  AddDefaultOption("Trivedi.aspect_ratio", &trivedi.aspect_ratio,
+                   "Noise aspect ratio: sx = aspect_ratio * sigma_px");
+  trivedi_minimizer_ = TrivediMinimizerToString(trivedi.minimizer);
+  AddDefaultOption("Trivedi.minimizer", &trivedi_minimizer_, "Minimizer")
+      ->check(CLI::IsMember({"levenberg_marquardt", "nelder_mead"}));
+  trivedi_scaling_ = CovarianceScalingToString(trivedi.covariance_scaling);
+  AddDefaultOption("Trivedi.covariance_scaling", &trivedi_scaling_,
+                   "Stored covariance: scaled by the variance factor, or a priori")
+      ->check(CLI::IsMember({"a_posteriori", "a_priori"}));
+  AddDefaultOption("Trivedi.max_iterations", &trivedi.max_iterations,
+                   "Iterations of one minimisation at most");
+  AddDefaultOption("Trivedi.rogue_probability", &trivedi.rogue_probability,
+                   "Rogue point: error above the chi-square(1) quantile at this probability");
+  AddDefaultOption("Trivedi.max_rogue_rounds", &trivedi.max_rogue_rounds,
+                   "Rounds of rogue-point removal at most");
+  AddDefaultOption("Trivedi.min_num_matches", &options->min_num_matches,
+                   "Pairs with fewer matches fail (too_few_matches)");
+  AddDefaultOption("Trivedi.min_num_inliers", &options->min_num_inliers,
+                   "Pairs with fewer inliers fail (too_few_inliers)");
+}
+
+int OptionManager::Parse(int argc, char** argv) {
+  try {
+    app_->parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    std::cout << app_->help();
+    return 0;
+  } catch (const CLI::ParseError& error) {
+    std::cerr << app_->get_name() << ": error: " << error.what() << " (see "
+              << app_->get_name() << " -h)\n";
+    return 2;
+  }
+  if (relative_pose_options_ != nullptr) {
+    TrivediMinimizerFromString(trivedi_minimizer_, &relative_pose_options_->trivedi.minimizer);
+    CovarianceScalingFromString(trivedi_scaling_,
+                                &relative_pose_options_->trivedi.covariance_scaling);
+    if (!relative_pose_options_->Check()) {
+      std::cerr << app_->get_name() << ": error: invalid relative pose options (see above)\n";
+      return 2;
+    }
+  }
+  return -1;
+}
+
+}  // namespace varcal

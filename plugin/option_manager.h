@@ -1,0 +1,47 @@
+#pragma once
+
+// COLMAP-style options for every command: `--database_path`, `--image_path`, `--pairs_path`,
+// `--output_path`, and `--Section.option` for algorithm options; `--project_path FILE` reads an INI
+// preset (`[Section]` then `option = value`, or `Section.option = value`), and the command line
+// wins over the preset. Built on CLI11.
+
+#include "varcal/estimation/relative_pose.h"
+
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+namespace varcal {
+
+class OptionManager {
+ public:
+  OptionManager(const std::string& command, const std::string& description);
+
+  CLI::App& App() { return *app_; }
+
+  // A required option (no default) or one whose current value is its default.
+  template <typename T>
+  CLI::Option* AddRequiredOption(const std::string& name, T* value, const std::string& help) {
+    return app_->add_option("--" + name, *value, help)->required();
+  }
+  template <typename T>
+  CLI::Option* AddDefaultOption(const std::string& name, T* value, const std::string& help) {
+    return app_->add_option("--" + name, *value, help)->capture_default_str();
+  }
+
+  // --Ransac.* and --Trivedi.* and the pair-level limits of RelativePoseOptions.
+  void AddRelativePoseOptions(RelativePoseOptions* options);
+
+  // Parses argv. Returns -1 when the command should run, otherwise the exit status (0 after -h,
+  // 2 after bad options, with a one-line message on stderr).
+  int Parse(int argc, char** argv);
+
+ private:
+  std::unique_ptr<CLI::App> app_;
+  std::string trivedi_minimizer_;
+  std::string trivedi_scaling_;
+  RelativePoseOptions* relative_pose_options_ = nullptr;
+};
+
+}  // namespace varcal

@@ -1,0 +1,35 @@
+#include "plugin/pairs_file.h"
+
+#include "varcal/util/logging.h"
+
+#include <fstream>
+#include <sstream>
+
+namespace varcal {
+
+std::vector<std::pair<image_t, image_t>> ReadImagePairsFile(const std::string& path,
+                                                            const Database& database) {
+  std::ifstream file(path);
+  if (!file) throw InputError("pairs file not found: " + path + " (check --pairs_path)");
+  std::vector<std::pair<image_t, image_t>> pairs;
+  std::string line;
+  for (int line_number = 1; std::getline(file, line); ++line_number) {
+    std::istringstream stream(line);
+    std::string name1, name2, rest;
+    if (!(stream >> name1) || name1[0] == '#') continue;
+    const std::string where = "pairs file " + path + " line " + std::to_string(line_number);
+    if (!(stream >> name2)) throw InputError(where + ": expected two image names");
+    image_t ids[2];
+    int k = 0;
+    for (const std::string& name : {name1, name2}) {
+      const auto image = database.ReadImageWithName(name);
+      if (!image) throw InputError(where + ": image '" + name + "' is not in the database");
+      ids[k++] = image->image_id;
+    }
+    if (ids[0] == ids[1]) throw InputError(where + ": an image paired with itself");
+    pairs.emplace_back(ids[0], ids[1]);
+  }
+  return pairs;
+}
+
+}  // namespace varcal

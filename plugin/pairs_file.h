@@ -1,0 +1,17 @@
+#pragma once
+
+#include "varcal/colmap_io/database.h"
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace varcal {
+
+// Reads a pairs file: one "name1 name2" a line (COLMAP's matches_importer --match_type pairs
+// format); blank lines and lines starting with # are skipped. Names are images.name values.
+// Throws InputError naming the file and line for a malformed line or an unknown image.
+std::vector<std::pair<image_t, image_t>> ReadImagePairsFile(const std::string& path,
+                                                            const Database& database);
+
+}  // namespace varcal

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages varcal needs (only those missing), then configures and builds
+# varcal in build/ (Release). Sourced or run by examples/demo.sh and tests/run.sh; run as root on a
+# fresh machine, or as any user once the packages are there.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+packages=(build-essential cmake pkg-config colmap libceres-dev libeigen3-dev libopencv-dev
+          libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
+          nlohmann-json3-dev libgoogle-glog-dev opencv-doc)
+missing=()
+for package in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" ||
+    missing+=("$package")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}" >&2
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "setup: error: missing Debian packages (${missing[*]}); run as root or install them" >&2
+    exit 2
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+jobs=$(nproc)
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release ${VARCAL_CMAKE_ARGS:-} >/dev/null
+cmake --build build -j"$jobs" 2>&1 | grep -v -E '^\[ *[0-9]+%\]' || true
+test -x build/varcal || { echo "setup: error: the build failed" >&2; exit 1; }
