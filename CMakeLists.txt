@@ -44,3 +44,6 @@ include(cmake/VarcalHelpers.cmake)
 
 add_subdirectory(src)
 add_subdirectory(plugin)
+if(VARCAL_TESTS_ENABLED)
+  add_subdirectory(tests)
+endif()

@@ -11,15 +11,25 @@
 
 namespace varcal {
 
+class OptionManager;
+
 struct Command {
   const char* name;
   const char* summary;
   int (*run)(int argc, char** argv);
+  // Registers the command's options with their defaults (for `varcal project_generator`); null
+  // for commands without options of their own.
+  void (*add_default_options)(OptionManager* manager);
 };
 // In the order `varcal help` lists them.
 const std::vector<Command>& Commands();
 
 // varcal export: cameras, images and pairs of a database as JSON or CSV (by the file's extension).
+struct ExportOptions {
+  std::string database_path;
+  std::string output_path;
+};
+void AddExportOptions(OptionManager* manager, ExportOptions* options);
 int RunExport(int argc, char** argv);
 void RunExportImpl(const std::string& database_path, const std::string& output_path);
 
@@ -38,8 +48,12 @@ struct RefineOptions {
   std::vector<double> prior_tvec = {-1, 0, 0};
   RelativePoseOptions relative_pose;
 };
+void AddRefineOptions(OptionManager* manager, RefineOptions* options);
 int RunRefine(int argc, char** argv);
 // Returns the number of pairs that failed.
 int RunRefineImpl(const RefineOptions& options);
+
+// varcal project_generator --output_path FILE: an INI preset with every option and its default.
+int RunProjectGenerator(int argc, char** argv);
 
 }  // namespace varcal

@@ -1,6 +1,9 @@
 #include "plugin/option_manager.h"
 
+#include <algorithm>
 #include <iostream>
+#include <set>
+#include <sstream>
 
 namespace varcal {
 namespace {
@@ -92,6 +95,49 @@ int OptionManager::Parse(int argc, char** argv) {
     }
   }
   return -1;
+}
+
+}  // namespace varcal
+
+namespace varcal {
+
+std::string WriteIniPreset(const std::vector<const OptionManager*>& managers) {
+  // section -> lines, in the order the options were first registered.
+  std::vector<std::pair<std::string, std::vector<std::string>>> sections;
+  std::set<std::string> seen;
+  for (const OptionManager* manager : managers) {
+    for (const CLI::Option* option : manager->App().get_options()) {
+      if (option->get_lnames().empty()) continue;
+      const std::string name = option->get_lnames().front();
+      if (name == "help" || name == "project_path" || !seen.insert(name).second) continue;
+      const auto dot = name.find('.');
+      const std::string section = dot == std::string::npos ? "" : name.substr(0, dot);
+      const std::string key = dot == std::string::npos ? name : name.substr(dot + 1);
+      std::string value = option->get_default_str();
+      // Lists ("[1,0,0,0]") are written as the comma-separated form the command line takes.
+      if (value.size() >= 2 && value.front() == '[' && value.back() == ']') {
+        value = value.substr(1, value.size() - 2);
+      }
+      const bool commented = option->get_required() || value.empty();
+      auto it = std::find_if(sections.begin(), sections.end(),
+                             [&](const auto& entry) { return entry.first == section; });
+      if (it == sections.end()) it = sections.insert(sections.end(), {section, {}});
+      it->second.push_back("# " + option->get_description() + "\n" + (commented ? "# " : "") +
+                           key + " = " + value);
+    }
+  }
+  std::ostringstream stream;
+  stream << "# varcal preset: every option with its default (varcal project_generator).\n"
+            "# Use with --project_path FILE; options given on the command line win.\n";
+  // Options without a section first: CLI11 reads them before any [Section] header.
+  std::stable_partition(sections.begin(), sections.end(),
+                        [](const auto& entry) { return entry.first.empty(); });
+  for (const auto& [section, lines] : sections) {
+    stream << "\n";
+    if (!section.empty()) stream << "[" << section << "]\n";
+    for (const auto& line : lines) stream << line << "\n";
+  }
+  return stream.str();
 }
 
 }  // namespace varcal

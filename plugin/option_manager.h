@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -19,6 +20,7 @@ class OptionManager {
   OptionManager(const std::string& command, const std::string& description);
 
   CLI::App& App() { return *app_; }
+  const CLI::App& App() const { return *app_; }
 
   // A required option (no default) or one whose current value is its default.
   template <typename T>
@@ -30,6 +32,14 @@ class OptionManager {
     return app_->add_option("--" + name, *value, help)->capture_default_str();
   }
 
+  // An object that lives as long as this manager (for options registered only to list defaults).
+  template <typename T>
+  T* MakeOwned() {
+    auto object = std::make_shared<T>();
+    owned_.push_back(object);
+    return object.get();
+  }
+
   // --Ransac.* and --Trivedi.* and the pair-level limits of RelativePoseOptions.
   void AddRelativePoseOptions(RelativePoseOptions* options);
 
@@ -39,9 +49,14 @@ class OptionManager {
 
  private:
   std::unique_ptr<CLI::App> app_;
+  std::vector<std::shared_ptr<void>> owned_;
   std::string trivedi_minimizer_;
   std::string trivedi_scaling_;
   RelativePoseOptions* relative_pose_options_ = nullptr;
 };
+
+// An INI preset with every option of the given managers and its default, one [Section] per
+// option prefix; options without a default (paths) are written commented out.
+std::string WriteIniPreset(const std::vector<const OptionManager*>& managers);
 
 }  // namespace varcal

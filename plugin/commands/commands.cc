@@ -1,13 +1,55 @@
 #include "plugin/commands.h"
 
+#include "plugin/option_manager.h"
+#include "varcal/util/logging.h"
+
+#include <fstream>
+#include <iostream>
+
 namespace varcal {
+namespace {
+
+// Registers a command's options on an options struct that the manager owns, for the preset writer.
+template <typename Options, void (*Add)(OptionManager*, Options*)>
+void AddDefaults(OptionManager* manager) {
+  Add(manager, manager->MakeOwned<Options>());
+}
+
+}  // namespace
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
-      {"refine", "estimate relative pose and covariance of matched pairs (Trivedi)", &RunRefine},
-      {"export", "write cameras, images and pairs of a database as JSON or CSV", &RunExport},
+      {"refine", "estimate relative pose and covariance of matched pairs (Trivedi)", &RunRefine,
+       &AddDefaults<RefineOptions, &AddRefineOptions>},
+      {"export", "write cameras, images and pairs of a database as JSON or CSV", &RunExport,
+       &AddDefaults<ExportOptions, &AddExportOptions>},
+      {"project_generator", "write an INI preset with every option and its default",
+       &RunProjectGenerator, nullptr},
   };
   return commands;
+}
+
+int RunProjectGenerator(int argc, char** argv) {
+  std::string output_path;
+  OptionManager manager("project_generator", "Write an INI preset with every option's default");
+  manager.AddRequiredOption("output_path", &output_path, "INI file to write");
+  if (const int status = manager.Parse(argc, argv); status >= 0) return status;
+
+  std::vector<std::unique_ptr<OptionManager>> managers;
+  std::vector<const OptionManager*> all;
+  for (const auto& command : Commands()) {
+    if (command.add_default_options == nullptr) continue;
+    managers.push_back(std::make_unique<OptionManager>(command.name, command.summary));
+    command.add_default_options(managers.back().get());
+    all.push_back(managers.back().get());
+  }
+  std::ofstream stream(output_path);
+  if (!stream) throw InputError("cannot write --output_path " + output_path);
+  stream << WriteIniPreset(all);
+  stream.close();
+  if (!stream) throw InputError("writing --output_path " + output_path + " failed");
+  std::cout << "wrote " << output_path << "\n";
+  return 0;
 }
 
 }  // namespace varcal

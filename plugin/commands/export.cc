@@ -222,14 +222,18 @@ void RunExportImpl(const std::string& database_path, const std::string& output_p
             << " with a covariance) to " << output_path << "\n";
 }
 
+void AddExportOptions(OptionManager* manager, ExportOptions* options) {
+  manager->AddRequiredOption("database_path", &options->database_path,
+                             "COLMAP database (read only)");
+  manager->AddRequiredOption("output_path", &options->output_path, "Output file, .json or .csv");
+}
+
 int RunExport(int argc, char** argv) {
-  std::string database_path;
-  std::string output_path;
-  OptionManager options("export", "Write cameras, images and pairs of a COLMAP database");
-  options.AddRequiredOption("database_path", &database_path, "COLMAP database (read only)");
-  options.AddRequiredOption("output_path", &output_path, "Output file, .json or .csv");
-  if (const int status = options.Parse(argc, argv); status >= 0) return status;
-  RunExportImpl(database_path, output_path);
+  ExportOptions options;
+  OptionManager manager("export", "Write cameras, images and pairs of a COLMAP database");
+  AddExportOptions(&manager, &options);
+  if (const int status = manager.Parse(argc, argv); status >= 0) return status;
+  RunExportImpl(options.database_path, options.output_path);
   return 0;
 }
 

@@ -254,9 +254,9 @@ int RunRefineImpl(const RefineOptions& options) {
   return num_failed;
 }
 
-int RunRefine(int argc, char** argv) {
-  RefineOptions options;
-  OptionManager manager("refine", "Relative pose and covariance of matched pairs (Trivedi)");
+void AddRefineOptions(OptionManager* options_manager, RefineOptions* options_ptr) {
+  OptionManager& manager = *options_manager;
+  RefineOptions& options = *options_ptr;
   manager.AddRequiredOption("database_path", &options.database_path, "COLMAP database");
   manager.AddDefaultOption("pairs_path", &options.pairs_path,
                            "Pairs file, 'name1 name2' a line (default: every matched pair)");
@@ -276,6 +276,12 @@ int RunRefine(int argc, char** argv) {
                            "Given start translation x,y,z (cam2_from_cam1)")
       ->delimiter(',');
   manager.AddRelativePoseOptions(&options.relative_pose);
+}
+
+int RunRefine(int argc, char** argv) {
+  RefineOptions options;
+  OptionManager manager("refine", "Relative pose and covariance of matched pairs (Trivedi)");
+  AddRefineOptions(&manager, &options);
   if (const int status = manager.Parse(argc, argv); status >= 0) return status;
   RunRefineImpl(options);
   return 0;

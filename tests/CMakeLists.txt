@@ -1,0 +1,21 @@
+# End-to-end tests: the varcal executable on simulated and real data, with the real colmap binary.
+set(FOLDER_NAME "e2e")
+varcal_add_library(NAME varcal_e2e_support
+  SRCS synthetic_database.h synthetic_database.cc e2e_utils.h e2e_utils.cc
+  PUBLIC_LINK_LIBS varcal_colmap_io varcal_testing)
+target_include_directories(varcal_e2e_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(varcal_e2e_support PRIVATE
+  VARCAL_BINARY="$<TARGET_FILE:varcal>" VARCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+varcal_add_test(NAME cli_test SRCS cli_test.cc LINK_LIBS varcal_e2e_support)
+varcal_add_test(NAME bad_input_test SRCS bad_input_test.cc LINK_LIBS varcal_e2e_support SQLite::SQLite3)
+varcal_add_test(NAME refine_export_test SRCS refine_export_test.cc
+  LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
+varcal_add_test(NAME colmap_real_test SRCS colmap_real_test.cc
+  LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json SQLite::SQLite3)
+foreach(test cli_test bad_input_test refine_export_test colmap_real_test)
+  if(TARGET e2e_${test})
+    add_dependencies(e2e_${test} varcal)
+  endif()
+endforeach()
+set_tests_properties(e2e/colmap_real_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)

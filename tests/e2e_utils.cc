@@ -1,0 +1,45 @@
+#include "tests/e2e_utils.h"
+
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace varcal {
+
+std::string ReadFileBytes(const std::string& path) {
+  std::ifstream file(path, std::ios::binary);
+  std::ostringstream stream;
+  stream << file.rdbuf();
+  return stream.str();
+}
+
+CommandResult RunShell(const std::string& command_line) {
+  static int counter = 0;
+  const auto base = std::filesystem::temp_directory_path() /
+                    ("varcal_e2e_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  const std::string out_path = base.string() + ".out";
+  const std::string err_path = base.string() + ".err";
+  const std::string full = "QT_QPA_PLATFORM=offscreen " + command_line + " </dev/null >" +
+                           out_path + " 2>" + err_path;
+  const int raw = std::system(full.c_str());
+  CommandResult result;
+  result.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  result.out = ReadFileBytes(out_path);
+  result.err = ReadFileBytes(err_path);
+  std::filesystem::remove(out_path);
+  std::filesystem::remove(err_path);
+  return result;
+}
+
+CommandResult RunVarcal(const std::string& arguments) {
+  return RunShell(std::string(VARCAL_BINARY) + " " + arguments);
+}
+
+bool ColmapAvailable() { return RunShell("command -v colmap").status == 0; }
+
+std::string SourceDir() { return VARCAL_SOURCE_DIR; }
+
+}  // namespace varcal

@@ -1,0 +1,119 @@
+#include "tests/synthetic_database.h"
+
+#include "varcal/util/logging.h"
+
+#include <cmath>
+
+namespace varcal {
+
+std::vector<SyntheticPairTruth> WriteSyntheticPairsDatabase(const std::string& path,
+                                                            const SyntheticTwoViewOptions& options,
+                                                            int num_pairs,
+                                                            std::mt19937_64* rng,
+                                                            bool swap_every_other) {
+  Database database(path, Database::OpenMode::kCreate);
+  Database::Transaction transaction(&database);
+  std::vector<SyntheticPairTruth> truths;
+  for (int k = 0; k < num_pairs; ++k) {
+    SyntheticPairTruth truth;
+    truth.pair = SynthesizeTwoView(options, rng);
+    truth.name1 = "pair" + std::to_string(k) + "_1.png";
+    truth.name2 = "pair" + std::to_string(k) + "_2.png";
+    const bool swap = swap_every_other && k % 2 == 1;
+    auto add_image = [&](const Camera& camera, const std::string& name,
+                         const std::vector<Eigen::Vector2d>& points) {
+      Camera new_camera = camera;
+      new_camera.camera_id = 0;
+      Image image;
+      image.name = name;
+      image.camera_id = database.WriteCamera(new_camera);
+      const image_t image_id = database.WriteImage(image);
+      database.WriteKeypoints(image_id, points);
+      return image_id;
+    };
+    if (swap) {
+      truth.image_id2 = add_image(truth.pair.camera2, truth.name2, truth.pair.points2_px);
+      truth.image_id1 = add_image(truth.pair.camera1, truth.name1, truth.pair.points1_px);
+    } else {
+      truth.image_id1 = add_image(truth.pair.camera1, truth.name1, truth.pair.points1_px);
+      truth.image_id2 = add_image(truth.pair.camera2, truth.name2, truth.pair.points2_px);
+    }
+    std::vector<FeatureMatch> matches(truth.pair.points1_px.size());
+    for (size_t i = 0; i < matches.size(); ++i) {
+      matches[i] = {static_cast<point2D_t>(i), static_cast<point2D_t>(i)};
+    }
+    database.WriteMatches(truth.image_id1, truth.image_id2, matches);
+    truths.push_back(std::move(truth));
+  }
+  transaction.Commit();
+  return truths;
+}
+
+std::vector<Rigid3d> WriteSyntheticSceneDatabase(const std::string& path,
+                                                 const SyntheticSceneOptions& options,
+                                                 std::mt19937_64* rng) {
+  constexpr double kFocal = 800, kWidth = 640, kHeight = 480;
+  Camera camera;
+  camera.model_id = CameraModelId::kPinhole;
+  camera.width = kWidth;
+  camera.height = kHeight;
+  camera.params = {kFocal, kFocal, kWidth / 2, kHeight / 2};
+  camera.has_prior_focal_length = true;
+
+  // Points in a box around the origin; cameras on a circle of radius 8 in the x-z plane, looking
+  // at the origin.
+  std::uniform_real_distribution<double> box(-2, 2);
+  std::vector<Eigen::Vector3d> points(options.num_points);
+  for (auto& point : points) point = Eigen::Vector3d(box(*rng), box(*rng), box(*rng));
+  std::vector<Rigid3d> cam_from_world;
+  for (int v = 0; v < options.num_views; ++v) {
+    const double angle = (v - (options.num_views - 1) / 2.0) / std::max(1, options.num_views - 1) *
+                         options.arc_deg * M_PI / 180;
+    const Eigen::Vector3d center(8 * std::sin(angle), 0.3 * std::sin(3.0 * v), -8 * std::cos(angle));
+    const Eigen::Vector3d z = (-center).normalized();
+    const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized();
+    const Eigen::Vector3d y = z.cross(x);
+    Eigen::Matrix3d R;
+    R.row(0) = x;
+    R.row(1) = y;
+    R.row(2) = z;
+    cam_from_world.emplace_back(Eigen::Quaterniond(R), -R * center);
+  }
+
+  std::normal_distribution<double> noise(0, options.noise_px);
+  Database database(path, Database::OpenMode::kCreate);
+  Database::Transaction transaction(&database);
+  const camera_t camera_id = database.WriteCamera(camera);
+  std::vector<image_t> image_ids;
+  // observation[v][p] = keypoint index of point p in view v (all points are visible).
+  for (int v = 0; v < options.num_views; ++v) {
+    std::vector<Eigen::Vector2d> keypoints;
+    for (const auto& point : points) {
+      const Eigen::Vector3d in_cam = cam_from_world[v] * point;
+      THROW_CHECK_GT(in_cam.z(), 0);
+      const Eigen::Vector2d px = camera.ImgFromCam(in_cam.hnormalized());
+      keypoints.emplace_back(px.x() + noise(*rng), px.y() + noise(*rng));
+    }
+    Image image;
+    image.name = "view" + std::to_string(v) + ".png";
+    image.camera_id = camera_id;
+    image_ids.push_back(database.WriteImage(image));
+    database.WriteKeypoints(image_ids.back(), keypoints);
+  }
+  std::uniform_int_distribution<int> any_point(0, options.num_points - 1);
+  std::bernoulli_distribution is_outlier(options.outlier_ratio);
+  for (int a = 0; a < options.num_views; ++a) {
+    for (int b = a + 1; b < options.num_views; ++b) {
+      std::vector<FeatureMatch> matches;
+      for (int p = 0; p < options.num_points; ++p) {
+        const int q = is_outlier(*rng) ? any_point(*rng) : p;
+        matches.push_back({static_cast<point2D_t>(p), static_cast<point2D_t>(q)});
+      }
+      database.WriteMatches(image_ids[a], image_ids[b], matches);
+    }
+  }
+  transaction.Commit();
+  return cam_from_world;
+}
+
+}  // namespace varcal
