@@ -61,6 +61,8 @@ constexpr double kUndistortionRelativeTolerance = 1e-12;
 constexpr int kUndistortionMaxNumIterations = 100;
 // Halvings of a Newton step that does not decrease the residual before giving up.
 constexpr int kUndistortionMaxNumStepHalvings = 30;
+// Grid over [0, pi/2) on which the fisheye undistortion brackets the smallest root of theta_d.
+constexpr int kFisheyeNumGridSteps = 64;
 
 const CameraModelInfo* FindCameraModelInfo(CameraModelId model_id) {
   const int index = static_cast<int>(model_id);
@@ -98,7 +100,8 @@ std::string SupportedCameraModelNames() {
 }
 
 // The intrinsics of a supported camera, split into the affine part (pixel = f .* x_d + c) and a
-// view of the distortion coefficients, which follow fx, fy, cx, cy (or f, cx, cy) in COLMAP's order.
+// view of the distortion coefficients, which follow fx, fy, cx, cy (or f, cx, cy) in COLMAP's
+// order.
 struct Intrinsics {
   CameraModelId model_id = CameraModelId::kInvalid;
   double fx = 0;
@@ -112,8 +115,7 @@ struct Intrinsics {
 // with Camera::CheckSupported().
 Intrinsics GetIntrinsics(const Camera& camera) {
   THROW_CHECK(CameraModelIsSupported(camera.model_id));
-  THROW_CHECK_EQ(camera.params.size(),
-                 static_cast<size_t>(CameraModelNumParams(camera.model_id)));
+  THROW_CHECK_EQ(camera.params.size(), static_cast<size_t>(CameraModelNumParams(camera.model_id)));
   Intrinsics intrinsics;
   intrinsics.model_id = camera.model_id;
   const double* p = camera.params.data();
@@ -153,8 +155,8 @@ Eigen::Vector2d DistortRadialTangential(const Intrinsics& intrinsics,
                                         const Eigen::Vector2d& u,
                                         Eigen::Matrix2d* jacobian) {
   const double* d = intrinsics.dist;
-  double g = 1;        // radial factor
-  double dg_dr2 = 0;   // its derivative with respect to r2
+  double g = 1;       // radial factor
+  double dg_dr2 = 0;  // its derivative with respect to r2
   double p1 = 0;
   double p2 = 0;
   const double r2 = u.squaredNorm();
@@ -286,13 +288,15 @@ Eigen::Vector2d UndistortRadialTangential(const Intrinsics& intrinsics,
       next_u = u - scale * step;
       next_residual = Distort(intrinsics, next_u, &next_jacobian) - distorted;
       next_residual_norm = next_residual.norm();
-      if (next_residual_norm < residual_norm || (scale == 1 && next_residual_norm == residual_norm)) {
+      if (next_residual_norm < residual_norm ||
+          (scale == 1 && next_residual_norm == residual_norm)) {
         accepted = true;
         break;
       }
       scale *= 0.5;
     }
-    const bool converged = scale * step.norm() <= kUndistortionRelativeTolerance * u.norm();
+    // Judged on the full Newton step: a halved step can be small far from the solution.
+    const bool converged = step.norm() <= kUndistortionRelativeTolerance * u.norm();
     if (!accepted) {
       // No descent along the Newton direction: u is already as good as it gets in floating
       // point (converged) or is stuck at a local minimum of the residual (no inverse).
@@ -308,37 +312,63 @@ Eigen::Vector2d UndistortRadialTangential(const Intrinsics& intrinsics,
   return u;
 }
 
-// Solves theta_d(theta) = r_d for theta in [0, pi/2) by a safeguarded Newton iteration: Newton
-// steps from theta = r_d, falling back to bisection of the bracket [lo, hi] whenever a step would
-// leave it. Then u = x_d tan(theta) / r_d.
+// Solves theta_d(theta) = r_d for the smallest root theta in [0, pi/2), then u = x_d tan(theta) /
+// r_d.
+//
+// theta_d need not be monotone (negative k's make it fold back before pi/2), so the root is first
+// bracketed by marching over a grid of kFisheyeNumGridSteps steps until theta_d >= r_d, and then
+// refined by a safeguarded Newton iteration: Newton steps, falling back to bisection of the bracket
+// [lo, hi] whenever a step would leave it.
 //
 // Fallback: if theta_d stays below r_d on the whole range (the pixel lies outside the image of the
-// lens model, e.g. beyond the fold of a polynomial with negative coefficients), theta is the
-// maximiser of theta_d on a fine grid, i.e. the ray whose image comes closest to the pixel.
+// lens model, e.g. beyond the fold), theta is the maximiser of theta_d (refined by bisection on
+// theta_d'), i.e. the ray whose image comes closest to the pixel.
 Eigen::Vector2d UndistortFisheye(const Intrinsics& intrinsics, const Eigen::Vector2d& distorted) {
   const double r_d = distorted.norm();
   if (!(r_d > std::numeric_limits<double>::epsilon())) return distorted;
   const double* k = intrinsics.dist;
   // Largest admissible theta, just below pi/2 so that tan(theta) stays finite.
   const double theta_max = 0.5 * kPi * (1 - 1e-9);
-  if (FisheyeThetaD(k, theta_max, nullptr) < r_d) {
+  const double grid_step = theta_max / kFisheyeNumGridSteps;
+  double lo = 0;   // invariant: theta_d(lo) <= r_d
+  double hi = -1;  // invariant: theta_d(hi) >= r_d, once found
+  double best_theta = 0;
+  double best_theta_d = 0;
+  for (int i = 1; i <= kFisheyeNumGridSteps; ++i) {
+    const double theta = i == kFisheyeNumGridSteps ? theta_max : i * grid_step;
+    const double theta_d = FisheyeThetaD(k, theta, nullptr);
+    if (theta_d >= r_d) {
+      hi = theta;
+      break;
+    }
+    lo = theta;
+    if (theta_d > best_theta_d) {
+      best_theta_d = theta_d;
+      best_theta = theta;
+    }
+  }
+  if (hi < 0) {
     VLOG(2) << "Undistortion: r_d = " << r_d << " is beyond the range of the fisheye model";
-    constexpr int kNumSamples = 10000;
-    double best_theta = theta_max;
-    double best_theta_d = FisheyeThetaD(k, theta_max, nullptr);
-    for (int i = 1; i < kNumSamples; ++i) {
-      const double theta = theta_max * i / kNumSamples;
-      const double theta_d = FisheyeThetaD(k, theta, nullptr);
-      if (theta_d > best_theta_d) {
-        best_theta_d = theta_d;
-        best_theta = theta;
+    double left = std::max(0.0, best_theta - grid_step);
+    double right = std::min(theta_max, best_theta + grid_step);
+    double dleft = 0;
+    double dright = 0;
+    FisheyeThetaD(k, left, &dleft);
+    FisheyeThetaD(k, right, &dright);
+    if (dleft > 0 && dright < 0) {
+      // Interior maximum: bisect on the sign of theta_d'.
+      for (int iteration = 0; iteration < kUndistortionMaxNumIterations; ++iteration) {
+        const double middle = 0.5 * (left + right);
+        double dmiddle = 0;
+        FisheyeThetaD(k, middle, &dmiddle);
+        (dmiddle > 0 ? left : right) = middle;
+        if (right - left <= kUndistortionRelativeTolerance * right) break;
       }
+      best_theta = 0.5 * (left + right);
     }
     return distorted * (std::tan(best_theta) / r_d);
   }
-  double lo = 0;          // invariant: theta_d(lo) <= r_d
-  double hi = theta_max;  // invariant: theta_d(hi) >= r_d
-  double theta = std::min(r_d, theta_max);
+  double theta = std::clamp(r_d, lo, hi);
   for (int iteration = 0; iteration < kUndistortionMaxNumIterations; ++iteration) {
     double dtheta_d = 0;
     const double f = FisheyeThetaD(k, theta, &dtheta_d) - r_d;

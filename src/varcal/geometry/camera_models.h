@@ -57,13 +57,15 @@ struct Camera {
   bool has_prior_focal_length = false;
 
   // Throws InputError naming the model and the fix when varcal cannot handle it, or when the number
-  // of parameters disagrees with the model.
+  // of parameters disagrees with the model, or when a focal length is not positive and finite.
   void CheckSupported() const;
 
   double MeanFocalLength() const;
 
   // Pixel (COLMAP convention) -> normalized image coordinates (undistorted, z = 1).
   // Undistortion is iterative (Newton) for the distorted models; exact inverse of ImgFromCam.
+  // Where the lens model has no inverse (beyond the fold of a strong barrel distortion), returns
+  // the point whose image comes closest to point_px.
   Eigen::Vector2d CamFromImg(const Eigen::Vector2d& point_px) const;
   // Normalized image coordinates -> pixel (COLMAP convention), with distortion.
   Eigen::Vector2d ImgFromCam(const Eigen::Vector2d& point_cam) const;

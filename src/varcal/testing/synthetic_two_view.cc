@@ -66,7 +66,9 @@ bool IsInsideImage(const Camera& camera, const Eigen::Vector2d& point_px) {
 
 // Projects a point given in the frame of `camera`; returns false when it is behind the camera,
 // outside the image, or where the lens model cannot be inverted.
-bool ProjectIntoImage(const Camera& camera, const Eigen::Vector3d& point3D, Eigen::Vector2d* point_px) {
+bool ProjectIntoImage(const Camera& camera,
+                      const Eigen::Vector3d& point3D,
+                      Eigen::Vector2d* point_px) {
   if (!(point3D.z() > 0)) return false;
   const Eigen::Vector2d point_cam = point3D.hnormalized();
   *point_px = camera.ImgFromCam(point_cam);
@@ -130,7 +132,8 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
   Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();
   double plane_depth = 0;
   if (options.planar) {
-    plane_depth = std::uniform_real_distribution<double>(options.min_depth, options.max_depth)(*rng);
+    plane_depth =
+        std::uniform_real_distribution<double>(options.min_depth, options.max_depth)(*rng);
     const double tilt = std::uniform_real_distribution<double>(0.0, DegToRad(45.0))(*rng);
     const double azimuth = std::uniform_real_distribution<double>(0.0, 2 * kPi)(*rng);
     plane_normal = Eigen::Vector3d(
@@ -191,7 +194,8 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
   }
 
   // 6. Outliers: a random subset of exactly round(outlier_ratio * num_points) correspondences.
-  const int num_outliers = static_cast<int>(std::lround(options.outlier_ratio * options.num_points));
+  const int num_outliers =
+      static_cast<int>(std::lround(options.outlier_ratio * options.num_points));
   if (num_outliers > 0) {
     std::vector<int> indices(options.num_points);
     std::iota(indices.begin(), indices.end(), 0);
