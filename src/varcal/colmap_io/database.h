@@ -61,22 +61,24 @@ struct TwoViewCovariance {
   std::string scaling;  // "a_priori" or "a_posteriori"
   std::string method;   // e.g. "trivedi_lm"
 
-  // The covariance of the inverse pair (image_id2, image_id1) for the inverse pose
-  // (R^T, -R^T t): dtheta' = -R^T dtheta, dt' = -R^T (dt - [t]x dtheta ...) linearised.
+  // The covariance of the inverse pair (image_id2, image_id1), about the inverse pose
+  // (R^T, -R^T t), where cam2_from_cam1 = (R, t) is the pose this covariance is about. Linearised:
+  //   dtheta' = -R^T dtheta,  dt' = -R^T [t]x dtheta - R^T dt,
+  // i.e. C' = J C J^T with J = [[-R^T, 0], [-R^T [t]x, -R^T]]. Other fields are copied.
   TwoViewCovariance Inverted(const Rigid3d& cam2_from_cam1) const;
 };
 
 // The layout of a database, detected from its columns (never from user_version).
 struct DatabaseLayout {
-  bool images_have_priors = false;   // 3.8/3.9: images.prior_qw..prior_tz
-  bool has_pose_priors = false;      // >= 3.10
-  bool has_rigs = false;             // >= 3.12: rigs, frames, frame_data
+  bool images_have_priors = false;     // 3.8/3.9: images.prior_qw..prior_tz
+  bool has_pose_priors = false;        // >= 3.10
+  bool has_rigs = false;               // >= 3.12: rigs, frames, frame_data
   bool descriptors_have_type = false;  // >= 4.0
   bool two_view_have_cameras = false;  // >= 4.2.0.dev: camera1, camera2
 };
 
 // A COLMAP database (SQLite) opened with the C API. Not copyable; one connection per object.
-// Every write method must be called inside a transaction (BeginTransaction/Commit, or Transaction).
+// Every write method must be called inside a Transaction (std::invalid_argument otherwise).
 // Bad content (missing tables, wrong blob sizes, unknown camera models, unknown image ids) throws
 // InputError with a one-line message naming the table, the row and the problem.
 class Database {
@@ -85,7 +87,8 @@ class Database {
 
   // kReadOnly/kReadWrite: the file must exist and hold COLMAP's tables (InputError otherwise).
   // kCreate: creates the file with the 3.8 schema if missing; refuses a path that exists but is not
-  // a COLMAP database. Sets a busy timeout; never changes user_version nor the journal mode.
+  // a COLMAP database. Sets a busy timeout (10 s) and foreign_keys=ON; never changes user_version
+  // nor the journal mode. The layout is detected from the columns (PRAGMA table_info).
   Database(const std::string& path, OpenMode mode);
   ~Database();
   Database(const Database&) = delete;
@@ -112,35 +115,45 @@ class Database {
   // results a write would touch, so that a backup is made first.
   bool HoldsResults() const;
 
-  // Copies the database file (and a -wal file, after a checkpoint) to
-  // "<path>.varcal-backup-<YYYYmmdd-HHMMSS>" and returns the new path.
+  // Copies the database file to "<path>.varcal-backup-<YYYYmmdd-HHMMSS>" (plus "-1", "-2", ... if
+  // that exists) and returns the new path. In WAL mode the WAL is checkpointed first
+  // (PRAGMA wal_checkpoint(FULL)), so that the single file holds every committed change; during the
+  // copy a read transaction keeps other connections from changing the file. Must be called outside
+  // a transaction (std::invalid_argument otherwise); std::runtime_error if the copy fails.
   std::string Backup() const;
 
   // --- cameras ---
-  std::vector<Camera> ReadAllCameras() const;   // throws InputError for an unknown model id
+  std::vector<Camera> ReadAllCameras() const;  // throws InputError for an unknown model id
   std::optional<Camera> ReadCamera(camera_t camera_id) const;
-  camera_t WriteCamera(const Camera& camera);   // camera_id 0 = new id; returns the id
+  camera_t WriteCamera(const Camera& camera);  // camera_id 0 = new id; returns the id
   void UpdateCamera(const Camera& camera);
 
   // --- images ---
   std::vector<Image> ReadAllImages() const;
   std::optional<Image> ReadImage(image_t image_id) const;
   std::optional<Image> ReadImageWithName(const std::string& name) const;
-  image_t WriteImage(const Image& image);       // image_id 0 = new id; adds frames rows if needed
+  image_t WriteImage(const Image& image);  // image_id 0 = new id; adds frames rows if needed
 
-  // --- keypoints (x, y in COLMAP's pixel convention) and descriptors ---
-  // Reads 2, 4 or 6 columns, returns x, y. An image without a row gives an empty vector.
+  // --- keypoints (x, y in COLMAP's pixel convention, kept as stored) and descriptors ---
+  // Reads 2, 4 or 6 float32 columns, returns x, y. An image without a row gives an empty vector.
+  // InputError for other cols (when rows > 0) or a blob whose size is not rows*cols*4.
   std::vector<Eigen::Vector2d> ReadKeypoints(image_t image_id) const;
   int NumKeypoints(image_t image_id) const;
   // Writes rows = N, cols = 2 (also when N = 0).
   void WriteKeypoints(image_t image_id, const std::vector<Eigen::Vector2d>& keypoints);
-  // uint8 N x cols, row-major.
-  void WriteDescriptors(image_t image_id,
-                        const Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>&
-                            descriptors);
+  // uint8 N x cols, row-major (COLMAP 3.8: cols = 128).
+  using Descriptors = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  // An image without a row gives a 0 x 0 matrix.
+  Descriptors ReadDescriptors(image_t image_id) const;
+  // Inserts or replaces; writes descriptors.type = 0 (SIFT) when the layout has that column.
+  void WriteDescriptors(image_t image_id, const Descriptors& descriptors);
 
   // --- matches (raw) ---
-  // Matches of (image_id1, image_id2) in that order (columns swapped when id1 > id2).
+  // Pair methods require image_id1 != image_id2, both in [1, 2147483647) (std::invalid_argument).
+  // Matches of (image_id1, image_id2) in that order (columns swapped when id1 > id2); empty when
+  // the pair has no row. Reading and writing check that both images exist and, for an image that
+  // has a keypoints row, that every feature index is below its keypoint count (InputError); an
+  // image without a keypoints row is not checked.
   std::vector<FeatureMatch> ReadMatches(image_t image_id1, image_t image_id2) const;
   // All pairs with rows > 0, canonical order, sorted by pair_id.
   std::vector<std::pair<image_t, image_t>> ReadMatchedImagePairs() const;
@@ -149,6 +162,9 @@ class Database {
   void DeleteMatches(image_t image_id1, image_t image_id2);
 
   // --- two-view geometries ---
+  // The row of the pair seen from (image_id1, image_id2) (Inverted() when id1 > id2), with the same
+  // checks as ReadMatches for the inlier matches. NULL or zero-length blobs read as unset, as do
+  // all-zero F/E/H and an all-zero qvec (or identity qvec with zero tvec: COLMAP's "not computed").
   std::optional<TwoViewGeometry> ReadTwoViewGeometry(image_t image_id1, image_t image_id2) const;
   // All rows (any rows count), canonical order, sorted by pair_id.
   std::vector<std::pair<image_t, image_t>> ReadTwoViewGeometryPairs() const;
@@ -159,8 +175,13 @@ class Database {
   // --- varcal_two_view_covariances (created when first written) ---
   std::optional<TwoViewCovariance> ReadTwoViewCovariance(image_t image_id1,
                                                          image_t image_id2) const;
-  // Requires the pair's two-view geometry pose (for inverting when id1 > id2); inserts or replaces.
-  void WriteTwoViewCovariance(image_t image_id1, image_t image_id2, const Rigid3d& cam2_from_cam1,
+  // Reading for id1 > id2 converts with Inverted(stored pose), which needs the pair's qvec/tvec in
+  // two_view_geometries (InputError if missing). Writing takes the pose the covariance is about, in
+  // the caller's order (for inverting when id1 > id2); when two_view_geometries already holds a
+  // pose for the pair, it must be the same (std::invalid_argument). Inserts or replaces.
+  void WriteTwoViewCovariance(image_t image_id1,
+                              image_t image_id2,
+                              const Rigid3d& cam2_from_cam1,
                               const TwoViewCovariance& covariance);
   void DeleteTwoViewCovariance(image_t image_id1, image_t image_id2);
   bool HasCovarianceTable() const;
