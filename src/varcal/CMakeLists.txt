@@ -2,5 +2,7 @@
 add_subdirectory(util)
 add_subdirectory(testing)
 add_subdirectory(geometry)
+add_subdirectory(features)
+add_subdirectory(matching)
 add_subdirectory(estimation)
 add_subdirectory(colmap_io)
