@@ -1,0 +1,327 @@
+#include "varcal/matching/correlation_matcher.h"
+
+#include "varcal/util/logging.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace varcal {
+namespace {
+
+// Defaults of the cuts, from matching_benchmark's sweeps over real pairs (tables 2 of its output):
+// EuRoC V1_01 stereo pairs judged by the reference epipolar geometry (Sampson distance < 1.5 px),
+// the aloe pair judged by |dy| < 1.5 px, the opencv-doc chessboard rig judged by its own stereo
+// calibration. delta was chosen as the smallest margin that keeps the precision on EuRoC at or
+// above 98 % on every pair (the count falls steadily as delta grows; precision rises until about
+// 0.05 for ZNCC and 0.008 for the Gaussian-weighted measure, then levels off). rho matters much
+// less than delta once delta is set: 0.9 for ZNCC removes low-contrast, noise-dominated
+// candidates at a cost of ~3 % of the matches; the Gaussian-weighted measure of non-negative
+// images is near 1 for any two patches of similar brightness, so the paper's 0.99 mainly removes
+// true matches under a brightness offset; 0.98 keeps them at equal precision.
+constexpr double kGaussianMinCorrelation = 0.98;
+constexpr double kGaussianAmbiguityMargin = 0.008;
+constexpr double kZnccMinCorrelation = 0.9;
+constexpr double kZnccAmbiguityMargin = 0.05;
+
+// A patch whose weighted norm is below this (grey levels) is flat: its vector is zero, so it
+// correlates with nothing (M = 0 fails any sensible absolute cut).
+constexpr double kMinPatchNorm = 1e-6;
+
+// Bilinear interpolation of the image at a point in COLMAP's pixel convention (the centre of pixel
+// (x, y) is (x + 0.5, y + 0.5)); outside the image the border pixels repeat.
+float SampleBilinear(const GrayImage& image, double x_px, double y_px) {
+  const double ax = x_px - 0.5;
+  const double ay = y_px - 0.5;
+  const double fx0 = std::floor(ax);
+  const double fy0 = std::floor(ay);
+  const float tx = static_cast<float>(ax - fx0);
+  const float ty = static_cast<float>(ay - fy0);
+  const auto clamp_x = [&](double v) {
+    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(image.width - 1)));
+  };
+  const auto clamp_y = [&](double v) {
+    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(image.height - 1)));
+  };
+  const int x0 = clamp_x(fx0);
+  const int x1 = clamp_x(fx0 + 1);
+  const int y0 = clamp_y(fy0);
+  const int y1 = clamp_y(fy0 + 1);
+  const float top = (1.f - tx) * image.At(x0, y0) + tx * image.At(x1, y0);
+  const float bottom = (1.f - tx) * image.At(x0, y1) + tx * image.At(x1, y1);
+  return (1.f - ty) * top + ty * bottom;
+}
+
+// |C1 - C2| / (C1 + C2), 0 when both strengths are zero.
+double StrengthAsymmetry(double strength1, double strength2) {
+  const double sum = strength1 + strength2;
+  if (sum == 0.0) return 0.0;
+  return std::abs(strength1 - strength2) / std::abs(sum);
+}
+
+}  // namespace
+
+std::string CorrelationMeasureToString(CorrelationMeasure measure) {
+  switch (measure) {
+    case CorrelationMeasure::kGaussianWeighted:
+      return "gaussian_weighted";
+    case CorrelationMeasure::kZeroMeanNCC:
+      return "zncc";
+  }
+  return "unknown";
+}
+
+bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* measure) {
+  THROW_CHECK(measure != nullptr);
+  if (name == "gaussian_weighted") {
+    *measure = CorrelationMeasure::kGaussianWeighted;
+    return true;
+  }
+  if (name == "zncc") {
+    *measure = CorrelationMeasure::kZeroMeanNCC;
+    return true;
+  }
+  return false;
+}
+
+double DefaultMinCorrelation(CorrelationMeasure measure) {
+  return measure == CorrelationMeasure::kGaussianWeighted ? kGaussianMinCorrelation
+                                                          : kZnccMinCorrelation;
+}
+
+double DefaultAmbiguityMargin(CorrelationMeasure measure) {
+  return measure == CorrelationMeasure::kGaussianWeighted ? kGaussianAmbiguityMargin
+                                                          : kZnccAmbiguityMargin;
+}
+
+bool CorrelationMatchingOptions::Check() const {
+  CHECK_OPTION_GE(patch_radius, 1);
+  CHECK_OPTION_LE(patch_radius, 32);
+  CHECK_OPTION_GT(patch_sigma_px, 0.0);
+  CHECK_OPTION_GT(max_strength_asymmetry, 0.0);
+  if (min_correlation) {
+    CHECK_OPTION_GE(*min_correlation, -1.0);
+    CHECK_OPTION_LT(*min_correlation, 1.0);
+  }
+  if (ambiguity_margin) CHECK_OPTION_GE(*ambiguity_margin, 0.0);
+  CHECK_OPTION_GE(max_disparity_x_px, 0.0);
+  CHECK_OPTION_GE(max_disparity_y_px, 0.0);
+  CHECK_OPTION(std::isfinite(disparity_offset_x_px));
+  CHECK_OPTION(std::isfinite(disparity_offset_y_px));
+  CHECK_OPTION_GE(max_num_candidates, 2);
+  CHECK_OPTION_GE(block_size, 1);
+  return true;
+}
+
+double CorrelationMatchingOptions::MinCorrelation() const {
+  return min_correlation ? *min_correlation : DefaultMinCorrelation(measure);
+}
+
+double CorrelationMatchingOptions::AmbiguityMargin() const {
+  return ambiguity_margin ? *ambiguity_margin : DefaultAmbiguityMargin(measure);
+}
+
+namespace internal {
+
+PatchMatrix ComputePatchVectors(const GrayImage& image,
+                                const std::vector<Corner>& corners,
+                                const CorrelationMatchingOptions& options) {
+  THROW_CHECK(options.Check());
+  THROW_CHECK(!image.IsEmpty());
+  const int r = options.patch_radius;
+  const int side = 2 * r + 1;
+  const int dim = side * side;
+  // sqrt(w(u)), w(u) = exp(-|u|^2 / (2 sigma^2)), u the offset from the corner in pixels.
+  Eigen::VectorXd sqrt_weight(dim);
+  for (int dv = -r; dv <= r; ++dv) {
+    for (int du = -r; du <= r; ++du) {
+      const double w =
+          std::exp(-(du * du + dv * dv) / (2.0 * options.patch_sigma_px * options.patch_sigma_px));
+      sqrt_weight((dv + r) * side + (du + r)) = std::sqrt(w);
+    }
+  }
+  const double sum_weight = sqrt_weight.squaredNorm();
+
+  PatchMatrix vectors(static_cast<Eigen::Index>(corners.size()), dim);
+  Eigen::VectorXd patch(dim);
+  for (size_t k = 0; k < corners.size(); ++k) {
+    const Eigen::Vector2d& xy = corners[k].xy_px;
+    for (int dv = -r; dv <= r; ++dv) {
+      for (int du = -r; du <= r; ++du) {
+        patch((dv + r) * side + (du + r)) = SampleBilinear(image, xy.x() + du, xy.y() + dv);
+      }
+    }
+    if (options.measure == CorrelationMeasure::kZeroMeanNCC) {
+      // mu = sum(w I) / sum(w); the vector holds sqrt(w) (I - mu).
+      const double mean = sqrt_weight.cwiseAbs2().dot(patch) / sum_weight;
+      patch.array() -= mean;
+    }
+    // v = sqrt(w) I / |sqrt(w) I|, so that v1 . v2 = sum(w I1 I2) / sqrt(sum(w I1^2) sum(w I2^2)).
+    patch.array() *= sqrt_weight.array();
+    const double norm = patch.norm();
+    if (norm > kMinPatchNorm) {
+      vectors.row(static_cast<Eigen::Index>(k)) = (patch / norm).cast<float>().transpose();
+    } else {
+      vectors.row(static_cast<Eigen::Index>(k)).setZero();
+    }
+  }
+  return vectors;
+}
+
+CandidateLists::CandidateLists(int num_corners1, int num_corners2, int max_num_candidates)
+    : capacity_(max_num_candidates), lists1_(num_corners1), lists2_(num_corners2) {
+  THROW_CHECK_GE(max_num_candidates, 1);
+}
+
+void CandidateLists::Insert(std::vector<MatchCandidate>* list,
+                            MatchCandidate candidate,
+                            int capacity) {
+  if (static_cast<int>(list->size()) >= capacity &&
+      !(candidate.correlation > list->back().correlation)) {
+    return;
+  }
+  // Ordered by decreasing correlation; among equals, the one added first stays first.
+  const auto position = std::upper_bound(
+      list->begin(), list->end(), candidate, [](const MatchCandidate& a, const MatchCandidate& b) {
+        return a.correlation > b.correlation;
+      });
+  list->insert(position, candidate);
+  if (static_cast<int>(list->size()) > capacity) list->pop_back();
+}
+
+void CandidateLists::Add(int index1, int index2, float correlation) {
+  THROW_CHECK(index1 >= 0 && index1 < static_cast<int>(lists1_.size()));
+  THROW_CHECK(index2 >= 0 && index2 < static_cast<int>(lists2_.size()));
+  Insert(&lists1_[index1], MatchCandidate{index2, correlation}, capacity_);
+  Insert(&lists2_[index2], MatchCandidate{index1, correlation}, capacity_);
+}
+
+std::vector<FeatureMatch> CandidateLists::SelectMatches(double ambiguity_margin,
+                                                        std::vector<float>* correlations) const {
+  std::vector<FeatureMatch> matches;
+  if (correlations != nullptr) correlations->clear();
+  for (size_t i = 0; i < lists1_.size(); ++i) {
+    const std::vector<MatchCandidate>& list1 = lists1_[i];
+    if (list1.empty()) continue;
+    const int j = list1.front().index;
+    const std::vector<MatchCandidate>& list2 = lists2_[j];
+    // Mutual best: j heads i's list and i heads j's list (one to one).
+    if (list2.empty() || list2.front().index != static_cast<int>(i)) continue;
+    const double best = list1.front().correlation;
+    // Ambiguity: the runner-up of either list (the lists are ordered) within delta of the best.
+    if (list1.size() > 1 && list1[1].correlation > best - ambiguity_margin) continue;
+    if (list2.size() > 1 && list2[1].correlation > best - ambiguity_margin) continue;
+    matches.push_back(FeatureMatch{static_cast<point2D_t>(i), static_cast<point2D_t>(j)});
+    if (correlations != nullptr) correlations->push_back(list1.front().correlation);
+  }
+  return matches;
+}
+
+std::vector<FeatureMatch> MatchCorrelationMatrix(const Eigen::MatrixXf& correlations,
+                                                 const std::vector<double>& strengths1,
+                                                 const std::vector<double>& strengths2,
+                                                 const CorrelationMatchingOptions& options) {
+  THROW_CHECK(options.Check());
+  THROW_CHECK_EQ(static_cast<size_t>(correlations.rows()), strengths1.size());
+  THROW_CHECK_EQ(static_cast<size_t>(correlations.cols()), strengths2.size());
+  const double min_correlation = options.MinCorrelation();
+  CandidateLists lists(static_cast<int>(correlations.rows()),
+                       static_cast<int>(correlations.cols()),
+                       options.max_num_candidates);
+  for (Eigen::Index i = 0; i < correlations.rows(); ++i) {
+    for (Eigen::Index j = 0; j < correlations.cols(); ++j) {
+      const float m = correlations(i, j);
+      if (std::isnan(m) || !(m > min_correlation)) continue;
+      if (!(StrengthAsymmetry(strengths1[i], strengths2[j]) < options.max_strength_asymmetry)) {
+        continue;
+      }
+      lists.Add(static_cast<int>(i), static_cast<int>(j), m);
+    }
+  }
+  return lists.SelectMatches(options.AmbiguityMargin());
+}
+
+}  // namespace internal
+
+std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
+                                       const std::vector<Corner>& corners1,
+                                       const GrayImage& image2,
+                                       const std::vector<Corner>& corners2,
+                                       const CorrelationMatchingOptions& options,
+                                       const EpipolarBand* band) {
+  return MatchCorners(image1, corners1, image2, corners2, options, band, nullptr);
+}
+
+std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
+                                       const std::vector<Corner>& corners1,
+                                       const GrayImage& image2,
+                                       const std::vector<Corner>& corners2,
+                                       const CorrelationMatchingOptions& options,
+                                       const EpipolarBand* band,
+                                       std::vector<float>* correlations) {
+  THROW_CHECK(options.Check());
+  THROW_CHECK(!image1.IsEmpty());
+  THROW_CHECK(!image2.IsEmpty());
+  THROW_CHECK_EQ(image1.data.size(), static_cast<size_t>(image1.width) * image1.height);
+  THROW_CHECK_EQ(image2.data.size(), static_cast<size_t>(image2.width) * image2.height);
+  if (correlations != nullptr) correlations->clear();
+  const int n1 = static_cast<int>(corners1.size());
+  const int n2 = static_cast<int>(corners2.size());
+  if (n1 == 0 || n2 == 0) return {};
+
+  // Unit patch vectors: M12 = V1 V2^T.
+  const internal::PatchMatrix vectors1 = internal::ComputePatchVectors(image1, corners1, options);
+  const internal::PatchMatrix vectors2 = internal::ComputePatchVectors(image2, corners2, options);
+
+  // Normalized points and their covariances for the band, prepared once per corner.
+  std::vector<EpipolarBand::Point> band_points1;
+  std::vector<EpipolarBand::Point> band_points2;
+  if (band != nullptr) {
+    band_points1.reserve(n1);
+    band_points2.reserve(n2);
+    for (const Corner& corner : corners1) {
+      band_points1.push_back(band->PrepareImage1Point(corner.xy_px));
+    }
+    for (const Corner& corner : corners2) {
+      band_points2.push_back(band->PrepareImage2Point(corner.xy_px));
+    }
+  }
+
+  const float min_correlation = static_cast<float>(options.MinCorrelation());
+  const double max_dx = options.max_disparity_x_px;
+  const double max_dy = options.max_disparity_y_px;
+  internal::CandidateLists lists(n1, n2, options.max_num_candidates);
+  // Column-major n2 x block: column i holds the correlations of corner i of the block with all the
+  // corners of image 2, contiguous for the scan below.
+  Eigen::MatrixXf block_correlations;
+  for (int begin = 0; begin < n1; begin += options.block_size) {
+    const int size = std::min(options.block_size, n1 - begin);
+    // One float GEMM per block: (n2 x d) (d x size).
+    block_correlations.noalias() = vectors2 * vectors1.middleRows(begin, size).transpose();
+    for (int b = 0; b < size; ++b) {
+      const int i = begin + b;
+      const Eigen::Vector2d& x1 = corners1[i].xy_px;
+      const float* column = block_correlations.col(b).data();
+      for (int j = 0; j < n2; ++j) {
+        // Cheapest tests first: the absolute cut rejects almost every entry.
+        const float m = column[j];
+        if (!(m > min_correlation)) continue;
+        const Eigen::Vector2d& x2 = corners2[j].xy_px;
+        if (max_dx > 0.0 && std::abs(x2.x() - x1.x() - options.disparity_offset_x_px) > max_dx) {
+          continue;
+        }
+        if (max_dy > 0.0 && std::abs(x2.y() - x1.y() - options.disparity_offset_y_px) > max_dy) {
+          continue;
+        }
+        if (!(StrengthAsymmetry(corners1[i].strength, corners2[j].strength) <
+              options.max_strength_asymmetry)) {
+          continue;
+        }
+        if (band != nullptr && !band->IsCompatible(band_points1[i], band_points2[j])) continue;
+        lists.Add(i, j, m);
+      }
+    }
+  }
+  return lists.SelectMatches(options.AmbiguityMargin(), correlations);
+}
+
+}  // namespace varcal

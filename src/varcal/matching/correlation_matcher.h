@@ -1,0 +1,159 @@
+#pragma once
+
+// Correlation matching of Harris corners between two images, after Thacker and Mayhew (1991),
+// docs/method.md section 2.
+//
+// For every corner a (2r+1)^2 patch I(u) is sampled around its sub-pixel position and weighted by
+// a Gaussian w(u) = exp(-|u|^2 / (2 sigma^2)). Two measures are offered:
+//
+//   Gaussian-weighted (the paper's):  M12 = sum(w I1 I2) / sqrt(sum(w I1^2) sum(w I2^2))
+//   zero-mean NCC:                    the same with I replaced by I - mu, mu = sum(w I) / sum(w)
+//
+// Both are dot products of unit vectors, v = sqrt(w) I / |sqrt(w) I| (after removing mu for ZNCC),
+// so all the candidate correlations of an image pair are one matrix product V1 V2^T (a float
+// GEMM), masked by the search region (a disparity window and/or an epipolar band).
+//
+// A candidate (i, j) must lie in the search region and pass
+//   - the strength asymmetry cut  |C1 - C2| / (C1 + C2) < eta    (C the Harris strengths),
+//   - the absolute cut            M12 > rho.
+// The candidates of each corner form a list ordered by M12, both ways (1 -> 2 and 2 -> 1).
+// A pair (i, j) is a match when j heads i's list and i heads j's list (mutual best: one to one),
+// and it passes the ambiguity cut: no other candidate in either list has M > M12 - delta.
+
+#include "varcal/features/harris_detector.h"
+#include "varcal/features/image.h"
+#include "varcal/matching/epipolar_band.h"
+#include "varcal/util/types.h"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace varcal {
+
+enum class CorrelationMeasure {
+  // M12 = sum(w I1 I2) / sqrt(sum(w I1^2) sum(w I2^2)); invariant to a gain (I -> a I) only.
+  kGaussianWeighted,
+  // Gaussian-weighted zero-mean NCC; invariant to gain and offset (I -> a I + b).
+  kZeroMeanNCC,
+};
+
+// "gaussian_weighted" / "zncc"; the parser returns false for an unknown name.
+std::string CorrelationMeasureToString(CorrelationMeasure measure);
+bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* measure);
+
+// Defaults of the absolute cut rho and the ambiguity margin delta for each measure, chosen from the
+// measurements of matching_benchmark (see the comments in correlation_matcher.cc and the report
+// there). The Gaussian-weighted measure of non-negative images lies close to 1 for any two patches
+// of similar brightness, so its rho and delta are much closer to 1 and 0 than those of ZNCC.
+double DefaultMinCorrelation(CorrelationMeasure measure);
+double DefaultAmbiguityMargin(CorrelationMeasure measure);
+
+struct CorrelationMatchingOptions {
+  // The correlation measure. ZNCC is the default: on the real pairs it gives more matches at the
+  // same precision (matching_benchmark, "measure" table).
+  CorrelationMeasure measure = CorrelationMeasure::kZeroMeanNCC;
+  // Patch radius r: the window is (2r + 1)^2 pixels, centred on the corner's sub-pixel position
+  // (bilinear interpolation; pixels outside the image repeat the border). 7 (15 x 15) gives more
+  // matches and a higher precision than 5 or 3 on every real pair measured, at about twice the
+  // cost of 5 (matching_benchmark, table 3).
+  int patch_radius = 7;
+  // Scale of the Gaussian weight w over the window, pixels (0.6 r: the weight at the window's
+  // edge is exp(-1 / (2 0.36)) = 0.25).
+  double patch_sigma_px = 4.2;
+  // Strength asymmetry cut eta: a candidate needs |C1 - C2| / (C1 + C2) < eta. 0.85 allows a
+  // factor of about 12 in strength (1.8 in contrast). Values >= 1 disable the cut.
+  double max_strength_asymmetry = 0.85;
+  // Absolute cut rho: a candidate needs M12 > rho. Unset: DefaultMinCorrelation(measure).
+  std::optional<double> min_correlation;
+  // Ambiguity cut delta: a mutual best pair is rejected when either of its candidate lists holds
+  // another candidate with M > M12 - delta. Unset: DefaultAmbiguityMargin(measure).
+  std::optional<double> ambiguity_margin;
+  // Disparity window: corner j of image 2 is a candidate for corner i of image 1 only if
+  // |x2 - x1 - disparity_offset_x| <= max_disparity_x_px and likewise in y; 0 means no limit on
+  // that axis (the whole image). For a side-by-side stereo pair with camera 2 to the right, the
+  // disparity x2 - x1 is negative: an offset of -max_disparity_x_px / 2 centres the window.
+  double max_disparity_x_px = 0.0;
+  double max_disparity_y_px = 0.0;
+  double disparity_offset_x_px = 0.0;
+  double disparity_offset_y_px = 0.0;
+  // Length of each corner's candidate list (the best candidates by M12). The mutual best and the
+  // ambiguity cut need at least 2.
+  int max_num_candidates = 8;
+  // Corners of image 1 per block of the correlation matrix (the matrix is computed block by block,
+  // block x all corners of image 2, to bound memory). Results do not depend on it.
+  int block_size = 512;
+
+  bool Check() const;
+  // The value of the cuts after resolving the per-measure defaults.
+  double MinCorrelation() const;
+  double AmbiguityMargin() const;
+};
+
+// Matches the corners of two images (see the top of this file). When band is given, a candidate
+// must also be compatible with it (the corners are given in the pixels of band's cameras).
+// Returns the matches (point2D_idx1 indexes corners1, point2D_idx2 corners2), ordered by
+// point2D_idx1. Throws std::invalid_argument when options.Check() fails or an image is empty.
+std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
+                                       const std::vector<Corner>& corners1,
+                                       const GrayImage& image2,
+                                       const std::vector<Corner>& corners2,
+                                       const CorrelationMatchingOptions& options,
+                                       const EpipolarBand* band = nullptr);
+
+// As MatchCorners, also returning the correlation M12 of each match (same order).
+std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
+                                       const std::vector<Corner>& corners1,
+                                       const GrayImage& image2,
+                                       const std::vector<Corner>& corners2,
+                                       const CorrelationMatchingOptions& options,
+                                       const EpipolarBand* band,
+                                       std::vector<float>* correlations);
+
+namespace internal {
+
+// Row-major matrix of patch vectors, one row per corner.
+using PatchMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// The unit patch vectors v (one row per corner, (2r + 1)^2 columns; a flat patch gives v = 0), so
+// that M12 = v1 . v2 for the chosen measure.
+PatchMatrix ComputePatchVectors(const GrayImage& image,
+                                const std::vector<Corner>& corners,
+                                const CorrelationMatchingOptions& options);
+
+struct MatchCandidate {
+  int index = -1;           // index of the corner in the other image
+  float correlation = 0.f;  // M12
+};
+
+// The candidate lists of both images, each ordered by decreasing correlation and capped at
+// max_num_candidates. Add every admissible candidate once (in any order).
+class CandidateLists {
+ public:
+  CandidateLists(int num_corners1, int num_corners2, int max_num_candidates);
+  void Add(int index1, int index2, float correlation);
+  const std::vector<MatchCandidate>& List1(int index1) const { return lists1_[index1]; }
+  const std::vector<MatchCandidate>& List2(int index2) const { return lists2_[index2]; }
+  // Mutual best pairs that pass the ambiguity cut with margin delta, ordered by index1.
+  std::vector<FeatureMatch> SelectMatches(double ambiguity_margin,
+                                          std::vector<float>* correlations = nullptr) const;
+
+ private:
+  static void Insert(std::vector<MatchCandidate>* list, MatchCandidate candidate, int capacity);
+  int capacity_;
+  std::vector<std::vector<MatchCandidate>> lists1_;
+  std::vector<std::vector<MatchCandidate>> lists2_;
+};
+
+// The selection of MatchCorners on a given correlation matrix (n1 x n2): entries that are NaN are
+// outside the search region; the asymmetry cut uses the strengths, then the absolute cut, the
+// candidate lists, the mutual best and the ambiguity cut follow as in MatchCorners.
+std::vector<FeatureMatch> MatchCorrelationMatrix(const Eigen::MatrixXf& correlations,
+                                                 const std::vector<double>& strengths1,
+                                                 const std::vector<double>& strengths2,
+                                                 const CorrelationMatchingOptions& options);
+
+}  // namespace internal
+}  // namespace varcal
