@@ -1,5 +1,7 @@
 #include "varcal/estimation/chi_square.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 namespace varcal {
@@ -10,7 +12,8 @@ TEST(ChiSquare, KnownQuantiles) {
   EXPECT_NEAR(ChiSquareQuantile(0.999, 1), 10.827566170662733, /*abs_error=*/1e-9);
   EXPECT_NEAR(ChiSquareQuantile(0.5, 1), 0.454936423119572, /*abs_error=*/1e-9);
   EXPECT_NEAR(ChiSquareQuantile(0.95, 5), 11.070497693516351, /*abs_error=*/1e-9);
-  EXPECT_NEAR(ChiSquareQuantile(0.999, 195), 267.53, /*abs_error=*/0.1);
+  // Wilson-Hilferty, accurate to a few hundredths at this many degrees of freedom: 261.80.
+  EXPECT_NEAR(ChiSquareQuantile(0.999, 195), 261.80, /*abs_error=*/0.1);
   EXPECT_NEAR(ChiSquareQuantile(0.05, 2), 0.1025865887751011, /*abs_error=*/1e-9);
 }
 

@@ -1,1 +1,765 @@
-// placeholder: to be written
+#include "varcal/estimation/relative_pose.h"
+
+#include "varcal/estimation/chi_square.h"
+#include "varcal/estimation/pose_manifold.h"
+#include "varcal/estimation/trivedi_cost.h"
+#include "varcal/estimation/trivedi_refinement.h"
+#include "varcal/util/logging.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <ceres/sphere_manifold.h>
+
+namespace varcal {
+namespace {
+
+// Median of the chi-square distribution with 1 degree of freedom: the robust noise scale compares
+// the median of the e_i of the inliers with it.
+constexpr double kChiSquare1Median = 0.454936423119572;
+// Probability of the chi-square tests of the whole inlier set (degeneracy tests, consistency of the
+// total chi-square).
+constexpr double kSetTestProbability = 0.999;
+// A triangulated point is checked for cheirality only when its parallax exceeds this many standard
+// deviations of its angular noise; below that, the sign of its depth is noise (a point at
+// infinity is consistent with both) and the point is kept.
+constexpr double kCheiralityMinParallaxSigmas = 3.0;
+// The degeneracy tests start from closed-form fits; when those already give a chi-square above this
+// multiple of the test quantile, the refined fit cannot reach the quantile (a refinement lowers the
+// chi-square of an algebraic fit by a modest factor, never by 20) and is skipped.
+constexpr double kSkipRefinementFactor = 20.0;
+// A translation direction with a standard deviation above this (radians, largest axis of its 2x2
+// covariance) is not observable: the pair is reported as a pure rotation.
+constexpr double kMaxTranslationStdRad = 0.5;
+// Iterations of the small LM fits of the degeneracy tests.
+constexpr int kDegeneracyFitIterations = 30;
+
+// The data of one correspondence beyond TrivediCorrespondence: the Jacobians d normalized / d pixel
+// of both points (for pixel distances) and whether the camera models could map it.
+struct PointData {
+  Eigen::Matrix2d cam_from_img1 = Eigen::Matrix2d::Identity();
+  Eigen::Matrix2d cam_from_img2 = Eigen::Matrix2d::Identity();
+  bool valid = false;
+};
+
+std::vector<int> MaskToIndices(const std::vector<char>& mask) {
+  std::vector<int> indices;
+  for (size_t i = 0; i < mask.size(); ++i) {
+    if (mask[i]) indices.push_back(static_cast<int>(i));
+  }
+  return indices;
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0;
+  const auto middle = values.begin() + values.size() / 2;
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Cheirality.
+//
+// The point is triangulated from the corrected positions x1 + dx1, x2 + dx2 (the minimum shifts of
+// method.md, dx = -F S g / s^2), which satisfy the epipolar constraint to first order, so that the
+// two rays meet and the signs of the depths are meaningful. With a = R x1c, b = x2c, the depths
+// solve X2 = R X1 + t, i.e. l2 b - l1 a = t, in least squares:
+//   [a.a  -a.b; -a.b  b.b] [l1; l2] = [-a.t; b.t],  det = |a x b|^2.
+// ------------------------------------------------------------------------------------------------
+bool IsInFrontOfBothCameras(const Rigid3d& pose,
+                            const Eigen::Matrix3d& essential,
+                            const TrivediCorrespondence& c) {
+  const TrivediTerms terms = ComputeTrivediTerms(essential, c);
+  Eigen::Vector3d x1c = c.x1;
+  Eigen::Vector3d x2c = c.x2;
+  x1c.head<2>() -= terms.f / terms.s2 * (c.cov1 * terms.g1.head<2>());
+  x2c.head<2>() -= terms.f / terms.s2 * (c.cov2 * terms.g2.head<2>());
+  const Eigen::Vector3d a = pose.rotation * x1c;
+  const Eigen::Vector3d& b = x2c;
+  const Eigen::Vector3d& t = pose.translation;
+  const double aa = a.squaredNorm();
+  const double bb = b.squaredNorm();
+  const double ab = a.dot(b);
+  const double det = a.cross(b).squaredNorm();
+  // Parallax angle against the angular noise (normalized units are radians near the axis).
+  const double parallax = std::sqrt(det / (aa * bb));
+  const double angular_sigma = std::sqrt(c.cov1.trace() + c.cov2.trace());
+  if (!(parallax > kCheiralityMinParallaxSigmas * angular_sigma)) return true;
+  const double depth1 = (bb * -a.dot(t) + ab * b.dot(t)) / det;
+  const double depth2 = (ab * -a.dot(t) + aa * b.dot(t)) / det;
+  return depth1 > 0 && depth2 > 0;
+}
+
+// The rogue-point statistics q_i (see EstimateRelativePose): e_i / (1 - h_i) for the points of the
+// fit (mask set), e_i / (1 + h_i) for the others, h_i = J_i H^-1 J_i^T / s_i^2; +inf for points
+// whose leverage in the fit would exceed kMaxLeverage. 1 - h_i is kept
+// above kMinOneMinusLeverage: a point that alone fixes a direction of the pose has e_i ~ 0 and
+// h_i ~ 1, and is judged by its (tiny) residual magnified 1 / kMinOneMinusLeverage times.
+constexpr double kMinOneMinusLeverage = 0.01;
+// A point with a leverage above this carries more than half of the information on some direction
+// of the pose: the other points cannot check it (a refit without it leaves that direction nearly
+// free, so even a gross rogue point there predicts within its huge prediction variance), and if it
+// is a rogue point it drags the pose while the covariance, built with its information, claims that
+// direction is well known. Such points are unverifiable and left out of the fit (statistic +inf);
+// this depends on the point positions only, hardly on the noise, so it does not bias the estimate.
+constexpr double kMaxLeverage = 0.5;
+std::vector<double> StudentizedErrors(const std::vector<TrivediCorrespondence>& correspondences,
+                                      const std::vector<int>& indices,
+                                      const std::vector<char>& mask,
+                                      const std::vector<double>& errors,
+                                      const Rigid3d& pose) {
+  std::vector<double> statistics = errors;
+  const Matrix5d information = ComputeTrivediInformation(correspondences, indices, pose);
+  const Eigen::LDLT<Matrix5d> ldlt(information);
+  if (ldlt.info() != Eigen::Success || !information.allFinite()) return statistics;
+  const Matrix5d covariance = ldlt.solve(Matrix5d::Identity());
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(pose);
+  const Matrix32d basis = SphereTangentBasis(pose.translation);
+  for (size_t i = 0; i < correspondences.size(); ++i) {
+    const TrivediTerms terms = ComputeTrivediTerms(essential, correspondences[i]);
+    const Eigen::Matrix<double, 1, 5> jacobian =
+        TrivediConstraintJacobian(pose, basis, correspondences[i]);
+    const double leverage = (jacobian * covariance * jacobian.transpose())(0, 0) / terms.s2;
+    if (!std::isfinite(leverage)) continue;
+    if (mask[i]) {
+      statistics[i] = leverage > kMaxLeverage
+                          ? std::numeric_limits<double>::infinity()
+                          : errors[i] / std::max(1.0 - leverage, kMinOneMinusLeverage);
+    } else {
+      // h / (1 + h) is the leverage the point would have in the fit.
+      statistics[i] = leverage / (1.0 + leverage) > kMaxLeverage
+                          ? std::numeric_limits<double>::infinity()
+                          : errors[i] / (1.0 + leverage);
+    }
+  }
+  return statistics;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Degeneracy tests: a point-to-point model x2 ~ H x1 (a homography; H = R for a pure rotation)
+// with the first-order error of both points:
+//   p = pi(H x1) (dehomogenised), d = x2 - p, Jp = dp/dx1 = (H_2x2 - p H_{2,0:2}) / (H x1)_z,
+//   C = S2 + Jp S1 Jp^T,  e = d^T C^-1 d  ~ chi-square with 2 degrees of freedom per point.
+// The whitened residual is L^-1 d with C = L L^T (2x2 Cholesky written out).
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+void TransferResidual(const Eigen::Matrix<T, 3, 3>& h,
+                      const TrivediCorrespondence& c,
+                      T* residual) {
+  const Eigen::Matrix<T, 3, 1> y = h * c.x1.cast<T>();
+  const Eigen::Matrix<T, 2, 1> p = y.template head<2>() / y(2);
+  const Eigen::Matrix<T, 2, 2> jp =
+      (h.template topLeftCorner<2, 2>() - p * h.template block<1, 2>(2, 0)) / y(2);
+  const Eigen::Matrix<T, 2, 2> cov =
+      c.cov2.cast<T>() + jp * c.cov1.cast<T>() * jp.transpose();
+  const Eigen::Matrix<T, 2, 1> d = c.x2.head<2>().cast<T>() - p;
+  const T l11 = sqrt(cov(0, 0));
+  const T l21 = cov(1, 0) / l11;
+  const T l22 = sqrt(cov(1, 1) - l21 * l21);
+  residual[0] = d(0) / l11;
+  residual[1] = (d(1) - l21 * residual[0]) / l22;
+}
+
+double TransferChi2(const Eigen::Matrix3d& h,
+                    const std::vector<TrivediCorrespondence>& correspondences,
+                    const std::vector<int>& indices) {
+  double chi2 = 0;
+  for (const int i : indices) {
+    double r[2];
+    TransferResidual(h, correspondences[i], r);
+    chi2 += r[0] * r[0] + r[1] * r[1];
+  }
+  return std::isfinite(chi2) ? chi2 : std::numeric_limits<double>::infinity();
+}
+
+// Rotation-only model: H = Exp([dtheta]x) R0, 3 parameters.
+class RotationTransferFunctor {
+ public:
+  RotationTransferFunctor(const std::vector<TrivediCorrespondence>* correspondences,
+                          const std::vector<int>* indices,
+                          const Eigen::Matrix3d& rotation0)
+      : correspondences_(correspondences), indices_(indices), rotation0_(rotation0) {}
+  template <typename T>
+  bool operator()(const T* delta, T* residuals) const {
+    Eigen::Matrix<T, 3, 3> delta_rotation;
+    ceres::AngleAxisToRotationMatrix(delta, delta_rotation.data());
+    const Eigen::Matrix<T, 3, 3> h = delta_rotation * rotation0_.cast<T>();
+    for (size_t k = 0; k < indices_->size(); ++k) {
+      TransferResidual(h, (*correspondences_)[(*indices_)[k]], residuals + 2 * k);
+    }
+    return true;
+  }
+
+ private:
+  const std::vector<TrivediCorrespondence>* correspondences_;
+  const std::vector<int>* indices_;
+  Eigen::Matrix3d rotation0_;
+};
+
+// General homography: the 9 entries (row-major) on the unit sphere S^8.
+class HomographyTransferFunctor {
+ public:
+  HomographyTransferFunctor(const std::vector<TrivediCorrespondence>* correspondences,
+                            const std::vector<int>* indices)
+      : correspondences_(correspondences), indices_(indices) {}
+  template <typename T>
+  bool operator()(const T* entries, T* residuals) const {
+    Eigen::Matrix<T, 3, 3> h;
+    h << entries[0], entries[1], entries[2], entries[3], entries[4], entries[5], entries[6],
+        entries[7], entries[8];
+    for (size_t k = 0; k < indices_->size(); ++k) {
+      TransferResidual(h, (*correspondences_)[(*indices_)[k]], residuals + 2 * k);
+    }
+    return true;
+  }
+
+ private:
+  const std::vector<TrivediCorrespondence>* correspondences_;
+  const std::vector<int>* indices_;
+};
+
+ceres::Solver::Options SmallFitOptions() {
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.num_threads = 1;
+  options.max_num_iterations = kDegeneracyFitIterations;
+  options.logging_type = ceres::SILENT;
+  return options;
+}
+
+// Minimum over R of the rotation-only chi-square, from the better of two starts: the rotation of
+// the essential fit and the orthogonal Procrustes fit of the unit rays, R = U diag(1, 1, det) V^T
+// for sum_i r2_i r1_i^T = U S V^T. Returns early (unrefined) when the start is decisive.
+double FitPureRotationChi2(const std::vector<TrivediCorrespondence>& correspondences,
+                           const std::vector<int>& indices,
+                           const Eigen::Matrix3d& rotation_guess,
+                           double decisive_low,
+                           double decisive_high) {
+  Eigen::Matrix3d moment = Eigen::Matrix3d::Zero();
+  for (const int i : indices) {
+    moment += correspondences[i].x2.normalized() * correspondences[i].x1.normalized().transpose();
+  }
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(moment, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d sign = Eigen::Matrix3d::Identity();
+  sign(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  const Eigen::Matrix3d procrustes = svd.matrixU() * sign * svd.matrixV().transpose();
+  const double chi2_guess = TransferChi2(rotation_guess, correspondences, indices);
+  const double chi2_procrustes = TransferChi2(procrustes, correspondences, indices);
+  const Eigen::Matrix3d start = chi2_guess < chi2_procrustes ? rotation_guess : procrustes;
+  const double chi2_start = std::min(chi2_guess, chi2_procrustes);
+  if (chi2_start < decisive_low || chi2_start > decisive_high) return chi2_start;
+
+  double delta[3] = {0, 0, 0};
+  ceres::Problem problem;
+  problem.AddResidualBlock(
+      new ceres::AutoDiffCostFunction<RotationTransferFunctor, ceres::DYNAMIC, 3>(
+          new RotationTransferFunctor(&correspondences, &indices, start),
+          2 * static_cast<int>(indices.size())),
+      nullptr, delta);
+  ceres::Solver::Summary summary;
+  ceres::Solve(SmallFitOptions(), &problem, &summary);
+  const Eigen::Matrix3d rotation = RotationExp(Eigen::Vector3d(delta[0], delta[1], delta[2])) * start;
+  return std::min(chi2_start, TransferChi2(rotation, correspondences, indices));
+}
+
+// DLT of the homography x2 ~ H x1 with Hartley's normalization (centroid to the origin, mean
+// distance sqrt(2)); each point gives two rows of A h = 0:
+//   [-u -v -1  0  0  0  u'u u'v u'],  [0 0 0  -u -v -1  v'u v'v v'],
+// solved by the eigenvector of the smallest eigenvalue of A^T A.
+Eigen::Matrix3d HomographyDlt(const std::vector<TrivediCorrespondence>& correspondences,
+                              const std::vector<int>& indices) {
+  const auto normalization = [&](bool second) {
+    Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+    for (const int i : indices) {
+      centroid += (second ? correspondences[i].x2 : correspondences[i].x1).head<2>();
+    }
+    centroid /= indices.size();
+    double mean_distance = 0;
+    for (const int i : indices) {
+      mean_distance +=
+          ((second ? correspondences[i].x2 : correspondences[i].x1).head<2>() - centroid).norm();
+    }
+    mean_distance = std::max(mean_distance / indices.size(), 1e-12);
+    const double scale = std::sqrt(2.0) / mean_distance;
+    Eigen::Matrix3d t;
+    t << scale, 0, -scale * centroid.x(), 0, scale, -scale * centroid.y(), 0, 0, 1;
+    return t;
+  };
+  const Eigen::Matrix3d t1 = normalization(false);
+  const Eigen::Matrix3d t2 = normalization(true);
+  Eigen::Matrix<double, 9, 9> ata = Eigen::Matrix<double, 9, 9>::Zero();
+  for (const int i : indices) {
+    const Eigen::Vector3d p = t1 * correspondences[i].x1;
+    const Eigen::Vector3d q = t2 * correspondences[i].x2;
+    Eigen::Matrix<double, 2, 9> rows;
+    rows << -p.x(), -p.y(), -1, 0, 0, 0, q.x() * p.x(), q.x() * p.y(), q.x(), 0, 0, 0, -p.x(),
+        -p.y(), -1, q.y() * p.x(), q.y() * p.y(), q.y();
+    ata.noalias() += rows.transpose() * rows;
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eigen(ata);
+  const Eigen::Matrix<double, 9, 1> h = eigen.eigenvectors().col(0);
+  Eigen::Matrix3d hn;
+  hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
+  const Eigen::Matrix3d homography = t2.inverse() * hn * t1;
+  return homography / homography.norm();
+}
+
+double FitHomographyChi2(const std::vector<TrivediCorrespondence>& correspondences,
+                         const std::vector<int>& indices,
+                         double decisive_low,
+                         double decisive_high) {
+  const Eigen::Matrix3d start = HomographyDlt(correspondences, indices);
+  const double chi2_start = TransferChi2(start, correspondences, indices);
+  if (chi2_start < decisive_low || chi2_start > decisive_high) return chi2_start;
+  Eigen::Matrix<double, 9, 1> entries;
+  entries << start(0, 0), start(0, 1), start(0, 2), start(1, 0), start(1, 1), start(1, 2),
+      start(2, 0), start(2, 1), start(2, 2);
+  ceres::Problem problem;
+  problem.AddResidualBlock(
+      new ceres::AutoDiffCostFunction<HomographyTransferFunctor, ceres::DYNAMIC, 9>(
+          new HomographyTransferFunctor(&correspondences, &indices),
+          2 * static_cast<int>(indices.size())),
+      nullptr, entries.data());
+  problem.SetManifold(entries.data(), new ceres::SphereManifold<9>());
+  ceres::Solver::Summary summary;
+  ceres::Solve(SmallFitOptions(), &problem, &summary);
+  Eigen::Matrix3d homography;
+  homography << entries(0), entries(1), entries(2), entries(3), entries(4), entries(5),
+      entries(6), entries(7), entries(8);
+  return std::min(chi2_start, TransferChi2(homography, correspondences, indices));
+}
+
+// RMS distance of the inlier points to their epipolar lines, in pixels: in image 2 the distance is
+// |F| / |dF/dp2| with dF/dp2 = J2^T g2_xy (J2 = d normalized / d pixel), likewise in image 1.
+double EpipolarRmsPx(const std::vector<TrivediCorrespondence>& correspondences,
+                     const std::vector<PointData>& point_data,
+                     const std::vector<int>& indices,
+                     const Rigid3d& pose) {
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(pose);
+  double sum = 0;
+  for (const int i : indices) {
+    const TrivediTerms terms = ComputeTrivediTerms(essential, correspondences[i]);
+    const double grad1 = (point_data[i].cam_from_img1.transpose() * terms.g1.head<2>()).norm();
+    const double grad2 = (point_data[i].cam_from_img2.transpose() * terms.g2.head<2>()).norm();
+    sum += terms.f * terms.f / (grad1 * grad1) + terms.f * terms.f / (grad2 * grad2);
+  }
+  return indices.empty() ? 0 : std::sqrt(sum / (2.0 * indices.size()));
+}
+
+std::string FormatMessage(const std::ostringstream& stream) { return stream.str(); }
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------------
+// String conversions and options.
+// ------------------------------------------------------------------------------------------------
+
+std::string TrivediMinimizerToString(TrivediMinimizer minimizer) {
+  switch (minimizer) {
+    case TrivediMinimizer::kLevenbergMarquardt:
+      return "levenberg_marquardt";
+    case TrivediMinimizer::kNelderMead:
+      return "nelder_mead";
+  }
+  return "unknown";
+}
+
+bool TrivediMinimizerFromString(const std::string& name, TrivediMinimizer* minimizer) {
+  THROW_CHECK(minimizer != nullptr);
+  for (const TrivediMinimizer value :
+       {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead}) {
+    if (name == TrivediMinimizerToString(value)) {
+      *minimizer = value;
+      return true;
+    }
+  }
+  return false;
+}
+
+std::string CovarianceScalingToString(CovarianceScaling scaling) {
+  switch (scaling) {
+    case CovarianceScaling::kAPosteriori:
+      return "a_posteriori";
+    case CovarianceScaling::kAPriori:
+      return "a_priori";
+  }
+  return "unknown";
+}
+
+bool CovarianceScalingFromString(const std::string& name, CovarianceScaling* scaling) {
+  THROW_CHECK(scaling != nullptr);
+  for (const CovarianceScaling value : {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori}) {
+    if (name == CovarianceScalingToString(value)) {
+      *scaling = value;
+      return true;
+    }
+  }
+  return false;
+}
+
+std::string RelativePoseStatusToString(RelativePoseStatus status) {
+  switch (status) {
+    case RelativePoseStatus::kSuccess:
+      return "ok";
+    case RelativePoseStatus::kTooFewMatches:
+      return "too_few_matches";
+    case RelativePoseStatus::kTooFewInliers:
+      return "too_few_inliers";
+    case RelativePoseStatus::kDegeneratePureRotation:
+      return "degenerate_pure_rotation";
+    case RelativePoseStatus::kDegeneratePlanar:
+      return "degenerate_planar";
+    case RelativePoseStatus::kNoConvergence:
+      return "no_convergence";
+  }
+  return "unknown";
+}
+
+bool TrivediOptions::Check() const {
+  CHECK_OPTION_GT(sigma_px, 0.0);
+  CHECK_OPTION_GT(aspect_ratio, 0.0);
+  CHECK_OPTION_GT(max_iterations, 0);
+  CHECK_OPTION_GT(rogue_probability, 0.0);
+  CHECK_OPTION_LT(rogue_probability, 1.0);
+  CHECK_OPTION_GE(max_rogue_rounds, 1);
+  return true;
+}
+
+bool RelativePoseOptions::Check() const {
+  if (!ransac.Check()) return false;
+  if (!trivedi.Check()) return false;
+  // 5 parameters: at least 6 points for a chi-square with a positive number of degrees of freedom.
+  CHECK_OPTION_GE(min_num_matches, 6);
+  CHECK_OPTION_GE(min_num_inliers, 6);
+  if (prior_cam2_from_cam1) {
+    CHECK_OPTION_GT(prior_cam2_from_cam1->translation.norm(), 0.0);
+  }
+  return true;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Derived angles.
+//
+// Rotation vector phi = Log(R). The covariance perturbs R on the left, R' = Exp(dtheta) R
+// = R Exp(R^T dtheta), so with the right Jacobian of Log,
+//   phi' = Log(R Exp(R^T dtheta)) = phi + Jr^-1(phi) R^T dtheta + O(dtheta^2).
+// Angle |phi|: d|phi| = phi^T dphi / |phi|.
+// Translation: t' = (t + dt) / |t + dt| = t + dt to first order (dt orthogonal to t), and
+//   azimuth = atan2(t_z, t_x):  d az = (t_x dt_z - t_z dt_x) / (t_x^2 + t_z^2),
+//   elevation = asin(t_y):      d el = dt_y / sqrt(1 - t_y^2).
+// ------------------------------------------------------------------------------------------------
+namespace internal {
+
+Eigen::Matrix<double, 6, 6> PoseAnglesJacobian(const Rigid3d& cam2_from_cam1) {
+  Eigen::Matrix<double, 6, 6> jacobian = Eigen::Matrix<double, 6, 6>::Zero();
+  const Eigen::Vector3d phi = RotationLog(cam2_from_cam1.rotation);
+  const Eigen::Matrix3d dphi = RotationRightJacobianInverse(phi) *
+                               cam2_from_cam1.rotation.toRotationMatrix().transpose();
+  jacobian.topLeftCorner<3, 3>() = dphi;
+  const double angle = phi.norm();
+  if (angle > 0) jacobian.block<1, 3>(3, 0) = phi.transpose() / angle * dphi;
+  const Eigen::Vector3d t = cam2_from_cam1.translation.normalized();
+  const double xz2 = t.x() * t.x() + t.z() * t.z();
+  if (xz2 > 0) {
+    jacobian(4, 3) = -t.z() / xz2;
+    jacobian(4, 5) = t.x() / xz2;
+    jacobian(5, 4) = 1 / std::sqrt(xz2);  // sqrt(1 - t_y^2) = sqrt(t_x^2 + t_z^2)
+  }
+  return jacobian;
+}
+
+}  // namespace internal
+
+PoseAngles ComputePoseAngles(const Rigid3d& cam2_from_cam1, const Matrix6d& covariance) {
+  constexpr double kDeg = 180.0 / M_PI;
+  PoseAngles angles;
+  const Eigen::Vector3d phi = RotationLog(cam2_from_cam1.rotation);
+  const Eigen::Vector3d t = cam2_from_cam1.translation.normalized();
+  const Eigen::Matrix<double, 6, 6> jacobian = internal::PoseAnglesJacobian(cam2_from_cam1);
+  const Eigen::Matrix<double, 6, 6> angle_covariance =
+      jacobian * covariance * jacobian.transpose();
+  const auto stddev = [&](int k) { return std::sqrt(std::max(angle_covariance(k, k), 0.0)); };
+  angles.rotation_deg = kDeg * phi;
+  angles.rotation_std_deg = kDeg * Eigen::Vector3d(stddev(0), stddev(1), stddev(2));
+  angles.rotation_angle_deg = kDeg * phi.norm();
+  // At the identity the angle is not differentiable; report the RMS of |phi|, sqrt(tr Cov(phi)).
+  angles.rotation_angle_std_deg =
+      kDeg * (phi.norm() > 0 ? stddev(3)
+                             : std::sqrt(std::max(angle_covariance.topLeftCorner<3, 3>().trace(), 0.0)));
+  angles.azimuth_deg = kDeg * std::atan2(t.z(), t.x());
+  angles.azimuth_std_deg = kDeg * stddev(4);
+  angles.elevation_deg = kDeg * std::asin(std::clamp(t.y(), -1.0, 1.0));
+  angles.elevation_std_deg = kDeg * stddev(5);
+  return angles;
+}
+
+// ------------------------------------------------------------------------------------------------
+// The estimator.
+// ------------------------------------------------------------------------------------------------
+
+RelativePoseResult EstimateRelativePose(const Camera& camera1,
+                                        const Camera& camera2,
+                                        const std::vector<Eigen::Vector2d>& points1_px,
+                                        const std::vector<Eigen::Vector2d>& points2_px,
+                                        const RelativePoseOptions& options) {
+  THROW_CHECK(options.Check());
+  THROW_CHECK_EQ(points1_px.size(), points2_px.size());
+  camera1.CheckSupported();
+  camera2.CheckSupported();
+  const TrivediOptions& trivedi = options.trivedi;
+  const int num_points = static_cast<int>(points1_px.size());
+
+  RelativePoseResult result;
+  result.inlier_mask.assign(num_points, 0);
+  const auto fail = [&](RelativePoseStatus status, const std::ostringstream& message) {
+    result.status = status;
+    result.message = FormatMessage(message);
+    VLOG(2) << RelativePoseStatusToString(status) << ": " << result.message;
+    return result;
+  };
+  if (num_points < options.min_num_matches) {
+    std::ostringstream message;
+    message << num_points << " matches, fewer than min_num_matches = " << options.min_num_matches;
+    return fail(RelativePoseStatus::kTooFewMatches, message);
+  }
+
+  // 1. Normalized coordinates and their covariances: S = J S_px J^T, S_px = diag(sx^2, sy^2),
+  //    sy = sigma_px, sx = aspect_ratio * sy, J = d CamFromImg / d pixel.
+  const double sy = trivedi.sigma_px;
+  const double sx = trivedi.aspect_ratio * sy;
+  const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
+  std::vector<TrivediCorrespondence> correspondences(num_points);
+  std::vector<PointData> point_data(num_points);
+  std::vector<int> valid_indices;
+  for (int i = 0; i < num_points; ++i) {
+    TrivediCorrespondence& c = correspondences[i];
+    PointData& data = point_data[i];
+    c.x1 = camera1.CamFromImg(points1_px[i]).homogeneous();
+    c.x2 = camera2.CamFromImg(points2_px[i]).homogeneous();
+    data.cam_from_img1 = camera1.CamFromImgJacobian(points1_px[i]);
+    data.cam_from_img2 = camera2.CamFromImgJacobian(points2_px[i]);
+    c.cov1 = data.cam_from_img1 * cov_px * data.cam_from_img1.transpose();
+    c.cov2 = data.cam_from_img2 * cov_px * data.cam_from_img2.transpose();
+    data.valid = c.x1.allFinite() && c.x2.allFinite() && c.cov1.allFinite() &&
+                 c.cov2.allFinite() && c.cov1.determinant() > 0 && c.cov2.determinant() > 0;
+    if (data.valid) valid_indices.push_back(i);
+  }
+  if (static_cast<int>(valid_indices.size()) < options.min_num_matches) {
+    std::ostringstream message;
+    message << valid_indices.size() << " of " << num_points
+            << " matches map through the camera models, fewer than min_num_matches = "
+            << options.min_num_matches;
+    return fail(RelativePoseStatus::kTooFewMatches, message);
+  }
+
+  // 2. Start: the prior, or 5-point LO-RANSAC on the valid points. The per-point pixel scale turns
+  //    a normalized Sampson distance into pixels: the mean of the local focal lengths
+  //    1 / sqrt(det J) of the two points.
+  Rigid3d pose;
+  std::vector<char> inlier_mask(num_points, 0);
+  TrivediRefinementOptions refinement;
+  refinement.minimizer = trivedi.minimizer;
+  refinement.max_iterations = trivedi.max_iterations;
+  const double rogue_threshold = ChiSquareQuantile(trivedi.rogue_probability, 1);
+  if (options.prior_cam2_from_cam1) {
+    pose = Rigid3d(options.prior_cam2_from_cam1->rotation,
+                   options.prior_cam2_from_cam1->translation.normalized());
+    // A prior may be far off and outliers present: a first fit on all points with a Cauchy loss of
+    // the rogue scale pulls the pose in before the hard inlier test.
+    for (const int i : valid_indices) inlier_mask[i] = 1;
+    TrivediRefinementOptions robust = refinement;
+    robust.minimizer = TrivediMinimizer::kLevenbergMarquardt;
+    robust.cauchy_scale = std::sqrt(rogue_threshold);
+    RefineRelativePoseTrivedi(correspondences, valid_indices, robust, &pose);
+  } else {
+    std::vector<Eigen::Vector3d> x1(valid_indices.size());
+    std::vector<Eigen::Vector3d> x2(valid_indices.size());
+    std::vector<double> pixel_scales(valid_indices.size());
+    for (size_t k = 0; k < valid_indices.size(); ++k) {
+      const int i = valid_indices[k];
+      x1[k] = correspondences[i].x1;
+      x2[k] = correspondences[i].x2;
+      pixel_scales[k] = 0.5 * (1 / std::sqrt(std::abs(point_data[i].cam_from_img1.determinant())) +
+                               1 / std::sqrt(std::abs(point_data[i].cam_from_img2.determinant())));
+    }
+    const RansacReport report = EstimateRelativePoseRansac(x1, x2, pixel_scales, options.ransac);
+    if (!report.success || report.num_inliers < options.min_num_inliers) {
+      std::ostringstream message;
+      message << "RANSAC found " << (report.success ? report.num_inliers : 0)
+              << " inliers of " << valid_indices.size() << ", fewer than min_num_inliers = "
+              << options.min_num_inliers;
+      return fail(RelativePoseStatus::kTooFewInliers, message);
+    }
+    pose = Rigid3d(report.cam2_from_cam1.rotation, report.cam2_from_cam1.translation.normalized());
+    for (size_t k = 0; k < valid_indices.size(); ++k) {
+      if (report.inlier_mask[k]) inlier_mask[valid_indices[k]] = 1;
+    }
+  }
+
+  // 3-4. Trivedi refinement with iterative rogue-point removal. Each round fits the current inlier
+  //    set, evaluates e_i for ALL correspondences at the new pose and takes as inliers those with
+  //      q_i < chi2_1(rogue_probability) * scale   and both depths positive.
+  //    q_i is e_i studentized by the leverage h_i = (dF_i/de) H^-1 (dF_i/de)^T / s_i^2 of the point
+  //    in the current fit (H the information of the current inliers, sum_i h_i = 5):
+  //      q_i = e_i / (1 - h_i) for a point of the fit (its residual shrinks by 1 - h_i because it
+  //            pulled the fit towards itself),  q_i = e_i / (1 + h_i) for a point outside it
+  //            (its prediction carries the pose uncertainty too),
+  //    both chi-square(1) at the true pose to first order (the deleted-residual statistics of linear
+  //    least squares). Points whose leverage in the fit exceeds 0.5 are unverifiable and left out
+  //    (kMaxLeverage). Without it, a single rogue point with a high leverage (it alone fixes a
+  //    weakly determined direction of the pose, e.g. near the epipole in forward motion) drags the
+  //    fit onto itself and passes the test with a small e_i.
+  //    scale = max(1, median_{inliers} q_i / median(chi2_1)): the median is insensitive to the rogue
+  //    points still present, and when sigma_px understates the noise by a factor k the q_i grow by
+  //    k^2, so the cut follows the real noise instead of cutting good points. It is never below 1:
+  //    a sigma_px that overstates the noise only widens the cut, which costs little here, whereas a
+  //    scale below 1 from an unlucky median would cut good points. Points removed in one round may
+  //    come back in a later one. Rounds end when the set repeats.
+  std::vector<int> indices = MaskToIndices(inlier_mask);
+  TrivediRefinementSummary summary;
+  bool stable = false;
+  for (int round = 0; round < trivedi.max_rogue_rounds; ++round) {
+    result.num_rogue_rounds = round + 1;
+    summary = RefineRelativePoseTrivedi(correspondences, indices, refinement, &pose);
+    if (!summary.success) {
+      std::ostringstream message;
+      message << TrivediMinimizerToString(trivedi.minimizer) << " failed in rogue round "
+              << round + 1 << " on " << indices.size() << " points";
+      return fail(RelativePoseStatus::kNoConvergence, message);
+    }
+    const std::vector<double> errors = ComputeTrivediErrors(correspondences, pose);
+    const std::vector<double> statistics =
+        StudentizedErrors(correspondences, indices, inlier_mask, errors, pose);
+    std::vector<double> inlier_statistics;
+    inlier_statistics.reserve(indices.size());
+    for (const int i : indices) inlier_statistics.push_back(statistics[i]);
+    result.noise_scale = std::max(1.0, Median(inlier_statistics) / kChiSquare1Median);
+    const double threshold = rogue_threshold * result.noise_scale;
+    const Eigen::Matrix3d essential = EssentialMatrixFromPose(pose);
+    std::vector<char> new_mask(num_points, 0);
+    for (const int i : valid_indices) {
+      new_mask[i] = statistics[i] < threshold &&
+                    IsInFrontOfBothCameras(pose, essential, correspondences[i]);
+    }
+    if (new_mask == inlier_mask) {
+      stable = true;
+      break;
+    }
+    inlier_mask = new_mask;
+    indices = MaskToIndices(inlier_mask);
+    if (static_cast<int>(indices.size()) < std::max(options.min_num_inliers, 6)) break;
+  }
+  if (static_cast<int>(indices.size()) < options.min_num_inliers) {
+    std::ostringstream message;
+    message << indices.size() << " inliers after rogue-point removal, fewer than min_num_inliers = "
+            << options.min_num_inliers;
+    return fail(RelativePoseStatus::kTooFewInliers, message);
+  }
+  if (!stable) {
+    // max_rogue_rounds reached while the set still changed: fit the final set once more, so that
+    // the reported pose, chi-square and covariance all belong to the reported inliers.
+    summary = RefineRelativePoseTrivedi(correspondences, indices, refinement, &pose);
+    if (!summary.success) {
+      std::ostringstream message;
+      message << TrivediMinimizerToString(trivedi.minimizer) << " failed on the final "
+              << indices.size() << " inliers";
+      return fail(RelativePoseStatus::kNoConvergence, message);
+    }
+  }
+
+  result.cam2_from_cam1 = pose;
+  result.inlier_mask = inlier_mask;
+  result.num_inliers = static_cast<int>(indices.size());
+  result.num_iterations = summary.num_iterations;
+  result.chi2 = summary.final_chi2;
+  const int dof = result.num_inliers - 5;
+  result.variance_factor = result.chi2 / dof;
+  result.epipolar_rms_px = EpipolarRmsPx(correspondences, point_data, indices, pose);
+  // Consistency of the total chi-square with n - 5 degrees of freedom. Every inlier has passed the
+  // per-point test, so an excess here is spread over many points: sigma_px understates the noise
+  // (or the camera model is imperfect). The pose is kept and reported; the a-posteriori covariance
+  // absorbs the excess through variance_factor, and the a-priori one should then not be trusted.
+  const double chi2_limit = ChiSquareQuantile(kSetTestProbability, dof);
+  if (result.chi2 > chi2_limit) {
+    VLOG(2) << "chi2 = " << result.chi2 << " exceeds chi2_" << dof << "(" << kSetTestProbability
+            << ") = " << chi2_limit << ": variance factor " << result.variance_factor;
+  }
+
+  // 5. Information and covariance: H = sum_i (dF_i/de)^T (dF_i/de) / s_i^2 with S from sigma_px
+  //    (a priori), C5 = H^-1 in the tangent coordinates of pose_manifold.h, which are those of the
+  //    storage convention: C6 = Bb C5 Bb^T.
+  const Matrix5d information = ComputeTrivediInformation(correspondences, indices, pose);
+  const Eigen::SelfAdjointEigenSolver<Matrix5d> eigen(information);
+  const bool information_ok = information.allFinite() && eigen.eigenvalues()(0) > 0 &&
+                              eigen.eigenvalues()(0) > 1e-14 * eigen.eigenvalues()(4);
+  Matrix5d covariance5 = Matrix5d::Constant(std::numeric_limits<double>::quiet_NaN());
+  if (information_ok) {
+    covariance5 = eigen.eigenvectors() * eigen.eigenvalues().cwiseInverse().asDiagonal() *
+                  eigen.eigenvectors().transpose();
+  }
+
+  // 7. Degeneracies, tested on the inliers against the same robust noise scale as the rogue test.
+  //    Pure rotation: x2 ~ R x1 explains the points within noise (chi-square of the rotation-only
+  //    fit with 2 dof per point, 2n - 3 in all), or the covariance says the translation direction
+  //    is not observable.
+  const double scale = result.noise_scale;
+  const double rotation_limit = scale * ChiSquareQuantile(kSetTestProbability, 2.0 * result.num_inliers - 3);
+  const double rotation_chi2 =
+      FitPureRotationChi2(correspondences, indices, pose.rotation.toRotationMatrix(),
+                          rotation_limit, kSkipRefinementFactor * rotation_limit);
+  double translation_std = 0;
+  if (information_ok) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> translation_eigen(
+        covariance5.bottomRightCorner<2, 2>());
+    translation_std = std::sqrt(std::max(translation_eigen.eigenvalues()(1), 0.0));
+  }
+  if (rotation_chi2 < rotation_limit || translation_std > kMaxTranslationStdRad) {
+    result.status = RelativePoseStatus::kDegeneratePureRotation;
+    std::ostringstream message;
+    message << "translation not observable: rotation-only chi2 " << rotation_chi2 << " < "
+            << rotation_limit << " (2n - 3 = " << 2 * result.num_inliers - 3
+            << " dof), translation std " << translation_std << " rad";
+    return fail(RelativePoseStatus::kDegeneratePureRotation, message);
+  }
+  //    Planar: a homography explains the inliers within noise (2 dof per point, 2n - 8 in all): the
+  //    relative pose of a calibrated pair is then two-fold ambiguous.
+  const double planar_limit = scale * ChiSquareQuantile(kSetTestProbability, 2.0 * result.num_inliers - 8);
+  const double homography_chi2 =
+      FitHomographyChi2(correspondences, indices, planar_limit, kSkipRefinementFactor * planar_limit);
+  if (homography_chi2 < planar_limit) {
+    std::ostringstream message;
+    message << "inliers explained by a homography: chi2 " << homography_chi2 << " < "
+            << planar_limit << " (2n - 8 = " << 2 * result.num_inliers - 8
+            << " dof); relative pose ambiguous";
+    return fail(RelativePoseStatus::kDegeneratePlanar, message);
+  }
+
+  if (!information_ok) {
+    std::ostringstream message;
+    message << "information matrix not positive definite (eigenvalues " << eigen.eigenvalues()(0)
+            << " .. " << eigen.eigenvalues()(4) << ")";
+    return fail(RelativePoseStatus::kNoConvergence, message);
+  }
+  result.covariance_a_priori = EmbedTangentCovariance(covariance5, pose.translation);
+  result.covariance = trivedi.covariance_scaling == CovarianceScaling::kAPosteriori
+                          ? Matrix6d(result.covariance_a_priori * result.variance_factor)
+                          : result.covariance_a_priori;
+  if (!result.covariance.allFinite()) {
+    std::ostringstream message;
+    message << "non-finite covariance";
+    return fail(RelativePoseStatus::kNoConvergence, message);
+  }
+  result.status = RelativePoseStatus::kSuccess;
+  result.message.clear();
+  return result;
+}
+
+}  // namespace varcal

@@ -46,6 +46,9 @@ struct TrivediOptions {
 };
 
 struct RelativePoseOptions {
+  // The robust start. Its local optimisation is off by default here: the Trivedi refinement with
+  // rogue-point removal that follows does the same job, better, and LO-RANSAC would double the
+  // time of a pair (relative_pose_bench); set ransac.local_optimization to re-enable it.
   RansacOptions ransac;
   TrivediOptions trivedi;
   // Fewer matches than this: kTooFewMatches (8 is the least for a unique, checkable solution).
@@ -55,6 +58,7 @@ struct RelativePoseOptions {
   // Start from this pose instead of RANSAC (e.g. R = I, t along x for side-by-side stereo).
   std::optional<Rigid3d> prior_cam2_from_cam1;
 
+  RelativePoseOptions() { ransac.local_optimization = false; }
   bool Check() const;
 };
 
@@ -107,6 +111,9 @@ struct RelativePoseResult {
   Matrix6d covariance = Matrix6d::Zero();
   int num_iterations = 0;  // of the final minimisation
   int num_rogue_rounds = 0;
+  // The robust noise scale of the rogue-point test (>= 1): median of e_i over the inliers against
+  // the chi-square(1) median; the rogue threshold is chi2_1(rogue_probability) times this.
+  double noise_scale = 1;
 };
 
 // Estimates cam2_from_cam1 from matched pixel points (COLMAP's pixel convention) of two cameras.
@@ -119,4 +126,12 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
                                         const std::vector<Eigen::Vector2d>& points2_px,
                                         const RelativePoseOptions& options);
 
+namespace internal {
+
+// Jacobian of [rotation vector (3); rotation angle; azimuth; elevation] (radians) with respect to the
+// [dtheta; dt] perturbation of the covariance convention, at the pose (used by ComputePoseAngles;
+// exposed for its finite-difference test). Row 3 (angle) is zero for the identity rotation.
+Eigen::Matrix<double, 6, 6> PoseAnglesJacobian(const Rigid3d& cam2_from_cam1);
+
+}  // namespace internal
 }  // namespace varcal

@@ -1,1 +1,421 @@
-// placeholder: to be written
+#include "varcal/estimation/relative_pose.h"
+
+#include "varcal/estimation/pose_manifold.h"
+#include "varcal/testing/synthetic_two_view.h"
+
+#include <cmath>
+#include <random>
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+namespace varcal {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+SyntheticTwoViewOptions SceneOptions(int num_points, double noise_px) {
+  SyntheticTwoViewOptions options;
+  options.num_points = num_points;
+  options.noise_px = noise_px;
+  return options;
+}
+
+RelativePoseOptions EstimatorOptions(double sigma_px, double aspect_ratio = 1.0) {
+  RelativePoseOptions options;
+  options.trivedi.sigma_px = sigma_px;
+  options.trivedi.aspect_ratio = aspect_ratio;
+  options.ransac.random_seed = 42;
+  return options;
+}
+
+// Pixel noise N(0, (aspect_ratio sigma)^2) in x and N(0, sigma^2) in y.
+std::vector<Eigen::Vector2d> AddNoise(const std::vector<Eigen::Vector2d>& points,
+                                      double sigma,
+                                      double aspect_ratio,
+                                      std::mt19937_64* rng) {
+  std::normal_distribution<double> normal;
+  std::vector<Eigen::Vector2d> noisy = points;
+  for (Eigen::Vector2d& p : noisy) {
+    p.x() += aspect_ratio * sigma * normal(*rng);
+    p.y() += sigma * normal(*rng);
+  }
+  return noisy;
+}
+
+double RotationError(const Rigid3d& a, const Rigid3d& b) {
+  return RotationAngleBetween(a.rotation, b.rotation);
+}
+double TranslationError(const Rigid3d& a, const Rigid3d& b) {
+  return AngleBetween(a.translation, b.translation);
+}
+
+// The symmetric Sampson error at the true pose in units of the noise, e = F^2 / (sigma^2 (|g1|^2 +
+// |g2|^2)) with the gradients in pixels (pinhole cameras): chi-square(1) for an inlier.
+double TrueSampsonError(const SyntheticTwoView& view, int i, double sigma_px) {
+  const Eigen::Vector3d x1 = view.camera1.CamFromImg(view.points1_px[i]).homogeneous();
+  const Eigen::Vector3d x2 = view.camera2.CamFromImg(view.points2_px[i]).homogeneous();
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(view.cam2_from_cam1);
+  const double f = x2.dot(essential * x1);
+  const double g2 = (essential * x1).head<2>().norm() / view.camera2.MeanFocalLength();
+  const double g1 = (essential.transpose() * x2).head<2>().norm() / view.camera1.MeanFocalLength();
+  return f * f / (sigma_px * sigma_px * (g1 * g1 + g2 * g2));
+}
+
+// The 5-DoF error of an estimate in the chart of the true pose, and its reported covariance in
+// the same chart.
+struct Error5 {
+  Vector5d error;
+  Matrix5d covariance;
+};
+Error5 ErrorInTrueChart(const Rigid3d& truth, const RelativePoseResult& result) {
+  Error5 out;
+  out.error = RelativePoseMinus(result.cam2_from_cam1, truth);
+  out.covariance = ProjectTangentCovariance(result.covariance_a_priori, truth.translation);
+  return out;
+}
+
+TEST(RelativePoseOptions, CheckAndStrings) {
+  RelativePoseOptions options;
+  EXPECT_TRUE(options.Check());
+  options.trivedi.sigma_px = 0;
+  EXPECT_FALSE(options.Check());
+  options = RelativePoseOptions();
+  options.trivedi.rogue_probability = 1.0;
+  EXPECT_FALSE(options.Check());
+  options = RelativePoseOptions();
+  options.min_num_inliers = 5;
+  EXPECT_FALSE(options.Check());
+
+  for (const TrivediMinimizer m : {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead}) {
+    TrivediMinimizer parsed;
+    ASSERT_TRUE(TrivediMinimizerFromString(TrivediMinimizerToString(m), &parsed));
+    EXPECT_EQ(parsed, m);
+  }
+  for (const CovarianceScaling s : {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori}) {
+    CovarianceScaling parsed;
+    ASSERT_TRUE(CovarianceScalingFromString(CovarianceScalingToString(s), &parsed));
+    EXPECT_EQ(parsed, s);
+  }
+  TrivediMinimizer minimizer;
+  EXPECT_FALSE(TrivediMinimizerFromString("simplex", &minimizer));
+  EXPECT_EQ(RelativePoseStatusToString(RelativePoseStatus::kSuccess), "ok");
+  EXPECT_EQ(RelativePoseStatusToString(RelativePoseStatus::kDegeneratePlanar), "degenerate_planar");
+}
+
+TEST(EstimateRelativePose, TooFewMatchesAndMismatchedSizes) {
+  std::mt19937_64 rng(1);
+  const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(7, 0.5), &rng);
+  const RelativePoseResult result = EstimateRelativePose(
+      view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.5));
+  EXPECT_EQ(result.status, RelativePoseStatus::kTooFewMatches);
+  EXPECT_FALSE(result.message.empty());
+  std::vector<Eigen::Vector2d> shorter = view.points2_px;
+  shorter.pop_back();
+  EXPECT_THROW(EstimateRelativePose(view.camera1, view.camera2, view.points1_px, shorter,
+                                    EstimatorOptions(0.5)),
+               std::invalid_argument);
+}
+
+TEST(EstimateRelativePose, ExactRecoveryWithoutNoiseFromPerturbedStart) {
+  for (int seed = 0; seed < 10; ++seed) {
+    std::mt19937_64 rng(100 + seed);
+    const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(60, 0.0), &rng);
+    Vector5d perturbation;
+    perturbation << 0.03, -0.02, 0.01, 0.05, -0.04;
+    for (const TrivediMinimizer minimizer :
+         {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead}) {
+      RelativePoseOptions options = EstimatorOptions(0.5);
+      options.trivedi.minimizer = minimizer;
+      options.prior_cam2_from_cam1 = RelativePosePlus(view.cam2_from_cam1, perturbation);
+      const RelativePoseResult result = EstimateRelativePose(
+          view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+      ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+      EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/1e-9);
+      EXPECT_LT(TranslationError(result.cam2_from_cam1, view.cam2_from_cam1),
+                /*max_error_rad=*/1e-9);
+      EXPECT_EQ(result.num_inliers, 60);
+      EXPECT_LT(result.epipolar_rms_px, 1e-6);
+    }
+  }
+}
+
+TEST(EstimateRelativePose, LevenbergMarquardtAndNelderMeadReachSameMinimum) {
+  for (int seed = 0; seed < 5; ++seed) {
+    std::mt19937_64 rng(200 + seed);
+    const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.5), &rng);
+    RelativePoseOptions options = EstimatorOptions(0.5);
+    const RelativePoseResult lm = EstimateRelativePose(view.camera1, view.camera2, view.points1_px,
+                                                       view.points2_px, options);
+    options.trivedi.minimizer = TrivediMinimizer::kNelderMead;
+    const RelativePoseResult nm = EstimateRelativePose(view.camera1, view.camera2, view.points1_px,
+                                                       view.points2_px, options);
+    ASSERT_EQ(lm.status, RelativePoseStatus::kSuccess) << lm.message;
+    ASSERT_EQ(nm.status, RelativePoseStatus::kSuccess) << nm.message;
+    EXPECT_EQ(lm.inlier_mask, nm.inlier_mask);
+    EXPECT_LT(RotationError(lm.cam2_from_cam1, nm.cam2_from_cam1), /*max_error_rad=*/1e-7);
+    EXPECT_LT(TranslationError(lm.cam2_from_cam1, nm.cam2_from_cam1), /*max_error_rad=*/1e-7);
+    EXPECT_NEAR(lm.chi2, nm.chi2, /*abs_error=*/1e-8 * lm.chi2);
+  }
+}
+
+// Monte Carlo: noise realisations of one scene; the spread of the 5-DoF error against the reported
+// a-priori covariance.
+void CheckMonteCarloConsistency(double aspect_ratio, const std::vector<double>& distortion,
+                                uint64_t seed) {
+  constexpr int kNumRealisations = 500;
+  constexpr double kNoisePx = 0.5;
+  std::mt19937_64 rng(seed);
+  SyntheticTwoViewOptions scene_options = SceneOptions(100, 0.0);
+  scene_options.distortion_params = distortion;
+  const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+  const RelativePoseOptions options = EstimatorOptions(kNoisePx, aspect_ratio);
+  Matrix5d sample_covariance = Matrix5d::Zero();
+  Matrix5d mean_reported = Matrix5d::Zero();
+  double nees_sum = 0;
+  int num_ok = 0;
+  for (int k = 0; k < kNumRealisations; ++k) {
+    const std::vector<Eigen::Vector2d> p1 = AddNoise(view.points1_px, kNoisePx, aspect_ratio, &rng);
+    const std::vector<Eigen::Vector2d> p2 = AddNoise(view.points2_px, kNoisePx, aspect_ratio, &rng);
+    const RelativePoseResult result = EstimateRelativePose(view.camera1, view.camera2, p1, p2, options);
+    if (result.status != RelativePoseStatus::kSuccess) continue;
+    ++num_ok;
+    const Error5 e = ErrorInTrueChart(view.cam2_from_cam1, result);
+    sample_covariance += e.error * e.error.transpose();
+    mean_reported += e.covariance;
+    nees_sum += e.error.dot(e.covariance.ldlt().solve(e.error));
+  }
+  ASSERT_GE(num_ok, kNumRealisations - 5);
+  sample_covariance /= num_ok;
+  mean_reported /= num_ok;
+  const double mean_nees = nees_sum / num_ok;
+  EXPECT_GE(mean_nees, /*min_nees=*/4.6);
+  EXPECT_LE(mean_nees, /*max_nees=*/5.5);
+  for (int i = 0; i < 5; ++i) {
+    const double ratio = sample_covariance(i, i) / mean_reported(i, i);
+    EXPECT_NEAR(ratio, 1.0, /*max_relative_error=*/0.2) << "parameter " << i;
+  }
+}
+
+TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistent) {
+  CheckMonteCarloConsistency(/*aspect_ratio=*/1.0, {}, 300);
+}
+
+TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithAnisotropicNoise) {
+  CheckMonteCarloConsistency(/*aspect_ratio=*/2.0, {}, 301);
+}
+
+TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithDistortedCameras) {
+  // An OPENCV pair with strong barrel distortion is estimated as well as a pinhole pair: the
+  // camera model and its Jacobian carry both the points and their noise.
+  CheckMonteCarloConsistency(/*aspect_ratio=*/1.0, {-0.25, 0.05, 0.001, -0.0005}, 302);
+}
+
+TEST(EstimateRelativePose, DistortedPairAsAccurateAsPinholePair) {
+  constexpr int kNumScenes = 30;
+  double sum_sq_pinhole = 0;
+  double sum_sq_distorted = 0;
+  for (int seed = 0; seed < kNumScenes; ++seed) {
+    for (const bool distorted : {false, true}) {
+      std::mt19937_64 rng(400 + seed);
+      SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
+      if (distorted) scene_options.distortion_params = {-0.25, 0.05, 0.001, -0.0005};
+      const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+      const RelativePoseResult result = EstimateRelativePose(
+          view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.5));
+      ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+      const double error = RotationError(result.cam2_from_cam1, view.cam2_from_cam1);
+      (distorted ? sum_sq_distorted : sum_sq_pinhole) += error * error;
+      EXPECT_LT(result.epipolar_rms_px, /*max_rms_px=*/1.0);
+      EXPECT_GT(result.variance_factor, 0.5);
+      EXPECT_LT(result.variance_factor, 1.6);
+    }
+  }
+  // Same scenes up to the lens: the RMS errors agree within a factor of 1.5.
+  EXPECT_LT(std::sqrt(sum_sq_distorted / sum_sq_pinhole), 1.5);
+  EXPECT_GT(std::sqrt(sum_sq_distorted / sum_sq_pinhole), 1 / 1.5);
+}
+
+void CheckOutlierRemoval(double outlier_ratio, uint64_t seed) {
+  for (int trial = 0; trial < 10; ++trial) {
+    std::mt19937_64 rng(seed + trial);
+    SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
+    scene_options.outlier_ratio = outlier_ratio;
+    const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+    const RelativePoseResult result = EstimateRelativePose(
+        view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.5));
+    ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+    int num_true_inliers = 0;
+    int num_kept_inliers = 0;
+    for (size_t i = 0; i < view.is_inlier.size(); ++i) {
+      if (view.is_inlier[i]) {
+        ++num_true_inliers;
+        num_kept_inliers += result.inlier_mask[i];
+      } else if (TrueSampsonError(view, static_cast<int>(i), 0.5) > /*gross_chi2=*/30.0) {
+        // Gross: more than 5.5 standard deviations off its epipolar line at the true pose. (An
+        // outlier closer than that may land within the noise of the estimated geometry.)
+        EXPECT_FALSE(result.inlier_mask[i])
+            << "gross outlier " << i << " kept, error " << TrueSampsonError(view, i, 0.5)
+            << ", trial " << trial << ", rotation error "
+            << RotationError(result.cam2_from_cam1, view.cam2_from_cam1);
+      }
+    }
+    EXPECT_GE(num_kept_inliers, 0.95 * num_true_inliers);
+    EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
+  }
+}
+
+TEST(EstimateRelativePose, RemovesTenPercentOutliers) { CheckOutlierRemoval(0.1, 500); }
+TEST(EstimateRelativePose, RemovesThirtyPercentOutliers) { CheckOutlierRemoval(0.3, 600); }
+
+TEST(EstimateRelativePose, TooSmallSigmaDoesNotCutGoodPoints) {
+  // sigma_px = 0.25 for 0.5 px noise: the robust scale (about 4) widens the cut.
+  std::mt19937_64 rng(700);
+  SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
+  scene_options.outlier_ratio = 0.1;
+  const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+  const RelativePoseResult result = EstimateRelativePose(
+      view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.25));
+  ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+  int num_true_inliers = 0;
+  int num_kept_inliers = 0;
+  for (size_t i = 0; i < view.is_inlier.size(); ++i) {
+    if (!view.is_inlier[i]) continue;
+    ++num_true_inliers;
+    num_kept_inliers += result.inlier_mask[i];
+  }
+  EXPECT_GE(num_kept_inliers, 0.95 * num_true_inliers);
+  EXPECT_GT(result.noise_scale, 2.5);
+  EXPECT_NEAR(result.variance_factor, 4.0, /*abs_error=*/1.0);
+  // A posteriori = a priori * variance factor.
+  EXPECT_LT((result.covariance - result.variance_factor * result.covariance_a_priori).norm(),
+            1e-12 * result.covariance.norm());
+}
+
+TEST(EstimateRelativePose, PriorStartWithOutliers) {
+  std::mt19937_64 rng(800);
+  SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
+  scene_options.outlier_ratio = 0.1;
+  const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+  RelativePoseOptions options = EstimatorOptions(0.5);
+  Vector5d perturbation;
+  perturbation << 0.02, 0.01, -0.02, 0.05, 0.03;
+  options.prior_cam2_from_cam1 = RelativePosePlus(view.cam2_from_cam1, perturbation);
+  const RelativePoseResult result = EstimateRelativePose(
+      view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+  ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+  EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
+}
+
+TEST(EstimateRelativePose, CovarianceHasStorageConvention) {
+  std::mt19937_64 rng(900);
+  const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.5), &rng);
+  RelativePoseOptions options = EstimatorOptions(0.5);
+  options.trivedi.covariance_scaling = CovarianceScaling::kAPriori;
+  const RelativePoseResult result = EstimateRelativePose(
+      view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+  ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+  EXPECT_EQ(result.covariance, result.covariance_a_priori);
+  const Eigen::Vector3d& t = result.cam2_from_cam1.translation;
+  EXPECT_NEAR(t.norm(), 1.0, 1e-12);
+  EXPECT_LT((result.covariance.bottomRightCorner<3, 3>() * t).norm(),
+            1e-12 * result.covariance.norm());
+  EXPECT_LT((result.covariance.bottomLeftCorner<3, 3>().transpose() * t).norm(),
+            1e-12 * result.covariance.norm());
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(result.covariance);
+  EXPECT_LT(std::abs(eigen.eigenvalues()(0)), 1e-12 * eigen.eigenvalues()(5));
+  EXPECT_GT(eigen.eigenvalues()(1), 0);
+  EXPECT_GT(result.num_rogue_rounds, 0);
+  EXPECT_GT(result.num_iterations, 0);
+}
+
+TEST(EstimateRelativePose, PureRotationIsDegenerate) {
+  for (int seed = 0; seed < 5; ++seed) {
+    std::mt19937_64 rng(1000 + seed);
+    const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.0), &rng);
+    // x2 = R x1: the same rays seen from the same centre.
+    std::vector<Eigen::Vector2d> points2(view.points1_px.size());
+    std::vector<Eigen::Vector2d> points1;
+    for (size_t i = 0; i < view.points1_px.size(); ++i) {
+      const Eigen::Vector3d ray = view.camera1.CamFromImg(view.points1_px[i]).homogeneous();
+      const Eigen::Vector3d rotated = view.cam2_from_cam1.rotation * ray;
+      if (rotated.z() <= 0.2) continue;
+      points1.push_back(view.points1_px[i]);
+      points2[points1.size() - 1] = view.camera2.ImgFromCam(rotated.hnormalized());
+    }
+    points2.resize(points1.size());
+    const std::vector<Eigen::Vector2d> noisy1 = AddNoise(points1, 0.5, 1.0, &rng);
+    const std::vector<Eigen::Vector2d> noisy2 = AddNoise(points2, 0.5, 1.0, &rng);
+    const RelativePoseResult result =
+        EstimateRelativePose(view.camera1, view.camera2, noisy1, noisy2, EstimatorOptions(0.5));
+    EXPECT_NE(result.status, RelativePoseStatus::kSuccess);
+    EXPECT_EQ(result.status, RelativePoseStatus::kDegeneratePureRotation) << result.message;
+  }
+}
+
+TEST(EstimateRelativePose, PlanarSceneIsDegenerate) {
+  for (int seed = 0; seed < 5; ++seed) {
+    std::mt19937_64 rng(1100 + seed);
+    SyntheticTwoViewOptions scene_options = SceneOptions(100, 0.5);
+    scene_options.planar = true;
+    const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+    const RelativePoseResult result = EstimateRelativePose(
+        view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.5));
+    EXPECT_NE(result.status, RelativePoseStatus::kSuccess);
+    EXPECT_EQ(result.status, RelativePoseStatus::kDegeneratePlanar) << result.message;
+  }
+}
+
+TEST(PoseAngles, JacobianMatchesCentralDifferences) {
+  std::mt19937_64 rng(1200);
+  std::normal_distribution<double> normal;
+  constexpr double kStep = 1e-6;
+  // [phi (3); angle; azimuth; elevation] of a pose.
+  const auto angles = [](const Rigid3d& pose) {
+    Vector6d v;
+    const Eigen::Vector3d phi = RotationLog(pose.rotation);
+    v.head<3>() = phi;
+    v(3) = phi.norm();
+    v(4) = std::atan2(pose.translation.z(), pose.translation.x());
+    v(5) = std::asin(pose.translation.y());
+    return v;
+  };
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::Vector3d w(normal(rng), normal(rng), normal(rng));
+    const Eigen::Vector3d t(normal(rng), normal(rng), normal(rng));
+    const Rigid3d pose(Eigen::Quaterniond(RotationExp(0.6 * w)), t.normalized());
+    const Eigen::Matrix<double, 6, 6> analytic = internal::PoseAnglesJacobian(pose);
+    const Matrix32d basis = SphereTangentBasis(pose.translation);
+    // Columns: the three rotation directions, and the two translation directions b1, b2 (the dt
+    // block acts on t-perp only).
+    for (int k = 0; k < 5; ++k) {
+      const Vector5d d = kStep * Vector5d::Unit(k);
+      const Vector6d numeric =
+          (angles(RelativePosePlus(pose, d)) - angles(RelativePosePlus(pose, -d))) / (2 * kStep);
+      const Vector6d predicted =
+          k < 3 ? Vector6d(analytic.col(k))
+                : Vector6d(analytic.rightCols<3>() * basis.col(k - 3));
+      EXPECT_LT((numeric - predicted).norm(), /*max_error=*/1e-7) << "trial " << trial << " k " << k;
+    }
+  }
+}
+
+TEST(PoseAngles, StandardDeviationsAtIdentity) {
+  // R = I, t = x: rotation std = sqrt of the dtheta variances; azimuth follows dt_z, elevation dt_y.
+  Rigid3d pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d::UnitX());
+  Matrix6d covariance = Matrix6d::Zero();
+  covariance.diagonal() << 1e-6, 4e-6, 9e-6, 0, 16e-6, 25e-6;
+  const PoseAngles angles = ComputePoseAngles(pose, covariance);
+  const double deg = 180 / kPi;
+  EXPECT_NEAR(angles.rotation_std_deg(0), 1e-3 * deg, 1e-12);
+  EXPECT_NEAR(angles.rotation_std_deg(1), 2e-3 * deg, 1e-12);
+  EXPECT_NEAR(angles.rotation_std_deg(2), 3e-3 * deg, 1e-12);
+  EXPECT_NEAR(angles.elevation_std_deg, 4e-3 * deg, 1e-12);
+  EXPECT_NEAR(angles.azimuth_std_deg, 5e-3 * deg, 1e-12);
+  EXPECT_NEAR(angles.azimuth_deg, 0, 1e-12);
+  EXPECT_NEAR(angles.elevation_deg, 0, 1e-12);
+  EXPECT_NEAR(angles.rotation_angle_deg, 0, 1e-12);
+}
+
+}  // namespace
+}  // namespace varcal

@@ -1,0 +1,254 @@
+// Accuracy, statistical consistency and speed of EstimateRelativePose on simulated pairs, against
+// the Cramer-Rao bound and against OpenCV's findEssentialMat (USAC_MAGSAC) + recoverPose on the same
+// matches. A plain program that prints a table (not a test, not run by ctest):
+//
+//   relative_pose_bench [num_pairs=400] [seed=1000]
+//
+// Scenes: f = 800 px, 640 x 480, 200 correspondences, 0.5 px noise (sigma_px = 0.5), rotations up
+// to 20 degrees, baselines 0.5 to 2 times the depth range (SynthesizeTwoView's defaults), in three
+// settings: (a) no outliers, (b) 10 % outliers spread over image 2, (c) like (b) with anisotropic
+// noise, aspect ratio 2 (sx = 1 px, sy = 0.5 px), the option set accordingly.
+//
+// Efficiency = mean squared error / mean Cramer-Rao variance, per block: the rotation angle against
+// trace of the 3x3 rotation block, the translation direction angle against the trace of the 2x2
+// translation block, of (J^T J)^-1 with J the whitened residual Jacobian at the TRUE pose on the
+// TRUE inliers at their noise-free positions (where F = 0, so the information of
+// ComputeTrivediInformation is exactly J^T J). NEES = e^T C^-1 e of the 5-DoF error under the
+// reported covariance (a posteriori, the default scaling; the a-priori one is printed too); its mean
+// is 5 and 95 % of it lies under chi2_5(0.95) = 11.07 for a consistent estimator.
+
+#include "varcal/estimation/pose_manifold.h"
+#include "varcal/estimation/relative_pose.h"
+#include "varcal/estimation/trivedi_refinement.h"
+#include "varcal/testing/synthetic_two_view.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+namespace varcal {
+namespace {
+
+constexpr double kNoisePx = 0.5;
+constexpr double kFocalPx = 800;
+// OpenCV's inlier threshold in normalized units: 2 px, as varcal's RANSAC default.
+constexpr double kOpenCVThresholdPx = 2.0;
+constexpr double kNeesLimit = 11.070497693516351;  // chi2_5(0.95)
+
+struct Setting {
+  std::string name;
+  double outlier_ratio = 0;
+  double aspect_ratio = 1;
+};
+
+struct Stats {
+  int num_pairs = 0;
+  int varcal_failures = 0;
+  int opencv_failures = 0;
+  double sum_rotation_sq = 0;
+  double sum_translation_sq = 0;
+  double sum_crb_rotation = 0;
+  double sum_crb_translation = 0;
+  // Per-pair normalized squared errors (error^2 / CRB variance), a steadier efficiency measure.
+  std::vector<double> normalized_rotation;
+  std::vector<double> normalized_translation;
+  std::vector<double> nees;
+  std::vector<double> nees_a_priori;
+  std::vector<double> varcal_rotation_errors;
+  std::vector<double> opencv_rotation_errors;
+  double varcal_seconds = 0;
+  double opencv_seconds = 0;
+};
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return std::nan("");
+  std::sort(values.begin(), values.end());
+  return values[values.size() / 2];
+}
+
+double Mean(const std::vector<double>& values) {
+  double sum = 0;
+  for (const double v : values) sum += v;
+  return values.empty() ? std::nan("") : sum / values.size();
+}
+
+// The CRB of the 5 tangent parameters at the true pose, true inliers, noise-free positions.
+Matrix5d CramerRaoBound(const SyntheticTwoView& view, const Setting& setting) {
+  const double sy = kNoisePx;
+  const double sx = setting.aspect_ratio * kNoisePx;
+  const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
+  std::vector<TrivediCorrespondence> correspondences;
+  std::vector<int> indices;
+  for (size_t i = 0; i < view.is_inlier.size(); ++i) {
+    if (!view.is_inlier[i]) continue;
+    const Eigen::Vector3d& point1 = view.points3D_in_cam1[i];
+    const Eigen::Vector3d point2 = view.cam2_from_cam1 * point1;
+    TrivediCorrespondence c;
+    c.x1 = point1 / point1.z();
+    c.x2 = point2 / point2.z();
+    const Eigen::Vector2d p1 = view.camera1.ImgFromCam(c.x1.head<2>());
+    const Eigen::Vector2d p2 = view.camera2.ImgFromCam(c.x2.head<2>());
+    const Eigen::Matrix2d j1 = view.camera1.CamFromImgJacobian(p1);
+    const Eigen::Matrix2d j2 = view.camera2.CamFromImgJacobian(p2);
+    c.cov1 = j1 * cov_px * j1.transpose();
+    c.cov2 = j2 * cov_px * j2.transpose();
+    indices.push_back(static_cast<int>(correspondences.size()));
+    correspondences.push_back(c);
+  }
+  return ComputeTrivediInformation(correspondences, indices, view.cam2_from_cam1).inverse();
+}
+
+// OpenCV on normalized points (identity camera matrix); returns false if it found no pose.
+bool EstimateWithOpenCV(const SyntheticTwoView& view, Rigid3d* pose, double* seconds) {
+  std::vector<cv::Point2d> p1(view.points1_px.size());
+  std::vector<cv::Point2d> p2(view.points2_px.size());
+  for (size_t i = 0; i < p1.size(); ++i) {
+    const Eigen::Vector2d x1 = view.camera1.CamFromImg(view.points1_px[i]);
+    const Eigen::Vector2d x2 = view.camera2.CamFromImg(view.points2_px[i]);
+    p1[i] = cv::Point2d(x1.x(), x1.y());
+    p2[i] = cv::Point2d(x2.x(), x2.y());
+  }
+  const cv::Mat identity = cv::Mat::eye(3, 3, CV_64F);
+  const auto start = std::chrono::steady_clock::now();
+  cv::Mat mask;
+  const cv::Mat essential = cv::findEssentialMat(p1, p2, identity, cv::USAC_MAGSAC, 0.999,
+                                                 kOpenCVThresholdPx / kFocalPx, mask);
+  bool ok = essential.rows == 3 && essential.cols == 3;
+  cv::Mat rotation;
+  cv::Mat translation;
+  if (ok) {
+    ok = cv::recoverPose(essential, p1, p2, identity, rotation, translation, mask) > 0;
+  }
+  *seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!ok) return false;
+  Eigen::Matrix3d r;
+  Eigen::Vector3d t;
+  for (int i = 0; i < 3; ++i) {
+    t(i) = translation.at<double>(i);
+    for (int j = 0; j < 3; ++j) r(i, j) = rotation.at<double>(i, j);
+  }
+  *pose = Rigid3d(Eigen::Quaterniond(r), t.normalized());
+  return true;
+}
+
+Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
+  Stats stats;
+  std::mt19937_64 rng(seed);
+  SyntheticTwoViewOptions scene_options;
+  scene_options.focal_length_px = kFocalPx;
+  scene_options.width = 640;
+  scene_options.height = 480;
+  scene_options.num_points = 200;
+  scene_options.noise_px = kNoisePx;
+  scene_options.aspect_ratio = setting.aspect_ratio;
+  scene_options.outlier_ratio = setting.outlier_ratio;
+  scene_options.max_rotation_deg = 20;
+  RelativePoseOptions options;
+  // The same RANSAC confidence as given to OpenCV (prob = 0.999).
+  options.ransac.confidence = 0.999;
+  options.trivedi.sigma_px = kNoisePx;
+  options.trivedi.aspect_ratio = setting.aspect_ratio;
+  for (int pair = 0; pair < num_pairs; ++pair) {
+    const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+    ++stats.num_pairs;
+    options.ransac.random_seed = seed + pair;
+
+    const auto start = std::chrono::steady_clock::now();
+    const RelativePoseResult result = EstimateRelativePose(
+        view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+    stats.varcal_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+    Rigid3d opencv_pose;
+    if (EstimateWithOpenCV(view, &opencv_pose, &stats.opencv_seconds)) {
+      stats.opencv_rotation_errors.push_back(
+          RotationAngleBetween(opencv_pose.rotation, view.cam2_from_cam1.rotation));
+    } else {
+      ++stats.opencv_failures;
+      stats.opencv_rotation_errors.push_back(M_PI);
+    }
+    if (result.status != RelativePoseStatus::kSuccess) {
+      ++stats.varcal_failures;
+      stats.varcal_rotation_errors.push_back(M_PI);
+      std::fprintf(stderr, "pair %d: %s: %s\n", pair,
+                   RelativePoseStatusToString(result.status).c_str(), result.message.c_str());
+      continue;
+    }
+    const double rotation_error =
+        RotationAngleBetween(result.cam2_from_cam1.rotation, view.cam2_from_cam1.rotation);
+    const double translation_error =
+        AngleBetween(result.cam2_from_cam1.translation, view.cam2_from_cam1.translation);
+    stats.varcal_rotation_errors.push_back(rotation_error);
+    stats.sum_rotation_sq += rotation_error * rotation_error;
+    stats.sum_translation_sq += translation_error * translation_error;
+    const Matrix5d crb = CramerRaoBound(view, setting);
+    stats.sum_crb_rotation += crb.topLeftCorner<3, 3>().trace();
+    stats.sum_crb_translation += crb.bottomRightCorner<2, 2>().trace();
+    stats.normalized_rotation.push_back(rotation_error * rotation_error /
+                                        crb.topLeftCorner<3, 3>().trace());
+    stats.normalized_translation.push_back(translation_error * translation_error /
+                                           crb.bottomRightCorner<2, 2>().trace());
+
+    // 5-DoF error in the chart of the estimate: truth = Plus(estimate, delta).
+    const Vector5d delta = RelativePoseMinus(view.cam2_from_cam1, result.cam2_from_cam1);
+    const Eigen::Vector3d& t = result.cam2_from_cam1.translation;
+    const Matrix5d covariance = ProjectTangentCovariance(result.covariance, t);
+    const Matrix5d covariance_a_priori = ProjectTangentCovariance(result.covariance_a_priori, t);
+    stats.nees.push_back(delta.dot(covariance.ldlt().solve(delta)));
+    stats.nees_a_priori.push_back(delta.dot(covariance_a_priori.ldlt().solve(delta)));
+  }
+  return stats;
+}
+
+}  // namespace
+}  // namespace varcal
+
+int main(int argc, char** argv) {
+  using namespace varcal;
+  const int num_pairs = argc > 1 ? std::atoi(argv[1]) : 400;
+  const uint64_t base_seed = argc > 2 ? std::strtoull(argv[2], nullptr, 10) : 1000;
+  const std::vector<Setting> settings = {
+      {"(a) no outliers", 0.0, 1.0},
+      {"(b) 10% outliers", 0.1, 1.0},
+      {"(c) 10% outl., aspect 2", 0.1, 2.0},
+  };
+  std::printf("relative_pose_bench: %d pairs per setting, f = %.0f px, 640x480, 200 points, %.1f px "
+              "noise, sigma_px = %.1f\n",
+              num_pairs, kFocalPx, kNoisePx, kNoisePx);
+  std::printf("%-24s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s %5s\n", "setting",
+              "eff_R", "eff_t", "effR'", "efft'", "NEES", "<11.07", "NEES_ap", "<11.07", "medR_vc", "medR_cv", "t_vc[s]",
+              "t_cv[s]", "fail", "failcv");
+  for (size_t k = 0; k < settings.size(); ++k) {
+    const Setting& setting = settings[k];
+    const Stats stats = RunSetting(setting, num_pairs, base_seed * (k + 1));
+    const int n = stats.num_pairs - stats.varcal_failures;
+    const auto fraction_under = [](const std::vector<double>& values) {
+      int count = 0;
+      for (const double v : values) count += v < kNeesLimit;
+      return values.empty() ? std::nan("") : static_cast<double>(count) / values.size();
+    };
+    std::printf(
+        "%-24s %6.3f %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %9.2e %9.2e %8.3f %8.3f %5d %5d\n",
+        setting.name.c_str(), (stats.sum_rotation_sq / n) / (stats.sum_crb_rotation / n),
+        (stats.sum_translation_sq / n) / (stats.sum_crb_translation / n),
+        Mean(stats.normalized_rotation), Mean(stats.normalized_translation), Mean(stats.nees),
+                fraction_under(stats.nees), Mean(stats.nees_a_priori),
+                fraction_under(stats.nees_a_priori), Median(stats.varcal_rotation_errors),
+                Median(stats.opencv_rotation_errors), stats.varcal_seconds, stats.opencv_seconds,
+                stats.varcal_failures, stats.opencv_failures);
+  }
+  std::printf("eff_R, eff_t: mean squared error / mean CRB variance (rotation angle, translation "
+              "direction); effR', efft': mean over pairs of squared error / CRB variance. NEES: 5-DoF, reported (a posteriori) covariance; NEES_ap: a priori.\n"
+              "medR: median rotation error [rad], varcal vs OpenCV USAC_MAGSAC + recoverPose on the "
+              "same matches (threshold %.1f px). t: total wall time over the pairs. fail: pairs "
+              "without a pose (status != ok, counted as error pi in the medians).\n",
+              kOpenCVThresholdPx);
+  return 0;
+}

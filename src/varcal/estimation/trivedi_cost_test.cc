@@ -1,0 +1,142 @@
+#include "varcal/estimation/trivedi_cost.h"
+
+#include "varcal/estimation/trivedi_refinement.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace varcal {
+namespace {
+
+// A small noisy scene in normalized coordinates (focal length 800 px, anisotropic covariances).
+struct Scene {
+  Rigid3d pose;
+  std::vector<TrivediCorrespondence> correspondences;
+};
+
+Scene MakeScene(std::mt19937_64* rng, int num_points, double noise) {
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> uniform(-1, 1);
+  Scene scene;
+  const Eigen::Vector3d w(0.1, -0.2, 0.05);
+  scene.pose = Rigid3d(Eigen::Quaterniond(RotationExp(w)), Eigen::Vector3d(1, 0.2, 0.1).normalized());
+  constexpr double kFocal = 800;
+  for (int i = 0; i < num_points; ++i) {
+    const Eigen::Vector3d point(3 * uniform(*rng), 2 * uniform(*rng), 8 + 3 * uniform(*rng));
+    TrivediCorrespondence c;
+    c.cov1 << 4, 0.5, 0.5, 1;  // px^2
+    c.cov2 << 1, -0.3, -0.3, 2;
+    c.cov1 /= kFocal * kFocal;
+    c.cov2 /= kFocal * kFocal;
+    const Eigen::Vector3d in2 = scene.pose * point;
+    c.x1 = point / point.z();
+    c.x2 = in2 / in2.z();
+    const Eigen::Matrix2d l1 = c.cov1.llt().matrixL();
+    const Eigen::Matrix2d l2 = c.cov2.llt().matrixL();
+    c.x1.head<2>() += noise * l1 * Eigen::Vector2d(normal(*rng), normal(*rng));
+    c.x2.head<2>() += noise * l2 * Eigen::Vector2d(normal(*rng), normal(*rng));
+    scene.correspondences.push_back(c);
+  }
+  return scene;
+}
+
+std::vector<int> AllIndices(int n) {
+  std::vector<int> indices(n);
+  for (int i = 0; i < n; ++i) indices[i] = i;
+  return indices;
+}
+
+TEST(TrivediCost, ZeroAtTruePoseWithoutNoise) {
+  std::mt19937_64 rng(11);
+  const Scene scene = MakeScene(&rng, 30, /*noise=*/0);
+  for (const double e : ComputeTrivediErrors(scene.correspondences, scene.pose)) {
+    EXPECT_LT(e, 1e-18);
+  }
+}
+
+TEST(TrivediCost, ErrorIsMahalanobisNormOfMinimumShifts) {
+  // e = dx1^T S1^-1 dx1 + dx2^T S2^-1 dx2 with dx = -F S g / s^2.
+  std::mt19937_64 rng(12);
+  const Scene scene = MakeScene(&rng, 20, /*noise=*/3);
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(scene.pose);
+  for (const TrivediCorrespondence& c : scene.correspondences) {
+    const TrivediTerms terms = ComputeTrivediTerms(essential, c);
+    const Eigen::Vector2d dx1 = -terms.f * c.cov1 * terms.g1.head<2>() / terms.s2;
+    const Eigen::Vector2d dx2 = -terms.f * c.cov2 * terms.g2.head<2>() / terms.s2;
+    const double norm = dx1.dot(c.cov1.inverse() * dx1) + dx2.dot(c.cov2.inverse() * dx2);
+    EXPECT_NEAR(norm, terms.Error(), 1e-10 * terms.Error());
+  }
+}
+
+TEST(TrivediCost, AutodiffJacobianMatchesCentralDifferences) {
+  std::mt19937_64 rng(13);
+  const Scene scene = MakeScene(&rng, 25, /*noise=*/2);
+  const std::vector<int> indices = AllIndices(25);
+  std::unique_ptr<ceres::CostFunction> cost(
+      TrivediCostFunctor::Create(&scene.correspondences, &indices, scene.pose));
+  const TrivediCostFunctor functor(&scene.correspondences, &indices, scene.pose);
+  // At the centre of the chart and away from it.
+  for (const double offset : {0.0, 0.02}) {
+    Vector5d delta = Vector5d::Constant(offset);
+    std::vector<double> residuals(25);
+    Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> jacobian(25, 5);
+    const double* parameters[] = {delta.data()};
+    double* jacobians[] = {jacobian.data()};
+    ASSERT_TRUE(cost->Evaluate(parameters, residuals.data(), jacobians));
+    constexpr double kStep = 1e-6;
+    for (int k = 0; k < 5; ++k) {
+      Vector5d plus = delta;
+      Vector5d minus = delta;
+      plus(k) += kStep;
+      minus(k) -= kStep;
+      std::vector<double> rp(25);
+      std::vector<double> rm(25);
+      functor(plus.data(), rp.data());
+      functor(minus.data(), rm.data());
+      for (int i = 0; i < 25; ++i) {
+        const double numeric = (rp[i] - rm[i]) / (2 * kStep);
+        EXPECT_NEAR(jacobian(i, k), numeric, /*abs_error=*/1e-5 * (1 + std::abs(numeric)))
+            << "residual " << i << " parameter " << k;
+      }
+    }
+  }
+}
+
+TEST(TrivediCost, ConstraintJacobianMatchesCentralDifferences) {
+  std::mt19937_64 rng(14);
+  const Scene scene = MakeScene(&rng, 25, /*noise=*/2);
+  const Matrix32d basis = SphereTangentBasis(scene.pose.translation);
+  constexpr double kStep = 1e-6;
+  for (const TrivediCorrespondence& c : scene.correspondences) {
+    const Eigen::Matrix<double, 1, 5> analytic = TrivediConstraintJacobian(scene.pose, basis, c);
+    for (int k = 0; k < 5; ++k) {
+      const Vector5d d = kStep * Vector5d::Unit(k);
+      const double fp = c.x2.dot(EssentialMatrixFromPose(RelativePosePlus(scene.pose, d)) * c.x1);
+      const double fm = c.x2.dot(EssentialMatrixFromPose(RelativePosePlus(scene.pose, -d)) * c.x1);
+      EXPECT_NEAR(analytic(k), (fp - fm) / (2 * kStep), /*abs_error=*/1e-9);
+    }
+  }
+}
+
+TEST(TrivediCost, InformationIsGaussNewtonWithoutScaleDerivative) {
+  // H = sum J_F^T J_F / s^2 agrees with J_r^T J_r (full residual derivative) on noise-free data,
+  // where F = 0 makes the derivative of 1/s vanish from J_r.
+  std::mt19937_64 rng(15);
+  const Scene scene = MakeScene(&rng, 40, /*noise=*/0);
+  const std::vector<int> indices = AllIndices(40);
+  std::unique_ptr<ceres::CostFunction> cost(
+      TrivediCostFunctor::Create(&scene.correspondences, &indices, scene.pose));
+  Vector5d delta = Vector5d::Zero();
+  std::vector<double> residuals(40);
+  Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> jacobian(40, 5);
+  const double* parameters[] = {delta.data()};
+  double* jacobians[] = {jacobian.data()};
+  ASSERT_TRUE(cost->Evaluate(parameters, residuals.data(), jacobians));
+  const Matrix5d gauss_newton = jacobian.transpose() * jacobian;
+  const Matrix5d information = ComputeTrivediInformation(scene.correspondences, indices, scene.pose);
+  EXPECT_LT((gauss_newton - information).norm(), 1e-9 * information.norm());
+}
+
+}  // namespace
+}  // namespace varcal
