@@ -5,6 +5,7 @@
 
 #include <cstring>
 #include <exception>
+#include <iomanip>
 #include <iostream>
 
 namespace {
@@ -14,8 +15,7 @@ void PrintHelp() {
                "Usage: varcal <command> [options]   (varcal <command> -h lists its options)\n\n"
                "Commands:\n";
   for (const auto& command : varcal::Commands()) {
-    std::cout << "  " << command.name << std::string(10 - std::strlen(command.name), ' ')
-              << command.summary << "\n";
+    std::cout << "  " << std::left << std::setw(20) << command.name << command.summary << "\n";
   }
 }
 

@@ -19,3 +19,9 @@ foreach(test cli_test bad_input_test refine_export_test colmap_real_test)
   endif()
 endforeach()
 set_tests_properties(e2e/colmap_real_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
+
+varcal_add_benchmark(NAME refine_bench SRCS refine_bench.cc
+  LINK_LIBS varcal_e2e_support ${OpenCV_LIBS})
+if(TARGET refine_bench)
+  add_dependencies(refine_bench varcal)
+endif()

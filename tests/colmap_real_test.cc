@@ -114,17 +114,9 @@ TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
                                     "SELECT pair_id, rows, config FROM two_view_geometries "
                                     "ORDER BY pair_id"));
   EXPECT_EQ(root["pairs"].size(), 15u);
-  // colmap's CALIBRATED pairs: E = [t]x R(qvec).
-  const Database database(database_path, Database::OpenMode::kReadOnly);
+  // (colmap_io/colmap_compat_test checks colmap's E and poses against varcal's reading of them.)
   int num_calibrated = 0;
-  for (const auto& [id1, id2] : database.ReadTwoViewGeometryPairs()) {
-    const auto geometry = database.ReadTwoViewGeometry(id1, id2);
-    if (geometry->config != TwoViewConfig::kCalibrated) continue;
-    ++num_calibrated;
-    ASSERT_TRUE(geometry->E && geometry->cam2_from_cam1);
-    const Eigen::Matrix3d E = EssentialMatrixFromPose(*geometry->cam2_from_cam1);
-    EXPECT_LT((*geometry->E / geometry->E->norm() - E / E.norm()).norm(), 1e-6);
-  }
+  for (const auto& pair : root["pairs"]) num_calibrated += pair["config"].get<int>() == 2;
   EXPECT_GT(num_calibrated, 0);
 
   // varcal refine replaces colmap's verification; the mapper reconstructs from it.

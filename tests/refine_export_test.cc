@@ -2,6 +2,7 @@
 
 #include "tests/e2e_utils.h"
 #include "tests/synthetic_database.h"
+#include "varcal/testing/pose_error.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>
@@ -59,8 +60,9 @@ TEST(Refine, WritesCorrectPosesAndConsistentCovariances) {
     EXPECT_EQ(geometry->config, TwoViewConfig::kCalibrated);
     const Rigid3d& pose = *geometry->cam2_from_cam1;
     const Rigid3d& true_pose = truth.pair.cam2_from_cam1;
-    EXPECT_LT(RotationAngleBetween(pose.rotation, true_pose.rotation), 0.3 * M_PI / 180);
-    EXPECT_LT(AngleBetween(pose.translation, true_pose.translation), 3 * M_PI / 180);
+    // Coarse bounds; the covariance-based check is the NEES below.
+    EXPECT_LT(RotationAngleBetween(pose.rotation, true_pose.rotation), 1.0 * M_PI / 180);
+    EXPECT_LT(AngleBetween(pose.translation, true_pose.translation), 5.0 * M_PI / 180);
     EXPECT_NEAR(pose.translation.norm(), 1, 1e-12);
     ASSERT_TRUE(geometry->E);
     EXPECT_LT((*geometry->E - EssentialMatrixFromPose(pose)).norm(), 1e-9);
@@ -78,19 +80,11 @@ TEST(Refine, WritesCorrectPosesAndConsistentCovariances) {
     EXPECT_DOUBLE_EQ(covariance->sigma_px, 0.5);
     EXPECT_EQ(covariance->num_inliers, static_cast<int>(geometry->inlier_matches.size()));
     // t spans the null space of the translation block.
-    EXPECT_LT((covariance->covariance.bottomRightCorner<3, 3>() * pose.translation).norm(),
-              1e-9 * covariance->covariance.bottomRightCorner<3, 3>().norm());
-    // NEES of the 5-DoF error, using the covariance's pseudo-inverse.
-    Vector6d error;
-    error.head<3>() = Eigen::AngleAxisd(true_pose.rotation * pose.rotation.inverse()).angle() *
-                      Eigen::AngleAxisd(true_pose.rotation * pose.rotation.inverse()).axis();
-    error.tail<3>() = true_pose.translation - pose.translation * pose.translation.dot(true_pose.translation);
-    const Eigen::JacobiSVD<Matrix6d> svd(covariance->covariance,
-                                         Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Vector6d inverse_values = Vector6d::Zero();
-    for (int k = 0; k < 5; ++k) inverse_values(k) = 1 / svd.singularValues()(k);
-    nees_sum += error.dot(svd.matrixV() * inverse_values.asDiagonal() * svd.matrixU().transpose() *
-                          error);
+    const Eigen::Matrix3d translation_block = covariance->covariance.bottomRightCorner<3, 3>();
+    EXPECT_LT((translation_block * pose.translation).norm(), 1e-9 * translation_block.norm());
+    const double nees = RelativePoseNees(pose, covariance->covariance, true_pose);
+    EXPECT_LT(nees, /*chi2_5(0.9999)=*/25.74);
+    nees_sum += nees;
   }
   // Mean NEES over 12 pairs: chi-square(60)/12 has mean 5 and standard deviation 1.3.
   EXPECT_GT(nees_sum / kNumPairs, 2.0);

@@ -1,8 +1,8 @@
 set(FOLDER_NAME "testing")
 # Synthetic scenes, shared by unit tests, end-to-end tests and benchmarks.
 varcal_add_library(NAME varcal_testing
-  SRCS synthetic_two_view.h synthetic_two_view.cc test_utils.h test_utils.cc
-  PUBLIC_LINK_LIBS varcal_geometry varcal_util)
+  SRCS synthetic_two_view.h synthetic_two_view.cc pose_error.h pose_error.cc test_utils.h test_utils.cc
+  PUBLIC_LINK_LIBS varcal_geometry varcal_util GTest::gtest)
 if(VARCAL_TESTS_ENABLED)
   add_library(varcal_testing_main STATIC gtest_main.cc)
   target_link_libraries(varcal_testing_main PUBLIC varcal_testing GTest::gtest GTest::gmock)
