@@ -1,6 +1,5 @@
 // varcal: relative poses with covariances for COLMAP projects (Thacker and Mayhew, 1991).
 
-#include "plugin/commands.h"
 #include "varcal/util/logging.h"
 
 #include <cstring>
@@ -8,12 +7,15 @@
 #include <iomanip>
 #include <iostream>
 
+#include "plugin/commands.h"
+
 namespace {
 
 void PrintHelp() {
-  std::cout << "varcal: relative poses you can trust, with their covariance, for COLMAP projects\n\n"
-               "Usage: varcal <command> [options]   (varcal <command> -h lists its options)\n\n"
-               "Commands:\n";
+  std::cout
+      << "varcal: relative poses you can trust, with their covariance, for COLMAP projects\n\n"
+         "Usage: varcal <command> [options]   (varcal <command> -h lists its options)\n\n"
+         "Commands:\n";
   for (const auto& command : varcal::Commands()) {
     std::cout << "  " << std::left << std::setw(20) << command.name << command.summary << "\n";
   }

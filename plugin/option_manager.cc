@@ -40,37 +40,46 @@ OptionManager::OptionManager(const std::string& command, const std::string& desc
 void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
   relative_pose_options_ = options;
   RansacOptions& ransac = options->ransac;
-  AddDefaultOption("Ransac.max_error_px", &ransac.max_error_px,
+  AddDefaultOption("Ransac.max_error_px",
+                   &ransac.max_error_px,
                    "Inlier threshold of the robust start (Sampson distance), pixels");
   AddDefaultOption("Ransac.confidence", &ransac.confidence, "RANSAC confidence");
   AddDefaultOption("Ransac.min_num_trials", &ransac.min_num_trials, "Fewest RANSAC trials");
   AddDefaultOption("Ransac.max_num_trials", &ransac.max_num_trials, "Most RANSAC trials");
-  AddDefaultOption("Ransac.local_optimization", &ransac.local_optimization,
+  AddDefaultOption("Ransac.local_optimization",
+                   &ransac.local_optimization,
                    "Refit every new best model on its inliers (LO-RANSAC), 0 or 1");
-  AddDefaultOption("Ransac.random_seed", &ransac.random_seed,
+  AddDefaultOption("Ransac.random_seed",
+                   &ransac.random_seed,
                    "Seed of the sampler (combined with each pair's id)");
 
   TrivediOptions& trivedi = options->trivedi;
-  AddDefaultOption("Trivedi.sigma_px", &trivedi.sigma_px,
-                   "Corner accuracy (standard deviation in y), pixels");
-  AddDefaultOption("Trivedi.aspect_ratio", &trivedi.aspect_ratio,
+  AddDefaultOption(
+      "Trivedi.sigma_px", &trivedi.sigma_px, "Corner accuracy (standard deviation in y), pixels");
+  AddDefaultOption("Trivedi.aspect_ratio",
+                   &trivedi.aspect_ratio,
                    "Noise aspect ratio: sx = aspect_ratio * sigma_px");
   trivedi_minimizer_ = TrivediMinimizerToString(trivedi.minimizer);
   AddDefaultOption("Trivedi.minimizer", &trivedi_minimizer_, "Minimizer")
       ->check(CLI::IsMember({"levenberg_marquardt", "nelder_mead"}));
   trivedi_scaling_ = CovarianceScalingToString(trivedi.covariance_scaling);
-  AddDefaultOption("Trivedi.covariance_scaling", &trivedi_scaling_,
+  AddDefaultOption("Trivedi.covariance_scaling",
+                   &trivedi_scaling_,
                    "Stored covariance: scaled by the variance factor, or a priori")
       ->check(CLI::IsMember({"a_posteriori", "a_priori"}));
-  AddDefaultOption("Trivedi.max_iterations", &trivedi.max_iterations,
-                   "Iterations of one minimisation at most");
-  AddDefaultOption("Trivedi.rogue_probability", &trivedi.rogue_probability,
+  AddDefaultOption(
+      "Trivedi.max_iterations", &trivedi.max_iterations, "Iterations of one minimisation at most");
+  AddDefaultOption("Trivedi.rogue_probability",
+                   &trivedi.rogue_probability,
                    "Rogue point: error above the chi-square(1) quantile at this probability");
-  AddDefaultOption("Trivedi.max_rogue_rounds", &trivedi.max_rogue_rounds,
+  AddDefaultOption("Trivedi.max_rogue_rounds",
+                   &trivedi.max_rogue_rounds,
                    "Rounds of rogue-point removal at most");
-  AddDefaultOption("Trivedi.min_num_matches", &options->min_num_matches,
+  AddDefaultOption("Trivedi.min_num_matches",
+                   &options->min_num_matches,
                    "Pairs with fewer matches fail (too_few_matches)");
-  AddDefaultOption("Trivedi.min_num_inliers", &options->min_num_inliers,
+  AddDefaultOption("Trivedi.min_num_inliers",
+                   &options->min_num_inliers,
                    "Pairs with fewer inliers fail (too_few_inliers)");
 }
 
@@ -81,8 +90,8 @@ int OptionManager::Parse(int argc, char** argv) {
     std::cout << app_->help();
     return 0;
   } catch (const CLI::ParseError& error) {
-    std::cerr << app_->get_name() << ": error: " << error.what() << " (see "
-              << app_->get_name() << " -h)\n";
+    std::cerr << app_->get_name() << ": error: " << error.what() << " (see " << app_->get_name()
+              << " -h)\n";
     return 2;
   }
   if (relative_pose_options_ != nullptr) {
@@ -119,19 +128,20 @@ std::string WriteIniPreset(const std::vector<const OptionManager*>& managers) {
         value = value.substr(1, value.size() - 2);
       }
       const bool commented = option->get_required() || value.empty();
-      auto it = std::find_if(sections.begin(), sections.end(),
-                             [&](const auto& entry) { return entry.first == section; });
+      auto it = std::find_if(sections.begin(), sections.end(), [&](const auto& entry) {
+        return entry.first == section;
+      });
       if (it == sections.end()) it = sections.insert(sections.end(), {section, {}});
-      it->second.push_back("# " + option->get_description() + "\n" + (commented ? "# " : "") +
-                           key + " = " + value);
+      it->second.push_back("# " + option->get_description() + "\n" + (commented ? "# " : "") + key +
+                           " = " + value);
     }
   }
   std::ostringstream stream;
   stream << "# varcal preset: every option with its default (varcal project_generator).\n"
             "# Use with --project_path FILE; options given on the command line win.\n";
   // Options without a section first: CLI11 reads them before any [Section] header.
-  std::stable_partition(sections.begin(), sections.end(),
-                        [](const auto& entry) { return entry.first.empty(); });
+  std::stable_partition(
+      sections.begin(), sections.end(), [](const auto& entry) { return entry.first.empty(); });
   for (const auto& [section, lines] : sections) {
     stream << "\n";
     if (!section.empty()) stream << "[" << section << "]\n";

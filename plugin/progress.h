@@ -20,8 +20,8 @@ class Progress {
     const double seconds = std::chrono::duration<double>(now - start_).count();
     const double rate = seconds > 0 ? done / seconds : 0;
     const double left = rate > 0 ? (total_ - done) / rate : 0;
-    std::fprintf(stderr, "%s: %zu/%zu, %.1f/s, %.0f s left\n", label_.c_str(), done, total_, rate,
-                 left);
+    std::fprintf(
+        stderr, "%s: %zu/%zu, %.1f/s, %.0f s left\n", label_.c_str(), done, total_, rate, left);
   }
 
  private:

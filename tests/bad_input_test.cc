@@ -1,13 +1,13 @@
 // Bad input gets a one-line error naming the thing, exit status 2, and leaves the database as it
 // was.
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>
 #include <fstream>
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
@@ -35,7 +35,8 @@ std::string MakeDatabase(const std::string& dir) {
 }
 
 // Runs varcal on a broken input and checks the error's shape; returns stderr.
-std::string ExpectBadInput(const std::string& arguments, const std::string& file,
+std::string ExpectBadInput(const std::string& arguments,
+                           const std::string& file,
                            const std::string& expected_words) {
   const std::string before = ReadFileBytes(file);
   const CommandResult result = RunVarcal(arguments);
@@ -52,14 +53,15 @@ TEST(BadInput, MissingDatabase) {
   ExpectBadInput("refine --database_path " + dir + "/none.db", dir + "/none.db", "not found");
   EXPECT_FALSE(std::filesystem::exists(dir + "/none.db"));
   ExpectBadInput("export --database_path " + dir + "/none.db --output_path " + dir + "/x.json",
-                 dir + "/none.db", "not found");
+                 dir + "/none.db",
+                 "not found");
 }
 
 TEST(BadInput, NotSqlite) {
   const std::string dir = CreateTestDir();
   std::ofstream(dir + "/text.db") << "this is not a database\n";
-  ExpectBadInput("refine --database_path " + dir + "/text.db", dir + "/text.db",
-                 "not an SQLite database");
+  ExpectBadInput(
+      "refine --database_path " + dir + "/text.db", dir + "/text.db", "not an SQLite database");
 }
 
 TEST(BadInput, MissingTables) {
@@ -103,7 +105,8 @@ TEST(BadInput, PairsFileNamesAMissingImage) {
   const std::string dir = CreateTestDir();
   const std::string path = MakeDatabase(dir);
   std::ofstream(dir + "/pairs.txt") << "pair0_1.png nothere.png\n";
-  ExpectBadInput("refine --database_path " + path + " --pairs_path " + dir + "/pairs.txt", path,
+  ExpectBadInput("refine --database_path " + path + " --pairs_path " + dir + "/pairs.txt",
+                 path,
                  "nothere.png");
 }
 
@@ -112,7 +115,8 @@ TEST(BadInput, CovarianceBlobOfTheWrongSize) {
   const std::string path = MakeDatabase(dir);
   ASSERT_EQ(RunVarcal("refine --database_path " + path).status, 0);
   Sql(path, "UPDATE varcal_two_view_covariances SET data = zeroblob(280)");
-  ExpectBadInput("export --database_path " + path + " --output_path " + dir + "/x.json", path,
+  ExpectBadInput("export --database_path " + path + " --output_path " + dir + "/x.json",
+                 path,
                  "varcal_two_view_covariances");
 }
 

@@ -1,10 +1,10 @@
 // The command line: help, options with defaults, exit statuses, INI presets.
 
-#include "tests/e2e_utils.h"
 #include "varcal/testing/test_utils.h"
 
 #include <fstream>
 
+#include "tests/e2e_utils.h"
 #include <gtest/gtest.h>
 
 namespace varcal {
@@ -43,10 +43,16 @@ TEST(Cli, CommandHelpListsOptionsWithDefaults) {
   const CommandResult help = RunVarcal("refine -h");
   EXPECT_EQ(help.status, 0);
   for (const char* option :
-       {"--database_path", "--pairs_path", "--overwrite", "--backup", "--project_path",
-        "--Trivedi.sigma_px FLOAT=0.3", "--Trivedi.aspect_ratio FLOAT=1",
+       {"--database_path",
+        "--pairs_path",
+        "--overwrite",
+        "--backup",
+        "--project_path",
+        "--Trivedi.sigma_px FLOAT=0.3",
+        "--Trivedi.aspect_ratio FLOAT=1",
         "--Trivedi.minimizer TEXT:{levenberg_marquardt,nelder_mead}=levenberg_marquardt",
-        "--Trivedi.covariance_scaling", "--Ransac.max_error_px"}) {
+        "--Trivedi.covariance_scaling",
+        "--Ransac.max_error_px"}) {
     EXPECT_NE(help.out.find(option), std::string::npos) << option << "\n" << help.out;
   }
 }

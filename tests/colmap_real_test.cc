@@ -1,8 +1,6 @@
 // With the real colmap binary: varcal reads what colmap 3.8 writes from real photographs, and
 // colmap mapper reconstructs from what varcal refine writes. Skips without colmap or opencv-doc.
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <cstring>
@@ -10,6 +8,8 @@
 #include <map>
 #include <sstream>
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -28,7 +28,8 @@ uint64_t NumRegisteredImages(const std::string& model_path) {
 }
 
 // Runs colmap mapper and returns the largest number of images registered in one model.
-uint64_t RunMapper(const std::string& database_path, const std::string& image_path,
+uint64_t RunMapper(const std::string& database_path,
+                   const std::string& image_path,
                    const std::string& output_path) {
   fs::create_directories(output_path);
   const CommandResult mapper =
@@ -36,7 +37,8 @@ uint64_t RunMapper(const std::string& database_path, const std::string& image_pa
                image_path + " --output_path " + output_path +
                " --Mapper.num_threads 2 --random_seed 0 --Mapper.ba_refine_focal_length 0"
                " --Mapper.ba_refine_extra_params 0");
-  EXPECT_EQ(mapper.status, 0) << mapper.err.substr(mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
+  EXPECT_EQ(mapper.status, 0) << mapper.err.substr(
+      mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
   uint64_t best = 0;
   for (const auto& entry : fs::directory_iterator(output_path)) {
     best = std::max(best, NumRegisteredImages(entry.path().string()));
@@ -66,8 +68,7 @@ TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
   fs::create_directories(images + "/R");
   for (const char* k : {"01", "02", "03"}) {
     fs::copy_file(*OpenCVSampleDataDir() + "/left" + k + ".jpg", images + "/L/left" + k + ".jpg");
-    fs::copy_file(*OpenCVSampleDataDir() + "/right" + k + ".jpg",
-                  images + "/R/right" + k + ".jpg");
+    fs::copy_file(*OpenCVSampleDataDir() + "/right" + k + ".jpg", images + "/R/right" + k + ".jpg");
   }
   const std::string database_path = dir + "/database.db";
   // opencv-doc's left_intrinsics.yml, principal point shifted by +0.5 to COLMAP's convention.
@@ -78,7 +79,8 @@ TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
                      " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2"
                      " --SiftExtraction.max_num_features 4000 --ImageReader.camera_model "
                      "FULL_OPENCV --ImageReader.single_camera_per_folder 1"
-                     " --ImageReader.camera_params " + params)
+                     " --ImageReader.camera_params " +
+                     params)
                 .status,
             0);
   ASSERT_EQ(RunShell("colmap exhaustive_matcher --database_path " + database_path +
@@ -110,9 +112,10 @@ TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
     pairs_seen << pair["pair_id"].get<pair_t>() << "|" << pair["num_inliers"].get<int>() << "|"
                << pair["config"].get<int>() << "\n";
   }
-  EXPECT_EQ(pairs_seen.str(), Query(database_path,
-                                    "SELECT pair_id, rows, config FROM two_view_geometries "
-                                    "ORDER BY pair_id"));
+  EXPECT_EQ(pairs_seen.str(),
+            Query(database_path,
+                  "SELECT pair_id, rows, config FROM two_view_geometries "
+                  "ORDER BY pair_id"));
   EXPECT_EQ(root["pairs"].size(), 15u);
   // (colmap_io/colmap_compat_test checks colmap's E and poses against varcal's reading of them.)
   int num_calibrated = 0;
@@ -122,8 +125,8 @@ TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
   // varcal refine replaces colmap's verification; the mapper reconstructs from it.
   const CommandResult refused = RunVarcal("refine --database_path " + database_path);
   EXPECT_EQ(refused.status, 2);
-  const CommandResult refined =
-      RunVarcal("refine --database_path " + database_path + " --overwrite 1 --Trivedi.sigma_px 0.5");
+  const CommandResult refined = RunVarcal("refine --database_path " + database_path +
+                                          " --overwrite 1 --Trivedi.sigma_px 0.5");
   ASSERT_EQ(refined.status, 0) << refined.err;
   std::cerr << refined.out;
   EXPECT_GE(RunMapper(database_path, images, dir + "/sparse"), 6u);

@@ -1,11 +1,11 @@
 #include "tests/e2e_utils.h"
 
-#include <sys/wait.h>
-
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+
+#include <sys/wait.h>
 
 namespace varcal {
 
@@ -22,8 +22,8 @@ CommandResult RunShell(const std::string& command_line) {
                     ("varcal_e2e_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
   const std::string out_path = base.string() + ".out";
   const std::string err_path = base.string() + ".err";
-  const std::string full = "QT_QPA_PLATFORM=offscreen " + command_line + " </dev/null >" +
-                           out_path + " 2>" + err_path;
+  const std::string full =
+      "QT_QPA_PLATFORM=offscreen " + command_line + " </dev/null >" + out_path + " 2>" + err_path;
   const int raw = std::system(full.c_str());
   CommandResult result;
   result.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;

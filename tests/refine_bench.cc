@@ -7,8 +7,6 @@
 //
 //   build/bench/refine_bench [num_pairs]
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/testing/pose_error.h"
 
 #include <algorithm>
@@ -17,6 +15,8 @@
 #include <filesystem>
 #include <numeric>
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include <opencv2/calib3d.hpp>
 
 namespace varcal {
@@ -49,9 +49,11 @@ void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
   const auto truths = WriteSyntheticPairsDatabase(database_path, options, num_pairs, &rng);
 
   char arguments[512];
-  std::snprintf(arguments, sizeof(arguments),
+  std::snprintf(arguments,
+                sizeof(arguments),
                 "refine --database_path %s --Trivedi.sigma_px 0.5 --Trivedi.aspect_ratio %g",
-                database_path.c_str(), setting.aspect_ratio);
+                database_path.c_str(),
+                setting.aspect_ratio);
   auto start = std::chrono::steady_clock::now();
   const CommandResult refine = RunVarcal(arguments);
   const double varcal_seconds = Seconds(start);
@@ -73,8 +75,8 @@ void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
     varcal_errors_deg.push_back(RotationAngleBetween(geometry->cam2_from_cam1->rotation,
                                                      truth.pair.cam2_from_cam1.rotation) *
                                 180 / M_PI);
-    nees.push_back(
-        RelativePoseNees(*geometry->cam2_from_cam1, covariance->covariance, truth.pair.cam2_from_cam1));
+    nees.push_back(RelativePoseNees(
+        *geometry->cam2_from_cam1, covariance->covariance, truth.pair.cam2_from_cam1));
   }
 
   // OpenCV on normalized points of the same matches (threshold 1 px at f = 800).
@@ -89,8 +91,8 @@ void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
       points2.emplace_back(x2.x(), x2.y());
     }
     cv::Mat mask;
-    const cv::Mat E = cv::findEssentialMat(points1, points2, cv::Mat::eye(3, 3, CV_64F),
-                                           cv::USAC_MAGSAC, 0.999, 1.0 / 800, mask);
+    const cv::Mat E = cv::findEssentialMat(
+        points1, points2, cv::Mat::eye(3, 3, CV_64F), cv::USAC_MAGSAC, 0.999, 1.0 / 800, mask);
     if (E.rows != 3) continue;
     cv::Mat R, t;
     cv::recoverPose(E, points1, points2, cv::Mat::eye(3, 3, CV_64F), R, t, mask);
@@ -98,18 +100,27 @@ void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
     for (int r = 0; r < 3; ++r) {
       for (int c = 0; c < 3; ++c) rotation(r, c) = R.at<double>(r, c);
     }
-    opencv_errors_deg.push_back(RotationAngleBetween(Eigen::Quaterniond(rotation),
-                                                     truth.pair.cam2_from_cam1.rotation) *
-                                180 / M_PI);
+    opencv_errors_deg.push_back(
+        RotationAngleBetween(Eigen::Quaterniond(rotation), truth.pair.cam2_from_cam1.rotation) *
+        180 / M_PI);
   }
   const double opencv_seconds = Seconds(start);
 
-  const double mean_nees = std::accumulate(nees.begin(), nees.end(), 0.0) / std::max<size_t>(1, nees.size());
-  const double under_95 = std::count_if(nees.begin(), nees.end(), [](double v) { return v < 11.07; }) /
-                          std::max<double>(1, nees.size());
-  std::printf("%-28s %6d %8.4f %8.4f %9.3f %9.3f %8.3f %10.3f %8.2f\n", setting.name, num_failed,
-              Median(varcal_errors_deg), Median(opencv_errors_deg), mean_nees, under_95,
-              varcal_seconds, opencv_seconds, opencv_seconds / varcal_seconds);
+  const double mean_nees =
+      std::accumulate(nees.begin(), nees.end(), 0.0) / std::max<size_t>(1, nees.size());
+  const double under_95 =
+      std::count_if(nees.begin(), nees.end(), [](double v) { return v < 11.07; }) /
+      std::max<double>(1, nees.size());
+  std::printf("%-28s %6d %8.4f %8.4f %9.3f %9.3f %8.3f %10.3f %8.2f\n",
+              setting.name,
+              num_failed,
+              Median(varcal_errors_deg),
+              Median(opencv_errors_deg),
+              mean_nees,
+              under_95,
+              varcal_seconds,
+              opencv_seconds,
+              opencv_seconds / varcal_seconds);
 }
 
 }  // namespace
@@ -119,14 +130,23 @@ int main(int argc, char** argv) {
   const int num_pairs = argc > 1 ? std::atoi(argv[1]) : 400;
   const std::string dir = std::filesystem::temp_directory_path() / "varcal_refine_bench";
   std::filesystem::create_directories(dir);
-  std::printf("varcal refine (whole run, all cores) vs OpenCV USAC_MAGSAC + recoverPose (loop), "
-              "%d pairs, 200 points, 0.5 px\n",
-              num_pairs);
-  std::printf("%-28s %6s %8s %8s %9s %9s %8s %10s %8s\n", "setting", "failed", "rot_med",
-              "cv_med", "NEES", "P(<11.07)", "varcal_s", "opencv_s", "speedup");
-  for (const varcal::Setting& setting :
-       {varcal::Setting{"no_outliers", 0.0, 1.0}, varcal::Setting{"outliers_10pct", 0.1, 1.0},
-        varcal::Setting{"outliers_10pct_aspect_2", 0.1, 2.0}}) {
+  std::printf(
+      "varcal refine (whole run, all cores) vs OpenCV USAC_MAGSAC + recoverPose (loop), "
+      "%d pairs, 200 points, 0.5 px\n",
+      num_pairs);
+  std::printf("%-28s %6s %8s %8s %9s %9s %8s %10s %8s\n",
+              "setting",
+              "failed",
+              "rot_med",
+              "cv_med",
+              "NEES",
+              "P(<11.07)",
+              "varcal_s",
+              "opencv_s",
+              "speedup");
+  for (const varcal::Setting& setting : {varcal::Setting{"no_outliers", 0.0, 1.0},
+                                         varcal::Setting{"outliers_10pct", 0.1, 1.0},
+                                         varcal::Setting{"outliers_10pct_aspect_2", 0.1, 2.0}}) {
     varcal::RunSetting(setting, num_pairs, dir);
   }
   std::printf("rot_med, cv_med: median rotation error (degrees) of varcal and OpenCV\n");

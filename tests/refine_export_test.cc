@@ -1,13 +1,13 @@
 // varcal refine and varcal export on databases of simulated pairs with known poses.
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/testing/pose_error.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>
 #include <fstream>
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -35,8 +35,8 @@ Fixture MakeDatabase() {
   fixture.dir = CreateTestDir();
   fixture.database_path = fixture.dir + "/database.db";
   std::mt19937_64 rng(42);
-  fixture.truths = WriteSyntheticPairsDatabase(fixture.database_path, PairOptions(), kNumPairs,
-                                               &rng, /*swap_every_other=*/true);
+  fixture.truths = WriteSyntheticPairsDatabase(
+      fixture.database_path, PairOptions(), kNumPairs, &rng, /*swap_every_other=*/true);
   return fixture;
 }
 
@@ -99,9 +99,10 @@ TEST(Refine, ResultsDoNotDependOnTheNumberOfThreads) {
   ASSERT_EQ(RunVarcal("refine --database_path " + copy + " --Trivedi.sigma_px 0.5 --num_threads 2")
                 .status,
             0);
-  const std::string dump = "sqlite3 %s 'SELECT pair_id, rows, hex(data), config, hex(E), hex(qvec), "
-                           "hex(tvec) FROM two_view_geometries ORDER BY pair_id; SELECT pair_id, "
-                           "hex(data), chi2 FROM varcal_two_view_covariances ORDER BY pair_id'";
+  const std::string dump =
+      "sqlite3 %s 'SELECT pair_id, rows, hex(data), config, hex(E), hex(qvec), "
+      "hex(tvec) FROM two_view_geometries ORDER BY pair_id; SELECT pair_id, "
+      "hex(data), chi2 FROM varcal_two_view_covariances ORDER BY pair_id'";
   auto run_dump = [&](const std::string& path) {
     std::string command = dump;
     command.replace(command.find("%s"), 2, path);
@@ -142,8 +143,8 @@ TEST(Refine, PresetPairsFileAndFailedPairs) {
     Database database(fixture.database_path, Database::OpenMode::kReadWrite);
     Database::Transaction transaction(&database);
     const auto& truth = fixture.truths[0];
-    database.WriteMatches(truth.image_id1, truth.image_id2,
-                          {{0, 0}, {1, 1}, {2, 2}, {3, 3}, {4, 4}, {5, 5}});
+    database.WriteMatches(
+        truth.image_id1, truth.image_id2, {{0, 0}, {1, 1}, {2, 2}, {3, 3}, {4, 4}, {5, 5}});
     transaction.Commit();
   }
   const std::string preset = fixture.dir + "/preset.ini";
@@ -173,8 +174,8 @@ TEST(Refine, PresetPairsFileAndFailedPairs) {
   EXPECT_DOUBLE_EQ(covariance->sigma_px, 0.7);
   EXPECT_EQ(covariance->scaling, "a_priori");
   // Only the listed pairs were touched.
-  EXPECT_FALSE(database.ReadTwoViewGeometry(fixture.truths[2].image_id1,
-                                            fixture.truths[2].image_id2));
+  EXPECT_FALSE(
+      database.ReadTwoViewGeometry(fixture.truths[2].image_id1, fixture.truths[2].image_id2));
   const std::string csv = ReadFileBytes(report);
   EXPECT_NE(csv.find("too_few_matches"), std::string::npos) << csv;
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 3);
@@ -217,8 +218,8 @@ TEST(Export, JsonAndCsvListEveryImageAndPair) {
       0);
   const std::string csv = ReadFileBytes(csv_path);
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), kNumPairs + 1);
-  const CommandResult bad_extension = RunVarcal("export --database_path " +
-                                                fixture.database_path + " --output_path x.txt");
+  const CommandResult bad_extension =
+      RunVarcal("export --database_path " + fixture.database_path + " --output_path x.txt");
   EXPECT_EQ(bad_extension.status, 2);
 }
 

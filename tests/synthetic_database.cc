@@ -20,7 +20,8 @@ std::vector<SyntheticPairTruth> WriteSyntheticPairsDatabase(const std::string& p
     truth.name1 = "pair" + std::to_string(k) + "_1.png";
     truth.name2 = "pair" + std::to_string(k) + "_2.png";
     const bool swap = swap_every_other && k % 2 == 1;
-    auto add_image = [&](const Camera& camera, const std::string& name,
+    auto add_image = [&](const Camera& camera,
+                         const std::string& name,
                          const std::vector<Eigen::Vector2d>& points) {
       Camera new_camera = camera;
       new_camera.camera_id = 0;
@@ -69,7 +70,8 @@ std::vector<Rigid3d> WriteSyntheticSceneDatabase(const std::string& path,
   for (int v = 0; v < options.num_views; ++v) {
     const double angle = (v - (options.num_views - 1) / 2.0) / std::max(1, options.num_views - 1) *
                          options.arc_deg * M_PI / 180;
-    const Eigen::Vector3d center(8 * std::sin(angle), 0.3 * std::sin(3.0 * v), -8 * std::cos(angle));
+    const Eigen::Vector3d center(
+        8 * std::sin(angle), 0.3 * std::sin(3.0 * v), -8 * std::cos(angle));
     const Eigen::Vector3d z = (-center).normalized();
     const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized();
     const Eigen::Vector3d y = z.cross(x);

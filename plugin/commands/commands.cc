@@ -1,10 +1,11 @@
 #include "plugin/commands.h"
 
-#include "plugin/option_manager.h"
 #include "varcal/util/logging.h"
 
 #include <fstream>
 #include <iostream>
+
+#include "plugin/option_manager.h"
 
 namespace varcal {
 namespace {
@@ -19,12 +20,18 @@ void AddDefaults(OptionManager* manager) {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
-      {"refine", "estimate relative pose and covariance of matched pairs (Trivedi)", &RunRefine,
+      {"refine",
+       "estimate relative pose and covariance of matched pairs (Trivedi)",
+       &RunRefine,
        &AddDefaults<RefineOptions, &AddRefineOptions>},
-      {"export", "write cameras, images and pairs of a database as JSON or CSV", &RunExport,
+      {"export",
+       "write cameras, images and pairs of a database as JSON or CSV",
+       &RunExport,
        &AddDefaults<ExportOptions, &AddExportOptions>},
-      {"project_generator", "write an INI preset with every option and its default",
-       &RunProjectGenerator, nullptr},
+      {"project_generator",
+       "write an INI preset with every option and its default",
+       &RunProjectGenerator,
+       nullptr},
   };
   return commands;
 }

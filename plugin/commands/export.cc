@@ -1,7 +1,5 @@
 // varcal export --database_path DB --output_path FILE(.json|.csv)
 
-#include "plugin/commands.h"
-#include "plugin/option_manager.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/util/logging.h"
 
@@ -11,6 +9,8 @@
 #include <map>
 #include <set>
 
+#include "plugin/commands.h"
+#include "plugin/option_manager.h"
 #include <nlohmann/json.hpp>
 
 namespace varcal {
@@ -29,7 +29,8 @@ struct PairRecord {
   std::optional<PoseAngles> angles;
 };
 
-std::vector<PairRecord> ReadPairs(const Database& database, const std::map<image_t, Image>& images) {
+std::vector<PairRecord> ReadPairs(const Database& database,
+                                  const std::map<image_t, Image>& images) {
   std::set<std::pair<image_t, image_t>> pairs;
   for (const auto& pair : database.ReadMatchedImagePairs()) pairs.insert(pair);
   for (const auto& pair : database.ReadTwoViewGeometryPairs()) pairs.insert(pair);
@@ -37,7 +38,8 @@ std::vector<PairRecord> ReadPairs(const Database& database, const std::map<image
   for (const auto& [id1, id2] : pairs) {
     PairRecord record;
     record.pair_id = ImagePairToPairId(id1, id2);
-    for (const auto& [id, image] : {std::pair{id1, &record.image1}, std::pair{id2, &record.image2}}) {
+    for (const auto& [id, image] :
+         {std::pair{id1, &record.image1}, std::pair{id2, &record.image2}}) {
       const auto it = images.find(id);
       if (it == images.end()) {
         throw InputError("pair_id=" + std::to_string(record.pair_id) + ": image " +
@@ -50,8 +52,8 @@ std::vector<PairRecord> ReadPairs(const Database& database, const std::map<image
     if (record.geometry && record.geometry->cam2_from_cam1) {
       record.covariance = database.ReadTwoViewCovariance(id1, id2);
       if (record.covariance) {
-        record.angles = ComputePoseAngles(*record.geometry->cam2_from_cam1,
-                                          record.covariance->covariance);
+        record.angles =
+            ComputePoseAngles(*record.geometry->cam2_from_cam1, record.covariance->covariance);
       }
     }
     records.push_back(std::move(record));
@@ -95,9 +97,8 @@ void WriteJson(const std::vector<Camera>& cameras,
   }
   root["pairs"] = json::array();
   for (const auto& pair : pairs) {
-    const auto* pose = pair.geometry && pair.geometry->cam2_from_cam1
-                           ? &*pair.geometry->cam2_from_cam1
-                           : nullptr;
+    const auto* pose =
+        pair.geometry && pair.geometry->cam2_from_cam1 ? &*pair.geometry->cam2_from_cam1 : nullptr;
     json entry = {{"pair_id", pair.pair_id},
                   {"image_id1", pair.image1.image_id},
                   {"image_id2", pair.image2.image_id},
@@ -126,8 +127,8 @@ void WriteJson(const std::vector<Camera>& cameras,
       entry["rotation_angle_deg"] = a.rotation_angle_deg;
       entry["rotation_angle_std_deg"] = a.rotation_angle_std_deg;
       entry["rotation_deg"] = {a.rotation_deg.x(), a.rotation_deg.y(), a.rotation_deg.z()};
-      entry["rotation_std_deg"] = {a.rotation_std_deg.x(), a.rotation_std_deg.y(),
-                                   a.rotation_std_deg.z()};
+      entry["rotation_std_deg"] = {
+          a.rotation_std_deg.x(), a.rotation_std_deg.y(), a.rotation_std_deg.z()};
       entry["azimuth_deg"] = a.azimuth_deg;
       entry["azimuth_std_deg"] = a.azimuth_std_deg;
       entry["elevation_deg"] = a.elevation_deg;
@@ -155,12 +156,10 @@ void WriteCsv(const std::vector<PairRecord>& pairs, std::ostream& stream) {
   for (const auto& pair : pairs) {
     stream << pair.pair_id << "," << pair.image1.image_id << "," << pair.image2.image_id << ","
            << CsvField(pair.image1.name) << "," << CsvField(pair.image2.name) << ","
-           << pair.num_matches << ","
-           << (pair.geometry ? pair.geometry->inlier_matches.size() : 0) << ","
-           << (pair.geometry ? static_cast<int>(pair.geometry->config) : 0);
-    const auto* pose = pair.geometry && pair.geometry->cam2_from_cam1
-                           ? &*pair.geometry->cam2_from_cam1
-                           : nullptr;
+           << pair.num_matches << "," << (pair.geometry ? pair.geometry->inlier_matches.size() : 0)
+           << "," << (pair.geometry ? static_cast<int>(pair.geometry->config) : 0);
+    const auto* pose =
+        pair.geometry && pair.geometry->cam2_from_cam1 ? &*pair.geometry->cam2_from_cam1 : nullptr;
     for (double value : pose ? Qvec(*pose) : std::vector<double>(4)) {
       stream << "," << (pose ? std::to_string(value) : "");
     }
@@ -172,7 +171,8 @@ void WriteCsv(const std::vector<PairRecord>& pairs, std::ostream& stream) {
       stream << "," << pair.covariance->scaling << "," << pair.covariance->chi2 << ","
              << pair.covariance->variance_factor << "," << a.rotation_angle_deg << ","
              << a.rotation_angle_std_deg;
-      for (int k = 0; k < 3; ++k) stream << "," << a.rotation_deg(k) << "," << a.rotation_std_deg(k);
+      for (int k = 0; k < 3; ++k)
+        stream << "," << a.rotation_deg(k) << "," << a.rotation_std_deg(k);
       stream << "," << a.azimuth_deg << "," << a.azimuth_std_deg << "," << a.elevation_deg << ","
              << a.elevation_std_deg;
     } else {
@@ -185,8 +185,8 @@ void WriteCsv(const std::vector<PairRecord>& pairs, std::ostream& stream) {
 }  // namespace
 
 void RunExportImpl(const std::string& database_path, const std::string& output_path) {
-  const bool as_json = output_path.size() >= 5 &&
-                       output_path.compare(output_path.size() - 5, 5, ".json") == 0;
+  const bool as_json =
+      output_path.size() >= 5 && output_path.compare(output_path.size() - 5, 5, ".json") == 0;
   const bool as_csv =
       output_path.size() >= 4 && output_path.compare(output_path.size() - 4, 4, ".csv") == 0;
   if (!as_json && !as_csv) {
@@ -223,8 +223,8 @@ void RunExportImpl(const std::string& database_path, const std::string& output_p
 }
 
 void AddExportOptions(OptionManager* manager, ExportOptions* options) {
-  manager->AddRequiredOption("database_path", &options->database_path,
-                             "COLMAP database (read only)");
+  manager->AddRequiredOption(
+      "database_path", &options->database_path, "COLMAP database (read only)");
   manager->AddRequiredOption("output_path", &options->output_path, "Output file, .json or .csv");
 }
 

@@ -2,10 +2,6 @@
 // ones), the relative pose from the stored matches and keypoints, written as COLMAP two-view
 // geometries with varcal's covariance.
 
-#include "plugin/commands.h"
-#include "plugin/option_manager.h"
-#include "plugin/pairs_file.h"
-#include "plugin/progress.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/util/logging.h"
 
@@ -17,6 +13,11 @@
 #include <mutex>
 #include <set>
 #include <thread>
+
+#include "plugin/commands.h"
+#include "plugin/option_manager.h"
+#include "plugin/pairs_file.h"
+#include "plugin/progress.h"
 
 namespace varcal {
 namespace {
@@ -45,7 +46,8 @@ Eigen::Matrix3d CalibrationMatrix(const Camera& camera) {
 
 // The row COLMAP writes for a pair it verified: inliers, E, F (of the pinhole part: exact for
 // undistorted cameras, an approximation with distortion), pose, no H.
-TwoViewGeometry GeometryFromResult(const PairTask& task, const Camera& camera1,
+TwoViewGeometry GeometryFromResult(const PairTask& task,
+                                   const Camera& camera1,
                                    const Camera& camera2) {
   TwoViewGeometry geometry;
   if (task.result.status != RelativePoseStatus::kSuccess) return geometry;  // as COLMAP: empty
@@ -55,8 +57,8 @@ TwoViewGeometry GeometryFromResult(const PairTask& task, const Camera& camera1,
   }
   const Eigen::Matrix3d E = EssentialMatrixFromPose(task.result.cam2_from_cam1);
   geometry.E = E;
-  geometry.F = CalibrationMatrix(camera2).inverse().transpose() * E *
-               CalibrationMatrix(camera1).inverse();
+  geometry.F =
+      CalibrationMatrix(camera2).inverse().transpose() * E * CalibrationMatrix(camera1).inverse();
   geometry.cam2_from_cam1 = task.result.cam2_from_cam1;
   return geometry;
 }
@@ -69,8 +71,8 @@ std::optional<Rigid3d> PriorPose(const RefineOptions& options) {
   if (options.prior_qvec.size() != 4 || options.prior_tvec.size() != 3) {
     throw InputError("--Refine.prior_qvec takes 4 numbers (w,x,y,z), --Refine.prior_tvec 3");
   }
-  const Eigen::Quaterniond q(options.prior_qvec[0], options.prior_qvec[1], options.prior_qvec[2],
-                             options.prior_qvec[3]);
+  const Eigen::Quaterniond q(
+      options.prior_qvec[0], options.prior_qvec[1], options.prior_qvec[2], options.prior_qvec[3]);
   const Eigen::Vector3d t(options.prior_tvec[0], options.prior_tvec[1], options.prior_tvec[2]);
   if (q.norm() < 1e-12 || t.norm() < 1e-12) {
     throw InputError("--Refine.prior_qvec and --Refine.prior_tvec must be non-zero");
@@ -85,8 +87,8 @@ void EstimateAll(const RefineOptions& options,
                  std::vector<PairTask>* tasks) {
   RelativePoseOptions pose_options = options.relative_pose;
   pose_options.prior_cam2_from_cam1 = PriorPose(options);
-  const int num_threads =
-      options.num_threads > 0 ? options.num_threads
+  const int num_threads = options.num_threads > 0
+                              ? options.num_threads
                               : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   Progress progress("refine", tasks->size());
   std::atomic<size_t> next{0};
@@ -112,8 +114,10 @@ void EstimateAll(const RefineOptions& options,
             options.relative_pose.ransac.random_seed ^
             (ImagePairToPairId(task.image_id1, task.image_id2) * 0x9E3779B97F4A7C15ULL);
         task.result = EstimateRelativePose(cameras.at(images.at(task.image_id1).camera_id),
-                                           cameras.at(images.at(task.image_id2).camera_id), x1,
-                                           x2, pair_options);
+                                           cameras.at(images.at(task.image_id2).camera_id),
+                                           x1,
+                                           x2,
+                                           pair_options);
       } catch (...) {
         std::lock_guard<std::mutex> lock(progress_mutex);
         if (!failure) failure = std::current_exception();
@@ -129,7 +133,8 @@ void EstimateAll(const RefineOptions& options,
   if (failure) std::rethrow_exception(failure);
 }
 
-void WriteReport(const std::string& path, const std::vector<PairTask>& tasks,
+void WriteReport(const std::string& path,
+                 const std::vector<PairTask>& tasks,
                  const std::map<image_t, Image>& images) {
   std::ofstream stream(path);
   if (!stream) throw InputError("cannot write --report_path " + path);
@@ -145,8 +150,8 @@ void WriteReport(const std::string& path, const std::vector<PairTask>& tasks,
     if (r.status == RelativePoseStatus::kSuccess) {
       const PoseAngles a = ComputePoseAngles(r.cam2_from_cam1, r.covariance);
       stream << "," << a.rotation_angle_deg << "," << a.rotation_angle_std_deg << ","
-             << a.rotation_deg.x() << "," << a.rotation_deg.y() << "," << a.rotation_deg.z()
-             << "," << a.azimuth_deg << "," << a.azimuth_std_deg << "," << a.elevation_deg << ","
+             << a.rotation_deg.x() << "," << a.rotation_deg.y() << "," << a.rotation_deg.z() << ","
+             << a.azimuth_deg << "," << a.azimuth_std_deg << "," << a.elevation_deg << ","
              << a.elevation_std_deg;
     } else {
       stream << std::string(9, ',');
@@ -216,8 +221,8 @@ int RunRefineImpl(const RefineOptions& options) {
     for (const auto& task : tasks) {
       const Camera& camera1 = cameras.at(images.at(task.image_id1).camera_id);
       const Camera& camera2 = cameras.at(images.at(task.image_id2).camera_id);
-      database.WriteTwoViewGeometry(task.image_id1, task.image_id2,
-                                    GeometryFromResult(task, camera1, camera2));
+      database.WriteTwoViewGeometry(
+          task.image_id1, task.image_id2, GeometryFromResult(task, camera1, camera2));
       const RelativePoseResult& r = task.result;
       ++status_counts[RelativePoseStatusToString(r.status)];
       if (r.status != RelativePoseStatus::kSuccess) {
@@ -230,7 +235,8 @@ int RunRefineImpl(const RefineOptions& options) {
       covariance.chi2 = r.chi2;
       covariance.variance_factor = r.variance_factor;
       covariance.sigma_px = options.relative_pose.trivedi.sigma_px;
-      covariance.scaling = CovarianceScalingToString(options.relative_pose.trivedi.covariance_scaling);
+      covariance.scaling =
+          CovarianceScalingToString(options.relative_pose.trivedi.covariance_scaling);
       covariance.method = method;
       database.WriteTwoViewCovariance(task.image_id1, task.image_id2, r.cam2_from_cam1, covariance);
     }
@@ -241,7 +247,8 @@ int RunRefineImpl(const RefineOptions& options) {
   const int num_failed = static_cast<int>(tasks.size()) - status_counts["ok"];
   std::vector<double> rms;
   for (const auto& task : tasks) {
-    if (task.result.status == RelativePoseStatus::kSuccess) rms.push_back(task.result.epipolar_rms_px);
+    if (task.result.status == RelativePoseStatus::kSuccess)
+      rms.push_back(task.result.epipolar_rms_px);
   }
   std::sort(rms.begin(), rms.end());
   std::cout << "refined " << tasks.size() << " pairs:";
@@ -258,22 +265,28 @@ void AddRefineOptions(OptionManager* options_manager, RefineOptions* options_ptr
   OptionManager& manager = *options_manager;
   RefineOptions& options = *options_ptr;
   manager.AddRequiredOption("database_path", &options.database_path, "COLMAP database");
-  manager.AddDefaultOption("pairs_path", &options.pairs_path,
+  manager.AddDefaultOption("pairs_path",
+                           &options.pairs_path,
                            "Pairs file, 'name1 name2' a line (default: every matched pair)");
   manager.AddDefaultOption("report_path", &options.report_path, "Per-pair CSV report (optional)");
-  manager.AddDefaultOption("overwrite", &options.overwrite,
-                           "Replace existing two-view geometries, 0 or 1");
-  manager.AddDefaultOption("backup", &options.backup,
-                           "Copy the database before replacing results, 0 or 1");
+  manager.AddDefaultOption(
+      "overwrite", &options.overwrite, "Replace existing two-view geometries, 0 or 1");
+  manager.AddDefaultOption(
+      "backup", &options.backup, "Copy the database before replacing results, 0 or 1");
   manager.AddDefaultOption("num_threads", &options.num_threads, "Threads, -1 for all cores");
-  manager.AddDefaultOption("Refine.prior", &options.prior,
-                           "Start: none (5-point RANSAC), side_by_side (R = I, t = -x) or given")
+  manager
+      .AddDefaultOption("Refine.prior",
+                        &options.prior,
+                        "Start: none (5-point RANSAC), side_by_side (R = I, t = -x) or given")
       ->check(CLI::IsMember({"none", "side_by_side", "given"}));
-  manager.AddDefaultOption("Refine.prior_qvec", &options.prior_qvec,
-                           "Given start rotation w,x,y,z (cam2_from_cam1)")
+  manager
+      .AddDefaultOption(
+          "Refine.prior_qvec", &options.prior_qvec, "Given start rotation w,x,y,z (cam2_from_cam1)")
       ->delimiter(',');
-  manager.AddDefaultOption("Refine.prior_tvec", &options.prior_tvec,
-                           "Given start translation x,y,z (cam2_from_cam1)")
+  manager
+      .AddDefaultOption("Refine.prior_tvec",
+                        &options.prior_tvec,
+                        "Given start translation x,y,z (cam2_from_cam1)")
       ->delimiter(',');
   manager.AddRelativePoseOptions(&options.relative_pose);
 }

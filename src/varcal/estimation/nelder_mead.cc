@@ -99,7 +99,8 @@ double RunSimplex(const std::function<double(const Eigen::VectorXd&)>& cost,
       values[i] = SafeCost(cost, vertices[i], &summary->num_evaluations);
     }
   }
-  const int best = static_cast<int>(std::min_element(values.begin(), values.end()) - values.begin());
+  const int best =
+      static_cast<int>(std::min_element(values.begin(), values.end()) - values.begin());
   *x = vertices[best];
   return values[best];
 }

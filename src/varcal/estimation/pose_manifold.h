@@ -51,9 +51,9 @@ inline Eigen::Vector3d RotationLog(const Eigen::Matrix3d& rotation) {
 inline Eigen::Matrix3d RotationRightJacobianInverse(const Eigen::Vector3d& phi) {
   const double a = phi.norm();
   const Eigen::Matrix3d phi_x = CrossProductMatrix(phi);
-  const double coefficient =
-      a < 1e-4 ? 1.0 / 12.0 + a * a / 720.0
-               : 1.0 / (a * a) - (1.0 + std::cos(a)) / (2.0 * a * std::sin(a));
+  const double coefficient = a < 1e-4
+                                 ? 1.0 / 12.0 + a * a / 720.0
+                                 : 1.0 / (a * a) - (1.0 + std::cos(a)) / (2.0 * a * std::sin(a));
   return Eigen::Matrix3d::Identity() + 0.5 * phi_x + coefficient * phi_x * phi_x;
 }
 
@@ -74,10 +74,8 @@ inline Matrix32d SphereTangentBasis(const Eigen::Vector3d& t) {
 // Plus on the pose manifold (see the top of this file). pose.translation must be a unit vector.
 inline Rigid3d RelativePosePlus(const Rigid3d& pose, const Vector5d& delta) {
   const Matrix32d basis = SphereTangentBasis(pose.translation);
-  const Eigen::Matrix3d rotation =
-      RotationExp(delta.head<3>()) * pose.rotation.toRotationMatrix();
-  const Eigen::Vector3d translation =
-      (pose.translation + basis * delta.tail<2>()).normalized();
+  const Eigen::Matrix3d rotation = RotationExp(delta.head<3>()) * pose.rotation.toRotationMatrix();
+  const Eigen::Vector3d translation = (pose.translation + basis * delta.tail<2>()).normalized();
   return Rigid3d(Eigen::Quaterniond(rotation), translation);
 }
 
@@ -103,8 +101,8 @@ void RelativePosePlusTemplated(const Eigen::Matrix3d& rotation0,
   Eigen::Matrix<T, 3, 3> delta_rotation;
   ceres::AngleAxisToRotationMatrix(delta, delta_rotation.data());  // column-major, as Eigen's
   *rotation = delta_rotation * rotation0.cast<T>();
-  const Eigen::Matrix<T, 3, 1> t =
-      translation0.cast<T>() + basis.col(0).cast<T>() * delta[3] + basis.col(1).cast<T>() * delta[4];
+  const Eigen::Matrix<T, 3, 1> t = translation0.cast<T>() + basis.col(0).cast<T>() * delta[3] +
+                                   basis.col(1).cast<T>() * delta[4];
   *translation = t / t.norm();
 }
 

@@ -58,7 +58,8 @@ TEST(PoseManifold, PlusIsLeftPerturbationInRadians) {
   delta.head<3>() << 0.01, -0.02, 0.005;
   const Rigid3d y = RelativePosePlus(x, delta);
   EXPECT_NEAR(RotationAngleBetween(x.rotation, y.rotation), delta.head<3>().norm(), 1e-15);
-  const Eigen::Matrix3d left = y.rotation.toRotationMatrix() * x.rotation.toRotationMatrix().transpose();
+  const Eigen::Matrix3d left =
+      y.rotation.toRotationMatrix() * x.rotation.toRotationMatrix().transpose();
   EXPECT_LT((RotationLog(left) - delta.head<3>()).norm(), /*max_error=*/1e-15);
 }
 
@@ -88,7 +89,8 @@ TEST(PoseManifold, RightJacobianInverseMatchesFiniteDifferences) {
   std::normal_distribution<double> normal;
   constexpr double kStep = 1e-6;
   for (const double scale : {1e-5, 0.3, 1.5, 3.0}) {
-    const Eigen::Vector3d phi = scale * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const Eigen::Vector3d phi =
+        scale * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
     Eigen::Matrix3d numeric;
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector3d d = kStep * Eigen::Vector3d::Unit(k);
@@ -106,8 +108,12 @@ TEST(PoseManifold, TemplatedPlusMatchesPlus) {
   const Vector5d delta = RandomDelta(&rng, 0.3);
   Eigen::Matrix3d rotation;
   Eigen::Vector3d translation;
-  RelativePosePlusTemplated(x.rotation.toRotationMatrix(), x.translation,
-                            SphereTangentBasis(x.translation), delta.data(), &rotation, &translation);
+  RelativePosePlusTemplated(x.rotation.toRotationMatrix(),
+                            x.translation,
+                            SphereTangentBasis(x.translation),
+                            delta.data(),
+                            &rotation,
+                            &translation);
   const Rigid3d y = RelativePosePlus(x, delta);
   EXPECT_LT((rotation - y.rotation.toRotationMatrix()).norm(), 1e-14);
   EXPECT_LT((translation - y.translation).norm(), 1e-14);

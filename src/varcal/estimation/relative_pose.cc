@@ -158,8 +158,7 @@ void TransferResidual(const Eigen::Matrix<T, 3, 3>& h,
   const Eigen::Matrix<T, 2, 1> p = y.template head<2>() / y(2);
   const Eigen::Matrix<T, 2, 2> jp =
       (h.template topLeftCorner<2, 2>() - p * h.template block<1, 2>(2, 0)) / y(2);
-  const Eigen::Matrix<T, 2, 2> cov =
-      c.cov2.cast<T>() + jp * c.cov1.cast<T>() * jp.transpose();
+  const Eigen::Matrix<T, 2, 2> cov = c.cov2.cast<T>() + jp * c.cov1.cast<T>() * jp.transpose();
   const Eigen::Matrix<T, 2, 1> d = c.x2.head<2>().cast<T>() - p;
   const T l11 = sqrt(cov(0, 0));
   const T l21 = cov(1, 0) / l11;
@@ -263,10 +262,12 @@ double FitPureRotationChi2(const std::vector<TrivediCorrespondence>& corresponde
       new ceres::AutoDiffCostFunction<RotationTransferFunctor, ceres::DYNAMIC, 3>(
           new RotationTransferFunctor(&correspondences, &indices, start),
           2 * static_cast<int>(indices.size())),
-      nullptr, delta);
+      nullptr,
+      delta);
   ceres::Solver::Summary summary;
   ceres::Solve(SmallFitOptions(), &problem, &summary);
-  const Eigen::Matrix3d rotation = RotationExp(Eigen::Vector3d(delta[0], delta[1], delta[2])) * start;
+  const Eigen::Matrix3d rotation =
+      RotationExp(Eigen::Vector3d(delta[0], delta[1], delta[2])) * start;
   return std::min(chi2_start, TransferChi2(rotation, correspondences, indices));
 }
 
@@ -327,13 +328,14 @@ double FitHomographyChi2(const std::vector<TrivediCorrespondence>& correspondenc
       new ceres::AutoDiffCostFunction<HomographyTransferFunctor, ceres::DYNAMIC, 9>(
           new HomographyTransferFunctor(&correspondences, &indices),
           2 * static_cast<int>(indices.size())),
-      nullptr, entries.data());
+      nullptr,
+      entries.data());
   problem.SetManifold(entries.data(), new ceres::SphereManifold<9>());
   ceres::Solver::Summary summary;
   ceres::Solve(SmallFitOptions(), &problem, &summary);
   Eigen::Matrix3d homography;
-  homography << entries(0), entries(1), entries(2), entries(3), entries(4), entries(5),
-      entries(6), entries(7), entries(8);
+  homography << entries(0), entries(1), entries(2), entries(3), entries(4), entries(5), entries(6),
+      entries(7), entries(8);
   return std::min(chi2_start, TransferChi2(homography, correspondences, indices));
 }
 
@@ -396,7 +398,8 @@ std::string CovarianceScalingToString(CovarianceScaling scaling) {
 
 bool CovarianceScalingFromString(const std::string& name, CovarianceScaling* scaling) {
   THROW_CHECK(scaling != nullptr);
-  for (const CovarianceScaling value : {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori}) {
+  for (const CovarianceScaling value :
+       {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori}) {
     if (name == CovarianceScalingToString(value)) {
       *scaling = value;
       return true;
@@ -461,8 +464,8 @@ namespace internal {
 Eigen::Matrix<double, 6, 6> PoseAnglesJacobian(const Rigid3d& cam2_from_cam1) {
   Eigen::Matrix<double, 6, 6> jacobian = Eigen::Matrix<double, 6, 6>::Zero();
   const Eigen::Vector3d phi = RotationLog(cam2_from_cam1.rotation);
-  const Eigen::Matrix3d dphi = RotationRightJacobianInverse(phi) *
-                               cam2_from_cam1.rotation.toRotationMatrix().transpose();
+  const Eigen::Matrix3d dphi =
+      RotationRightJacobianInverse(phi) * cam2_from_cam1.rotation.toRotationMatrix().transpose();
   jacobian.topLeftCorner<3, 3>() = dphi;
   const double angle = phi.norm();
   if (angle > 0) jacobian.block<1, 3>(3, 0) = phi.transpose() / angle * dphi;
@@ -484,16 +487,16 @@ PoseAngles ComputePoseAngles(const Rigid3d& cam2_from_cam1, const Matrix6d& cova
   const Eigen::Vector3d phi = RotationLog(cam2_from_cam1.rotation);
   const Eigen::Vector3d t = cam2_from_cam1.translation.normalized();
   const Eigen::Matrix<double, 6, 6> jacobian = internal::PoseAnglesJacobian(cam2_from_cam1);
-  const Eigen::Matrix<double, 6, 6> angle_covariance =
-      jacobian * covariance * jacobian.transpose();
+  const Eigen::Matrix<double, 6, 6> angle_covariance = jacobian * covariance * jacobian.transpose();
   const auto stddev = [&](int k) { return std::sqrt(std::max(angle_covariance(k, k), 0.0)); };
   angles.rotation_deg = kDeg * phi;
   angles.rotation_std_deg = kDeg * Eigen::Vector3d(stddev(0), stddev(1), stddev(2));
   angles.rotation_angle_deg = kDeg * phi.norm();
   // At the identity the angle is not differentiable; report the RMS of |phi|, sqrt(tr Cov(phi)).
   angles.rotation_angle_std_deg =
-      kDeg * (phi.norm() > 0 ? stddev(3)
-                             : std::sqrt(std::max(angle_covariance.topLeftCorner<3, 3>().trace(), 0.0)));
+      kDeg * (phi.norm() > 0
+                  ? stddev(3)
+                  : std::sqrt(std::max(angle_covariance.topLeftCorner<3, 3>().trace(), 0.0)));
   angles.azimuth_deg = kDeg * std::atan2(t.z(), t.x());
   angles.azimuth_std_deg = kDeg * stddev(4);
   angles.elevation_deg = kDeg * std::asin(std::clamp(t.y(), -1.0, 1.0));
@@ -548,8 +551,8 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     data.cam_from_img2 = camera2.CamFromImgJacobian(points2_px[i]);
     c.cov1 = data.cam_from_img1 * cov_px * data.cam_from_img1.transpose();
     c.cov2 = data.cam_from_img2 * cov_px * data.cam_from_img2.transpose();
-    data.valid = c.x1.allFinite() && c.x2.allFinite() && c.cov1.allFinite() &&
-                 c.cov2.allFinite() && c.cov1.determinant() > 0 && c.cov2.determinant() > 0;
+    data.valid = c.x1.allFinite() && c.x2.allFinite() && c.cov1.allFinite() && c.cov2.allFinite() &&
+                 c.cov1.determinant() > 0 && c.cov2.determinant() > 0;
     if (data.valid) valid_indices.push_back(i);
   }
   if (static_cast<int>(valid_indices.size()) < options.min_num_matches) {
@@ -593,9 +596,9 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     const RansacReport report = EstimateRelativePoseRansac(x1, x2, pixel_scales, options.ransac);
     if (!report.success || report.num_inliers < options.min_num_inliers) {
       std::ostringstream message;
-      message << "RANSAC found " << (report.success ? report.num_inliers : 0)
-              << " inliers of " << valid_indices.size() << ", fewer than min_num_inliers = "
-              << options.min_num_inliers;
+      message << "RANSAC found " << (report.success ? report.num_inliers : 0) << " inliers of "
+              << valid_indices.size()
+              << ", fewer than min_num_inliers = " << options.min_num_inliers;
       return fail(RelativePoseStatus::kTooFewInliers, message);
     }
     pose = Rigid3d(report.cam2_from_cam1.rotation, report.cam2_from_cam1.translation.normalized());
@@ -612,17 +615,17 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   //      q_i = e_i / (1 - h_i) for a point of the fit (its residual shrinks by 1 - h_i because it
   //            pulled the fit towards itself),  q_i = e_i / (1 + h_i) for a point outside it
   //            (its prediction carries the pose uncertainty too),
-  //    both chi-square(1) at the true pose to first order (the deleted-residual statistics of linear
-  //    least squares). Points whose leverage in the fit exceeds 0.5 are unverifiable and left out
-  //    (kMaxLeverage). Without it, a single rogue point with a high leverage (it alone fixes a
-  //    weakly determined direction of the pose, e.g. near the epipole in forward motion) drags the
-  //    fit onto itself and passes the test with a small e_i.
-  //    scale = max(1, median_{inliers} q_i / median(chi2_1)): the median is insensitive to the rogue
-  //    points still present, and when sigma_px understates the noise by a factor k the q_i grow by
-  //    k^2, so the cut follows the real noise instead of cutting good points. It is never below 1:
-  //    a sigma_px that overstates the noise only widens the cut, which costs little here, whereas a
-  //    scale below 1 from an unlucky median would cut good points. Points removed in one round may
-  //    come back in a later one. Rounds end when the set repeats.
+  //    both chi-square(1) at the true pose to first order (the deleted-residual statistics of
+  //    linear least squares). Points whose leverage in the fit exceeds 0.5 are unverifiable and
+  //    left out (kMaxLeverage). Without it, a single rogue point with a high leverage (it alone
+  //    fixes a weakly determined direction of the pose, e.g. near the epipole in forward motion)
+  //    drags the fit onto itself and passes the test with a small e_i. scale = max(1,
+  //    median_{inliers} q_i / median(chi2_1)): the median is insensitive to the rogue points still
+  //    present, and when sigma_px understates the noise by a factor k the q_i grow by k^2, so the
+  //    cut follows the real noise instead of cutting good points. It is never below 1: a sigma_px
+  //    that overstates the noise only widens the cut, which costs little here, whereas a scale
+  //    below 1 from an unlucky median would cut good points. Points removed in one round may come
+  //    back in a later one. Rounds end when the set repeats.
   std::vector<int> indices = MaskToIndices(inlier_mask);
   TrivediRefinementSummary summary;
   bool stable = false;
@@ -646,8 +649,8 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     const Eigen::Matrix3d essential = EssentialMatrixFromPose(pose);
     std::vector<char> new_mask(num_points, 0);
     for (const int i : valid_indices) {
-      new_mask[i] = statistics[i] < threshold &&
-                    IsInFrontOfBothCameras(pose, essential, correspondences[i]);
+      new_mask[i] =
+          statistics[i] < threshold && IsInFrontOfBothCameras(pose, essential, correspondences[i]);
     }
     if (new_mask == inlier_mask) {
       stable = true;
@@ -711,10 +714,13 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   //    fit with 2 dof per point, 2n - 3 in all), or the covariance says the translation direction
   //    is not observable.
   const double scale = result.noise_scale;
-  const double rotation_limit = scale * ChiSquareQuantile(kSetTestProbability, 2.0 * result.num_inliers - 3);
-  const double rotation_chi2 =
-      FitPureRotationChi2(correspondences, indices, pose.rotation.toRotationMatrix(),
-                          rotation_limit, kSkipRefinementFactor * rotation_limit);
+  const double rotation_limit =
+      scale * ChiSquareQuantile(kSetTestProbability, 2.0 * result.num_inliers - 3);
+  const double rotation_chi2 = FitPureRotationChi2(correspondences,
+                                                   indices,
+                                                   pose.rotation.toRotationMatrix(),
+                                                   rotation_limit,
+                                                   kSkipRefinementFactor * rotation_limit);
   double translation_std = 0;
   if (information_ok) {
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> translation_eigen(
@@ -731,9 +737,10 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   }
   //    Planar: a homography explains the inliers within noise (2 dof per point, 2n - 8 in all): the
   //    relative pose of a calibrated pair is then two-fold ambiguous.
-  const double planar_limit = scale * ChiSquareQuantile(kSetTestProbability, 2.0 * result.num_inliers - 8);
-  const double homography_chi2 =
-      FitHomographyChi2(correspondences, indices, planar_limit, kSkipRefinementFactor * planar_limit);
+  const double planar_limit =
+      scale * ChiSquareQuantile(kSetTestProbability, 2.0 * result.num_inliers - 8);
+  const double homography_chi2 = FitHomographyChi2(
+      correspondences, indices, planar_limit, kSkipRefinementFactor * planar_limit);
   if (homography_chi2 < planar_limit) {
     std::ostringstream message;
     message << "inliers explained by a homography: chi2 " << homography_chi2 << " < "

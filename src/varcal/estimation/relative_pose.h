@@ -95,7 +95,7 @@ struct RelativePoseResult {
   RelativePoseStatus status = RelativePoseStatus::kTooFewMatches;
   // One line saying why a pair failed (empty on success).
   std::string message;
-  Rigid3d cam2_from_cam1;  // |translation| = 1
+  Rigid3d cam2_from_cam1;         // |translation| = 1
   std::vector<char> inlier_mask;  // one per input correspondence
   int num_inliers = 0;
   // sum_i e_i over the inliers, with S from sigma_px and aspect_ratio.
@@ -128,9 +128,10 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
 
 namespace internal {
 
-// Jacobian of [rotation vector (3); rotation angle; azimuth; elevation] (radians) with respect to the
-// [dtheta; dt] perturbation of the covariance convention, at the pose (used by ComputePoseAngles;
-// exposed for its finite-difference test). Row 3 (angle) is zero for the identity rotation.
+// Jacobian of [rotation vector (3); rotation angle; azimuth; elevation] (radians) with respect to
+// the [dtheta; dt] perturbation of the covariance convention, at the pose (used by
+// ComputePoseAngles; exposed for its finite-difference test). Row 3 (angle) is zero for the
+// identity rotation.
 Eigen::Matrix<double, 6, 6> PoseAnglesJacobian(const Rigid3d& cam2_from_cam1);
 
 }  // namespace internal

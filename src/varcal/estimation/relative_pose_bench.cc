@@ -1,6 +1,6 @@
 // Accuracy, statistical consistency and speed of EstimateRelativePose on simulated pairs, against
-// the Cramer-Rao bound and against OpenCV's findEssentialMat (USAC_MAGSAC) + recoverPose on the same
-// matches. A plain program that prints a table (not a test, not run by ctest):
+// the Cramer-Rao bound and against OpenCV's findEssentialMat (USAC_MAGSAC) + recoverPose on the
+// same matches. A plain program that prints a table (not a test, not run by ctest):
 //
 //   relative_pose_bench [num_pairs=400] [seed=1000]
 //
@@ -14,8 +14,8 @@
 // translation block, of (J^T J)^-1 with J the whitened residual Jacobian at the TRUE pose on the
 // TRUE inliers at their noise-free positions (where F = 0, so the information of
 // ComputeTrivediInformation is exactly J^T J). NEES = e^T C^-1 e of the 5-DoF error under the
-// reported covariance (a posteriori, the default scaling; the a-priori one is printed too); its mean
-// is 5 and 95 % of it lies under chi2_5(0.95) = 11.07 for a consistent estimator.
+// reported covariance (a posteriori, the default scaling; the a-priori one is printed too); its
+// mean is 5 and 95 % of it lies under chi2_5(0.95) = 11.07 for a consistent estimator.
 
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/relative_pose.h"
@@ -118,8 +118,8 @@ bool EstimateWithOpenCV(const SyntheticTwoView& view, Rigid3d* pose, double* sec
   const cv::Mat identity = cv::Mat::eye(3, 3, CV_64F);
   const auto start = std::chrono::steady_clock::now();
   cv::Mat mask;
-  const cv::Mat essential = cv::findEssentialMat(p1, p2, identity, cv::USAC_MAGSAC, 0.999,
-                                                 kOpenCVThresholdPx / kFocalPx, mask);
+  const cv::Mat essential = cv::findEssentialMat(
+      p1, p2, identity, cv::USAC_MAGSAC, 0.999, kOpenCVThresholdPx / kFocalPx, mask);
   bool ok = essential.rows == 3 && essential.cols == 3;
   cv::Mat rotation;
   cv::Mat translation;
@@ -161,8 +161,8 @@ Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
     options.ransac.random_seed = seed + pair;
 
     const auto start = std::chrono::steady_clock::now();
-    const RelativePoseResult result = EstimateRelativePose(
-        view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+    const RelativePoseResult result =
+        EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
     stats.varcal_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -177,8 +177,11 @@ Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
     if (result.status != RelativePoseStatus::kSuccess) {
       ++stats.varcal_failures;
       stats.varcal_rotation_errors.push_back(M_PI);
-      std::fprintf(stderr, "pair %d: %s: %s\n", pair,
-                   RelativePoseStatusToString(result.status).c_str(), result.message.c_str());
+      std::fprintf(stderr,
+                   "pair %d: %s: %s\n",
+                   pair,
+                   RelativePoseStatusToString(result.status).c_str(),
+                   result.message.c_str());
       continue;
     }
     const double rotation_error =
@@ -219,12 +222,29 @@ int main(int argc, char** argv) {
       {"(b) 10% outliers", 0.1, 1.0},
       {"(c) 10% outl., aspect 2", 0.1, 2.0},
   };
-  std::printf("relative_pose_bench: %d pairs per setting, f = %.0f px, 640x480, 200 points, %.1f px "
-              "noise, sigma_px = %.1f\n",
-              num_pairs, kFocalPx, kNoisePx, kNoisePx);
-  std::printf("%-24s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s %5s\n", "setting",
-              "eff_R", "eff_t", "effR'", "efft'", "NEES", "<11.07", "NEES_ap", "<11.07", "medR_vc", "medR_cv", "t_vc[s]",
-              "t_cv[s]", "fail", "failcv");
+  std::printf(
+      "relative_pose_bench: %d pairs per setting, f = %.0f px, 640x480, 200 points, %.1f px "
+      "noise, sigma_px = %.1f\n",
+      num_pairs,
+      kFocalPx,
+      kNoisePx,
+      kNoisePx);
+  std::printf("%-24s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s %5s\n",
+              "setting",
+              "eff_R",
+              "eff_t",
+              "effR'",
+              "efft'",
+              "NEES",
+              "<11.07",
+              "NEES_ap",
+              "<11.07",
+              "medR_vc",
+              "medR_cv",
+              "t_vc[s]",
+              "t_cv[s]",
+              "fail",
+              "failcv");
   for (size_t k = 0; k < settings.size(); ++k) {
     const Setting& setting = settings[k];
     const Stats stats = RunSetting(setting, num_pairs, base_seed * (k + 1));
@@ -236,19 +256,29 @@ int main(int argc, char** argv) {
     };
     std::printf(
         "%-24s %6.3f %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %9.2e %9.2e %8.3f %8.3f %5d %5d\n",
-        setting.name.c_str(), (stats.sum_rotation_sq / n) / (stats.sum_crb_rotation / n),
+        setting.name.c_str(),
+        (stats.sum_rotation_sq / n) / (stats.sum_crb_rotation / n),
         (stats.sum_translation_sq / n) / (stats.sum_crb_translation / n),
-        Mean(stats.normalized_rotation), Mean(stats.normalized_translation), Mean(stats.nees),
-                fraction_under(stats.nees), Mean(stats.nees_a_priori),
-                fraction_under(stats.nees_a_priori), Median(stats.varcal_rotation_errors),
-                Median(stats.opencv_rotation_errors), stats.varcal_seconds, stats.opencv_seconds,
-                stats.varcal_failures, stats.opencv_failures);
+        Mean(stats.normalized_rotation),
+        Mean(stats.normalized_translation),
+        Mean(stats.nees),
+        fraction_under(stats.nees),
+        Mean(stats.nees_a_priori),
+        fraction_under(stats.nees_a_priori),
+        Median(stats.varcal_rotation_errors),
+        Median(stats.opencv_rotation_errors),
+        stats.varcal_seconds,
+        stats.opencv_seconds,
+        stats.varcal_failures,
+        stats.opencv_failures);
   }
-  std::printf("eff_R, eff_t: mean squared error / mean CRB variance (rotation angle, translation "
-              "direction); effR', efft': mean over pairs of squared error / CRB variance. NEES: 5-DoF, reported (a posteriori) covariance; NEES_ap: a priori.\n"
-              "medR: median rotation error [rad], varcal vs OpenCV USAC_MAGSAC + recoverPose on the "
-              "same matches (threshold %.1f px). t: total wall time over the pairs. fail: pairs "
-              "without a pose (status != ok, counted as error pi in the medians).\n",
-              kOpenCVThresholdPx);
+  std::printf(
+      "eff_R, eff_t: mean squared error / mean CRB variance (rotation angle, translation "
+      "direction); effR', efft': mean over pairs of squared error / CRB variance. NEES: 5-DoF, "
+      "reported (a posteriori) covariance; NEES_ap: a priori.\n"
+      "medR: median rotation error [rad], varcal vs OpenCV USAC_MAGSAC + recoverPose on the "
+      "same matches (threshold %.1f px). t: total wall time over the pairs. fail: pairs "
+      "without a pose (status != ok, counted as error pi in the medians).\n",
+      kOpenCVThresholdPx);
   return 0;
 }

@@ -44,7 +44,8 @@ namespace {
 // (d) A non-trivial solution needs det B(z) = 0: a polynomial of degree 3 + 3 + 4 = 10 in z whose
 //     real roots are the candidate solutions (at most 10 real ones). We isolate them with a Sturm
 //     sequence and polish them by safeguarded Newton iterations.
-// (e) For every root, [x y 1] is the null vector of the 3x3 matrix B(z): the cross product of two of
+// (e) For every root, [x y 1] is the null vector of the 3x3 matrix B(z): the cross product of two
+// of
 //     its rows (we take the best conditioned pair); E follows from (a).
 // =================================================================================================
 
@@ -67,10 +68,10 @@ constexpr Monomial kQuadraticMonomials[10] = {{2, 0, 0},
                                               {0, 0, 1},
                                               {0, 0, 0}};
 // Cubic polynomials, in Nister's order (see (b) above).
-constexpr Monomial kCubicMonomials[20] = {
-    {3, 0, 0}, {0, 3, 0}, {2, 1, 0}, {1, 2, 0}, {2, 0, 1}, {2, 0, 0}, {0, 2, 1},
-    {0, 2, 0}, {1, 1, 1}, {1, 1, 0}, {1, 0, 2}, {1, 0, 1}, {1, 0, 0}, {0, 1, 2},
-    {0, 1, 1}, {0, 1, 0}, {0, 0, 3}, {0, 0, 2}, {0, 0, 1}, {0, 0, 0}};
+constexpr Monomial kCubicMonomials[20] = {{3, 0, 0}, {0, 3, 0}, {2, 1, 0}, {1, 2, 0}, {2, 0, 1},
+                                          {2, 0, 0}, {0, 2, 1}, {0, 2, 0}, {1, 1, 1}, {1, 1, 0},
+                                          {1, 0, 2}, {1, 0, 1}, {1, 0, 0}, {0, 1, 2}, {0, 1, 1},
+                                          {0, 1, 0}, {0, 0, 3}, {0, 0, 2}, {0, 0, 1}, {0, 0, 0}};
 
 template <int N>
 constexpr int FindMonomial(const Monomial (&monomials)[N], int a, int b, int c) {
@@ -82,7 +83,7 @@ constexpr int FindMonomial(const Monomial (&monomials)[N], int a, int b, int c) 
 
 // Where the product of two monomials lands, computed at compile time.
 struct ProductTables {
-  int linear_linear[4][4];     // -> quadratic index
+  int linear_linear[4][4];      // -> quadratic index
   int quadratic_linear[10][4];  // -> cubic index
 };
 
@@ -90,11 +91,10 @@ constexpr ProductTables MakeProductTables() {
   ProductTables tables{};
   for (int i = 0; i < 4; ++i) {
     for (int j = 0; j < 4; ++j) {
-      tables.linear_linear[i][j] =
-          FindMonomial(kQuadraticMonomials,
-                       kLinearMonomials[i].a + kLinearMonomials[j].a,
-                       kLinearMonomials[i].b + kLinearMonomials[j].b,
-                       kLinearMonomials[i].c + kLinearMonomials[j].c);
+      tables.linear_linear[i][j] = FindMonomial(kQuadraticMonomials,
+                                                kLinearMonomials[i].a + kLinearMonomials[j].a,
+                                                kLinearMonomials[i].b + kLinearMonomials[j].b,
+                                                kLinearMonomials[i].c + kLinearMonomials[j].c);
     }
   }
   for (int i = 0; i < 10; ++i) {
@@ -186,12 +186,13 @@ inline void PolyEvaluateWithDerivative(
 // -------------------------------------------------------------------------------------------------
 // Real roots by a Sturm sequence.
 //
-// For a square-free p, the sequence p_0 = p, p_1 = p', p_{k+1} = -rem(p_{k-1}, p_k) has the property
-// (Sturm's theorem) that the number of distinct real roots in (a, b] equals V(a) - V(b), with V(x) the
-// number of sign changes of p_0(x), p_1(x), ... We bisect [-bound, bound] until each interval holds one
-// root, then converge on it by Newton steps kept inside the bracket (bisection when Newton leaves it).
-// Each member of the sequence is rescaled to a leading coefficient of +-1 (a positive factor, so the
-// signs, and hence the counts, are unchanged) to keep the numbers well scaled.
+// For a square-free p, the sequence p_0 = p, p_1 = p', p_{k+1} = -rem(p_{k-1}, p_k) has the
+// property (Sturm's theorem) that the number of distinct real roots in (a, b] equals V(a) - V(b),
+// with V(x) the number of sign changes of p_0(x), p_1(x), ... We bisect [-bound, bound] until each
+// interval holds one root, then converge on it by Newton steps kept inside the bracket (bisection
+// when Newton leaves it). Each member of the sequence is rescaled to a leading coefficient of +-1
+// (a positive factor, so the signs, and hence the counts, are unchanged) to keep the numbers well
+// scaled.
 // -------------------------------------------------------------------------------------------------
 constexpr int kMaxDegree = 10;
 
@@ -216,7 +217,8 @@ class SturmSequence {
       for (int i = 0; i <= dividend_degree; ++i) remainder[i] = poly_[k - 1][i];
       for (int i = dividend_degree; i >= divisor_degree; --i) {
         const double q = remainder[i] / poly_[k][divisor_degree];
-        for (int j = 0; j <= divisor_degree; ++j) remainder[i - divisor_degree + j] -= q * poly_[k][j];
+        for (int j = 0; j <= divisor_degree; ++j)
+          remainder[i - divisor_degree + j] -= q * poly_[k][j];
         remainder[i] = 0.0;
       }
       // The remainder has degree < divisor_degree; find its actual degree. An exactly vanishing
@@ -305,7 +307,8 @@ double PolishRoot(const double* p, int degree, double lo, double hi) {
   return x;
 }
 
-// The real roots of p (ascending coefficients, degree <= 10), in increasing order; returns how many.
+// The real roots of p (ascending coefficients, degree <= 10), in increasing order; returns how
+// many.
 int RealRoots(const double* p_in, int degree, double* roots) {
   // Drop negligible leading coefficients: a tiny leading coefficient is a root near infinity, i.e.
   // a solution with (almost) zero W-component in the 5-point parametrisation.
@@ -392,10 +395,12 @@ Eigen::Matrix<double, 10, 20> CubicConstraints(const std::array<Eigen::Matrix3d,
   }
 
   Eigen::Matrix<double, 10, 20> constraints;
-  // det E = E_00 (E_11 E_22 - E_12 E_21) - E_01 (E_10 E_22 - E_12 E_20) + E_02 (E_10 E_21 - E_11 E_20).
+  // det E = E_00 (E_11 E_22 - E_12 E_21) - E_01 (E_10 E_22 - E_12 E_20) + E_02 (E_10 E_21 - E_11
+  // E_20).
   Cubic det{};
   AddMultiple(Subtract(Multiply(e[1][1], e[2][2]), Multiply(e[1][2], e[2][1])), e[0][0], 1.0, &det);
-  AddMultiple(Subtract(Multiply(e[1][0], e[2][2]), Multiply(e[1][2], e[2][0])), e[0][1], -1.0, &det);
+  AddMultiple(
+      Subtract(Multiply(e[1][0], e[2][2]), Multiply(e[1][2], e[2][0])), e[0][1], -1.0, &det);
   AddMultiple(Subtract(Multiply(e[1][0], e[2][1]), Multiply(e[1][1], e[2][0])), e[0][2], 1.0, &det);
   for (int m = 0; m < 20; ++m) constraints(0, m) = det[m];
 
@@ -403,8 +408,8 @@ Eigen::Matrix<double, 10, 20> CubicConstraints(const std::array<Eigen::Matrix3d,
   Quadratic eet[3][3];
   for (int i = 0; i < 3; ++i) {
     for (int j = i; j < 3; ++j) {
-      eet[i][j] =
-          Add(Add(Multiply(e[i][0], e[j][0]), Multiply(e[i][1], e[j][1])), Multiply(e[i][2], e[j][2]));
+      eet[i][j] = Add(Add(Multiply(e[i][0], e[j][0]), Multiply(e[i][1], e[j][1])),
+                      Multiply(e[i][2], e[j][2]));
       eet[j][i] = eet[i][j];
     }
   }
@@ -487,7 +492,8 @@ void PolishSolution(const std::array<Eigen::Matrix3d, 4>& basis, Eigen::Vector4d
 // =================================================================================================
 
 // Depths (lambda1, lambda2) of the point seen along x1 and x2, from the least-squares solution of
-// lambda2 x2 = lambda1 R x1 + t (the midpoint method). With a = R x1, b = x2 the normal equations are
+// lambda2 x2 = lambda1 R x1 + t (the midpoint method). With a = R x1, b = x2 the normal equations
+// are
 //   [a.a  -a.b] [lambda1]   [-a.t]
 //   [-a.b  b.b] [lambda2] = [ b.t],  det = |a x b|^2 >= 0,
 // so the signs of the depths are the signs of the numerators. True if both depths are positive
@@ -549,7 +555,7 @@ struct Problem {
   const std::vector<Eigen::Vector3d>* x1;
   const std::vector<Eigen::Vector3d>* x2;
   std::vector<double> squared_scales;  // pixel_scales^2
-  double squared_threshold_px;        // max_error_px^2
+  double squared_threshold_px;         // max_error_px^2
 };
 
 // MSAC score, sum_i min(e_i^2, T^2) with e_i the Sampson distance in pixels. Stops (and returns
@@ -678,8 +684,8 @@ double RefineSampson(const Problem& problem,
     const Eigen::Matrix3d E = CrossProductMatrix(t) * R;
     for (size_t k = 0; k < indices.size(); ++k) {
       const int i = indices[k];
-      const double u = SquaredSampson(E, x1[i], x2[i]) * problem.squared_scales[i] /
-                       tukey_threshold2_px;
+      const double u =
+          SquaredSampson(E, x1[i], x2[i]) * problem.squared_scales[i] / tukey_threshold2_px;
       weights[k] = u < 1.0 ? (1.0 - u) * (1.0 - u) : 0.0;
     }
   };
@@ -766,13 +772,15 @@ double RefineSampson(const Problem& problem,
   return current_cost;
 }
 
-// Local optimisation (LO-RANSAC: Chum, Matas and Kittler, DAGM 2003; the iterated, shrinking-threshold
-// variant of Lebeda, Matas and Chum, BMVC 2012) of a new best model E with MSAC score *score:
-//   1. a linear refit (normalized 8-point) on the points within 2 T, kept if its MSAC score is better;
+// Local optimisation (LO-RANSAC: Chum, Matas and Kittler, DAGM 2003; the iterated,
+// shrinking-threshold variant of Lebeda, Matas and Chum, BMVC 2012) of a new best model E with MSAC
+// score *score:
+//   1. a linear refit (normalized 8-point) on the points within 2 T, kept if its MSAC score is
+//   better;
 //   2. Gauss-Newton steps on the Sampson distance (RefineSampson), Tukey-reweighted at c = m T over
-//      the points within m T, for a shrinking m = 3, 2, 1.5, 1, so that inliers the minimal model put
-//      slightly above T are pulled back in (rather than leaving the estimate in a local minimum of
-//      the truncated cost) while the outliers that happen to fall within m T pull little;
+//      the points within m T, for a shrinking m = 3, 2, 1.5, 1, so that inliers the minimal model
+//      put slightly above T are pulled back in (rather than leaving the estimate in a local minimum
+//      of the truncated cost) while the outliers that happen to fall within m T pull little;
 //   3. the result replaces E if its MSAC score (at T) is better.
 // Cheap by design: at most one 8-point fit and 2 Gauss-Newton iterations per threshold
 // (`final_polish` adds iterations at T until the inlier set stops changing, for the final model).
@@ -855,8 +863,8 @@ int RequiredNumTrials(int num_inliers, int num_points, const RansacOptions& opti
 // Uniform integer in [0, n) from the 64-bit generator, by rejection (unbiased and, unlike
 // std::uniform_int_distribution, identical across standard libraries).
 inline uint64_t UniformIndex(std::mt19937_64* rng, uint64_t n) {
-  const uint64_t limit = std::numeric_limits<uint64_t>::max() -
-                         std::numeric_limits<uint64_t>::max() % n;
+  const uint64_t limit =
+      std::numeric_limits<uint64_t>::max() - std::numeric_limits<uint64_t>::max() % n;
   uint64_t value;
   do {
     value = (*rng)();
@@ -981,8 +989,7 @@ int PoseFromEssentialMatrix(const Eigen::Matrix3d& E,
       best = candidate;
     }
   }
-  *cam2_from_cam1 =
-      Rigid3d(Eigen::Quaterniond(*rotations[best]), signs[best] * translation);
+  *cam2_from_cam1 = Rigid3d(Eigen::Quaterniond(*rotations[best]), signs[best] * translation);
   return best_count;
 }
 
@@ -1055,8 +1062,7 @@ RansacReport EstimateRelativePoseRansac(const std::vector<Eigen::Vector3d>& x1,
       best_score = score;
       best_E = candidate_E;
       have_model = true;
-      required_trials =
-          RequiredNumTrials(static_cast<int>(inliers.size()), num_points, options);
+      required_trials = RequiredNumTrials(static_cast<int>(inliers.size()), num_points, options);
     }
   }
   report.num_trials = trial;

@@ -45,8 +45,8 @@ Problem MakeProblem(int num_points, double noise_px, double outlier_ratio, std::
   std::normal_distribution<double> noise(0.0, noise_px);
   Problem problem;
   const double angle = 20.0 / kRadToDeg * u(*rng);
-  problem.cam2_from_cam1 = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, RandomUnitVector(rng))),
-                                   RandomUnitVector(rng));
+  problem.cam2_from_cam1 = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(angle, RandomUnitVector(rng))), RandomUnitVector(rng));
   const int num_outliers = static_cast<int>(std::round(outlier_ratio * num_points));
   const Eigen::Vector2d center(0.5 * kWidth, 0.5 * kHeight);
   while (static_cast<int>(problem.x1.size()) < num_points) {
@@ -78,7 +78,8 @@ const std::vector<Problem>& Problems(int outlier_percent) {
   if (list.empty()) {
     std::mt19937_64 rng(1234 + outlier_percent);
     for (int i = 0; i < kNumProblems; ++i) {
-      list.push_back(MakeProblem(/*num_points=*/200, /*noise_px=*/0.5, outlier_percent / 100.0, &rng));
+      list.push_back(
+          MakeProblem(/*num_points=*/200, /*noise_px=*/0.5, outlier_percent / 100.0, &rng));
     }
   }
   return list;
@@ -88,7 +89,8 @@ void BM_EssentialMatrixFivePoint(benchmark::State& state) {
   std::mt19937_64 rng(1);
   std::vector<Problem> problems;
   for (int i = 0; i < 256; ++i) {
-    problems.push_back(MakeProblem(/*num_points=*/5, /*noise_px=*/0.0, /*outlier_ratio=*/0.0, &rng));
+    problems.push_back(
+        MakeProblem(/*num_points=*/5, /*noise_px=*/0.0, /*outlier_ratio=*/0.0, &rng));
   }
   size_t k = 0;
   double num_solutions = 0;
@@ -99,7 +101,8 @@ void BM_EssentialMatrixFivePoint(benchmark::State& state) {
     benchmark::DoNotOptimize(solutions.data());
     num_solutions += solutions.size();
   }
-  state.counters["solutions"] = benchmark::Counter(num_solutions, benchmark::Counter::kAvgIterations);
+  state.counters["solutions"] =
+      benchmark::Counter(num_solutions, benchmark::Counter::kAvgIterations);
 }
 BENCHMARK(BM_EssentialMatrixFivePoint);
 
@@ -149,7 +152,8 @@ void BM_RansacOpenCVMagsac(benchmark::State& state) {
     cv::Mat R, t;
     int num_inliers = 0;
     if (E.rows == 3 && E.cols == 3) {
-      num_inliers = cv::recoverPose(E, problem.points1_px, problem.points2_px, camera_matrix, R, t, mask);
+      num_inliers =
+          cv::recoverPose(E, problem.points1_px, problem.points2_px, camera_matrix, R, t, mask);
     }
     benchmark::DoNotOptimize(num_inliers);
     if (R.empty()) continue;

@@ -59,7 +59,8 @@ struct TwoViewProblem {
 };
 
 Eigen::Vector3d PixelToNormalized(const Eigen::Vector2d& px) {
-  return Eigen::Vector3d((px.x() - 0.5 * kWidth) / kFocalPx, (px.y() - 0.5 * kHeight) / kFocalPx, 1);
+  return Eigen::Vector3d(
+      (px.x() - 0.5 * kWidth) / kFocalPx, (px.y() - 0.5 * kHeight) / kFocalPx, 1);
 }
 
 // Points seen in both images (depth min_depth..max_depth in camera 1, baseline |t| = 1), pixel
@@ -124,7 +125,8 @@ double SampsonDistancePx(const Eigen::Matrix3d& E,
   const Eigen::Vector3d ex1 = E * x1;
   const Eigen::Vector3d etx2 = E.transpose() * x2;
   const double f = x2.dot(ex1);
-  return scale * std::abs(f) / std::sqrt(ex1.head<2>().squaredNorm() + etx2.head<2>().squaredNorm());
+  return scale * std::abs(f) /
+         std::sqrt(ex1.head<2>().squaredNorm() + etx2.head<2>().squaredNorm());
 }
 
 Motion MotionForSeed(int seed) {
@@ -133,7 +135,7 @@ Motion MotionForSeed(int seed) {
 
 TEST(EssentialMatrixFivePoint, ContainsTrueSolutionOverManySeeds) {
   constexpr int kNumSeeds = 1000;
-  constexpr double kTolerance = 1e-6;      // relative, Frobenius, up to sign
+  constexpr double kTolerance = 1e-6;  // relative, Frobenius, up to sign
   constexpr double kMaxFailureRate = 0.005;
   int num_failures = 0;
   int num_above_1e9 = 0;
@@ -205,7 +207,9 @@ TEST(EssentialMatrixFivePoint, NoSolutionForDegenerateInput) {
 
 // Depths of the point along x1 and x2 by linear triangulation (DLT, SVD): independent of the
 // implementation's midpoint test.
-bool InFrontDlt(const Rigid3d& cam2_from_cam1, const Eigen::Vector3d& x1, const Eigen::Vector3d& x2) {
+bool InFrontDlt(const Rigid3d& cam2_from_cam1,
+                const Eigen::Vector3d& x1,
+                const Eigen::Vector3d& x2) {
   Eigen::Matrix<double, 3, 4> p1 = Eigen::Matrix<double, 3, 4>::Zero();
   p1.leftCols<3>().setIdentity();
   Eigen::Matrix<double, 3, 4> p2;
@@ -216,7 +220,8 @@ bool InFrontDlt(const Rigid3d& cam2_from_cam1, const Eigen::Vector3d& x1, const 
   a.row(1) = x1(1) * p1.row(2) - x1(2) * p1.row(1);
   a.row(2) = x2(0) * p2.row(2) - x2(2) * p2.row(0);
   a.row(3) = x2(1) * p2.row(2) - x2(2) * p2.row(1);
-  const Eigen::Vector4d X = Eigen::JacobiSVD<Eigen::Matrix4d>(a, Eigen::ComputeFullV).matrixV().col(3);
+  const Eigen::Vector4d X =
+      Eigen::JacobiSVD<Eigen::Matrix4d>(a, Eigen::ComputeFullV).matrixV().col(3);
   const Eigen::Vector3d point = X.hnormalized();
   return point.z() > 0 && (cam2_from_cam1 * point).z() > 0;
 }
@@ -262,9 +267,9 @@ class EstimateRelativePoseRansacTest : public ::testing::TestWithParam<double> {
 // Random motion, depth 2..6 for a unit baseline, 200 points, 0.5 px noise. Over 20 runs per outlier
 // ratio: the pose within 0.5 deg of rotation, >= 95 % of the true inliers kept, and every outlier
 // whose Sampson error for the TRUE pose exceeds the threshold rejected. The last two criteria are
-// judged with the true pose, the decision with the estimate; near the epipole the two Sampson errors
-// can differ by more than the threshold, so at 50 % outliers (where ~10 outliers per image fall
-// within the threshold of some slightly wrong pose) a run may miss the rotation or the outlier
+// judged with the true pose, the decision with the estimate; near the epipole the two Sampson
+// errors can differ by more than the threshold, so at 50 % outliers (where ~10 outliers per image
+// fall within the threshold of some slightly wrong pose) a run may miss the rotation or the outlier
 // criterion even for the optimal pose on the true inliers (0.5 deg is also within the tail of the
 // rotation error of the optimal pose for this 44-degree field of view). We therefore allow up to
 // kMaxFailedRuns of the 20 runs to miss each of those two and print the counts.
@@ -359,8 +364,10 @@ TEST(EstimateRelativePoseRansac, Deterministic) {
       MakeProblem(pose, /*num_points=*/200, /*noise_px=*/0.5, /*outlier_ratio=*/0.3, &rng);
   RansacOptions options;
   options.random_seed = 42;
-  const RansacReport a = EstimateRelativePoseRansac(problem.x1, problem.x2, problem.pixel_scales, options);
-  const RansacReport b = EstimateRelativePoseRansac(problem.x1, problem.x2, problem.pixel_scales, options);
+  const RansacReport a =
+      EstimateRelativePoseRansac(problem.x1, problem.x2, problem.pixel_scales, options);
+  const RansacReport b =
+      EstimateRelativePoseRansac(problem.x1, problem.x2, problem.pixel_scales, options);
   ASSERT_TRUE(a.success);
   EXPECT_EQ(a.inlier_mask, b.inlier_mask);
   EXPECT_EQ(a.num_inliers, b.num_inliers);
@@ -371,7 +378,8 @@ TEST(EstimateRelativePoseRansac, Deterministic) {
 
   // Another seed: a different sample sequence, a similar answer.
   options.random_seed = 43;
-  const RansacReport c = EstimateRelativePoseRansac(problem.x1, problem.x2, problem.pixel_scales, options);
+  const RansacReport c =
+      EstimateRelativePoseRansac(problem.x1, problem.x2, problem.pixel_scales, options);
   ASSERT_TRUE(c.success);
   constexpr double kMaxRotationDifferenceDeg = 0.2;
   constexpr int kMaxInlierCountDifference = 5;
@@ -415,9 +423,10 @@ TEST(EstimateRelativePoseRansac, FailsOnPureNoise) {
 
 TEST(EstimateRelativePoseRansac, ThrowsOnMismatchedSizes) {
   const std::vector<Eigen::Vector3d> x(6, Eigen::Vector3d(0, 0, 1));
-  EXPECT_THROW(EstimateRelativePoseRansac(x, std::vector<Eigen::Vector3d>(5), std::vector<double>(6, 1.0),
-                                          RansacOptions()),
-               std::invalid_argument);
+  EXPECT_THROW(
+      EstimateRelativePoseRansac(
+          x, std::vector<Eigen::Vector3d>(5), std::vector<double>(6, 1.0), RansacOptions()),
+      std::invalid_argument);
   EXPECT_THROW(EstimateRelativePoseRansac(x, x, std::vector<double>(5, 1.0), RansacOptions()),
                std::invalid_argument);
 }

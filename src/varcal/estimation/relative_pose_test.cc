@@ -87,7 +87,8 @@ TEST(RelativePoseOptions, CheckAndStrings) {
   options.min_num_inliers = 5;
   EXPECT_FALSE(options.Check());
 
-  for (const TrivediMinimizer m : {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead}) {
+  for (const TrivediMinimizer m :
+       {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead}) {
     TrivediMinimizer parsed;
     ASSERT_TRUE(TrivediMinimizerFromString(TrivediMinimizerToString(m), &parsed));
     EXPECT_EQ(parsed, m);
@@ -112,8 +113,8 @@ TEST(EstimateRelativePose, TooFewMatchesAndMismatchedSizes) {
   EXPECT_FALSE(result.message.empty());
   std::vector<Eigen::Vector2d> shorter = view.points2_px;
   shorter.pop_back();
-  EXPECT_THROW(EstimateRelativePose(view.camera1, view.camera2, view.points1_px, shorter,
-                                    EstimatorOptions(0.5)),
+  EXPECT_THROW(EstimateRelativePose(
+                   view.camera1, view.camera2, view.points1_px, shorter, EstimatorOptions(0.5)),
                std::invalid_argument);
 }
 
@@ -145,11 +146,11 @@ TEST(EstimateRelativePose, LevenbergMarquardtAndNelderMeadReachSameMinimum) {
     std::mt19937_64 rng(200 + seed);
     const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.5), &rng);
     RelativePoseOptions options = EstimatorOptions(0.5);
-    const RelativePoseResult lm = EstimateRelativePose(view.camera1, view.camera2, view.points1_px,
-                                                       view.points2_px, options);
+    const RelativePoseResult lm =
+        EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
     options.trivedi.minimizer = TrivediMinimizer::kNelderMead;
-    const RelativePoseResult nm = EstimateRelativePose(view.camera1, view.camera2, view.points1_px,
-                                                       view.points2_px, options);
+    const RelativePoseResult nm =
+        EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
     ASSERT_EQ(lm.status, RelativePoseStatus::kSuccess) << lm.message;
     ASSERT_EQ(nm.status, RelativePoseStatus::kSuccess) << nm.message;
     EXPECT_EQ(lm.inlier_mask, nm.inlier_mask);
@@ -161,7 +162,8 @@ TEST(EstimateRelativePose, LevenbergMarquardtAndNelderMeadReachSameMinimum) {
 
 // Monte Carlo: noise realisations of one scene; the spread of the 5-DoF error against the reported
 // a-priori covariance.
-void CheckMonteCarloConsistency(double aspect_ratio, const std::vector<double>& distortion,
+void CheckMonteCarloConsistency(double aspect_ratio,
+                                const std::vector<double>& distortion,
                                 uint64_t seed) {
   constexpr int kNumRealisations = 500;
   constexpr double kNoisePx = 0.5;
@@ -177,7 +179,8 @@ void CheckMonteCarloConsistency(double aspect_ratio, const std::vector<double>& 
   for (int k = 0; k < kNumRealisations; ++k) {
     const std::vector<Eigen::Vector2d> p1 = AddNoise(view.points1_px, kNoisePx, aspect_ratio, &rng);
     const std::vector<Eigen::Vector2d> p2 = AddNoise(view.points2_px, kNoisePx, aspect_ratio, &rng);
-    const RelativePoseResult result = EstimateRelativePose(view.camera1, view.camera2, p1, p2, options);
+    const RelativePoseResult result =
+        EstimateRelativePose(view.camera1, view.camera2, p1, p2, options);
     if (result.status != RelativePoseStatus::kSuccess) continue;
     ++num_ok;
     const Error5 e = ErrorInTrueChart(view.cam2_from_cam1, result);
@@ -301,8 +304,8 @@ TEST(EstimateRelativePose, PriorStartWithOutliers) {
   Vector5d perturbation;
   perturbation << 0.02, 0.01, -0.02, 0.05, 0.03;
   options.prior_cam2_from_cam1 = RelativePosePlus(view.cam2_from_cam1, perturbation);
-  const RelativePoseResult result = EstimateRelativePose(
-      view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+  const RelativePoseResult result =
+      EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
   ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
   EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
 }
@@ -312,8 +315,8 @@ TEST(EstimateRelativePose, CovarianceHasStorageConvention) {
   const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.5), &rng);
   RelativePoseOptions options = EstimatorOptions(0.5);
   options.trivedi.covariance_scaling = CovarianceScaling::kAPriori;
-  const RelativePoseResult result = EstimateRelativePose(
-      view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+  const RelativePoseResult result =
+      EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
   ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
   EXPECT_EQ(result.covariance, result.covariance_a_priori);
   const Eigen::Vector3d& t = result.cam2_from_cam1.translation;
@@ -393,15 +396,16 @@ TEST(PoseAngles, JacobianMatchesCentralDifferences) {
       const Vector6d numeric =
           (angles(RelativePosePlus(pose, d)) - angles(RelativePosePlus(pose, -d))) / (2 * kStep);
       const Vector6d predicted =
-          k < 3 ? Vector6d(analytic.col(k))
-                : Vector6d(analytic.rightCols<3>() * basis.col(k - 3));
-      EXPECT_LT((numeric - predicted).norm(), /*max_error=*/1e-7) << "trial " << trial << " k " << k;
+          k < 3 ? Vector6d(analytic.col(k)) : Vector6d(analytic.rightCols<3>() * basis.col(k - 3));
+      EXPECT_LT((numeric - predicted).norm(), /*max_error=*/1e-7)
+          << "trial " << trial << " k " << k;
     }
   }
 }
 
 TEST(PoseAngles, StandardDeviationsAtIdentity) {
-  // R = I, t = x: rotation std = sqrt of the dtheta variances; azimuth follows dt_z, elevation dt_y.
+  // R = I, t = x: rotation std = sqrt of the dtheta variances; azimuth follows dt_z, elevation
+  // dt_y.
   Rigid3d pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d::UnitX());
   Matrix6d covariance = Matrix6d::Zero();
   covariance.diagonal() << 1e-6, 4e-6, 9e-6, 0, 16e-6, 25e-6;

@@ -34,7 +34,8 @@ struct TrivediCorrespondence {
 };
 
 // Smallest s^2 accepted (normalized units^2); below it the correspondence carries no information
-// about the pose (E x1 and E^T x2 both along z) and its residual is clamped rather than divided by 0.
+// about the pose (E x1 and E^T x2 both along z) and its residual is clamped rather than divided by
+// 0.
 inline constexpr double kMinTrivediVariance = 1e-300;
 
 // r = F / s for the essential matrix E (any scalar type: double or ceres::Jet).
@@ -72,8 +73,8 @@ inline TrivediTerms ComputeTrivediTerms(const Eigen::Matrix3d& essential,
   return terms;
 }
 
-// The residuals r_i = F_i / s_i of the correspondences `indices` at Plus((R0, t0), delta), delta the
-// 5 tangent coordinates of pose_manifold.h around the reference pose given to the constructor.
+// The residuals r_i = F_i / s_i of the correspondences `indices` at Plus((R0, t0), delta), delta
+// the 5 tangent coordinates of pose_manifold.h around the reference pose given to the constructor.
 // The number of residuals is indices.size() (use with ceres::DYNAMIC).
 class TrivediCostFunctor {
  public:

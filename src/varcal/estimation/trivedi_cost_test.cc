@@ -20,7 +20,8 @@ Scene MakeScene(std::mt19937_64* rng, int num_points, double noise) {
   std::uniform_real_distribution<double> uniform(-1, 1);
   Scene scene;
   const Eigen::Vector3d w(0.1, -0.2, 0.05);
-  scene.pose = Rigid3d(Eigen::Quaterniond(RotationExp(w)), Eigen::Vector3d(1, 0.2, 0.1).normalized());
+  scene.pose =
+      Rigid3d(Eigen::Quaterniond(RotationExp(w)), Eigen::Vector3d(1, 0.2, 0.1).normalized());
   constexpr double kFocal = 800;
   for (int i = 0; i < num_points; ++i) {
     const Eigen::Vector3d point(3 * uniform(*rng), 2 * uniform(*rng), 8 + 3 * uniform(*rng));
@@ -134,7 +135,8 @@ TEST(TrivediCost, InformationIsGaussNewtonWithoutScaleDerivative) {
   double* jacobians[] = {jacobian.data()};
   ASSERT_TRUE(cost->Evaluate(parameters, residuals.data(), jacobians));
   const Matrix5d gauss_newton = jacobian.transpose() * jacobian;
-  const Matrix5d information = ComputeTrivediInformation(scene.correspondences, indices, scene.pose);
+  const Matrix5d information =
+      ComputeTrivediInformation(scene.correspondences, indices, scene.pose);
   EXPECT_LT((gauss_newton - information).norm(), 1e-9 * information.norm());
 }
 

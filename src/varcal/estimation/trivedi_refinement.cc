@@ -40,8 +40,8 @@ bool SolveLevenbergMarquardt(const std::vector<TrivediCorrespondence>& correspon
   if (options.cauchy_scale > 0) {
     loss = new ceres::CauchyLoss(options.cauchy_scale);
   }
-  problem.AddResidualBlock(TrivediCostFunctor::Create(&correspondences, &indices, pose), loss,
-                           delta->data());
+  problem.AddResidualBlock(
+      TrivediCostFunctor::Create(&correspondences, &indices, pose), loss, delta->data());
   ceres::Solver::Options solver_options;
   solver_options.minimizer_type = ceres::TRUST_REGION;
   solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
@@ -99,9 +99,9 @@ bool SolveNelderMead(const std::vector<TrivediCorrespondence>& correspondences,
   };
 
   NelderMeadOptions nm_options;
-  nm_options.initial_step = 2.0;   // two standard deviations
-  nm_options.x_tolerance = 1e-7;   // in standard deviations: far below the 1e-7 rad required
-  nm_options.f_tolerance = 0.0;    // only the resolution of double precision
+  nm_options.initial_step = 2.0;  // two standard deviations
+  nm_options.x_tolerance = 1e-7;  // in standard deviations: far below the 1e-7 rad required
+  nm_options.f_tolerance = 0.0;   // only the resolution of double precision
   nm_options.restart_tolerance = 1e-12;
   nm_options.max_restarts = 20;
   nm_options.max_evaluations = 100 * options.max_iterations;
@@ -135,10 +135,10 @@ TrivediRefinementSummary RefineRelativePoseTrivedi(
     Vector5d delta;
     const bool ok =
         options.minimizer == TrivediMinimizer::kLevenbergMarquardt
-            ? SolveLevenbergMarquardt(correspondences, indices, options, pose, &delta,
-                                      &summary.num_iterations)
-            : SolveNelderMead(correspondences, indices, options, pose, &delta,
-                              &summary.num_iterations);
+            ? SolveLevenbergMarquardt(
+                  correspondences, indices, options, pose, &delta, &summary.num_iterations)
+            : SolveNelderMead(
+                  correspondences, indices, options, pose, &delta, &summary.num_iterations);
     if (!ok) return summary;
     pose = RelativePosePlus(pose, delta);
     if (delta.norm() < kRecenterThreshold) break;

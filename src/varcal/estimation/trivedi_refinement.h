@@ -1,8 +1,9 @@
 #pragma once
 
 // Minimisation of Trivedi's cost sum_i e_i over the 5-DoF relative pose (method.md section 3), by
-// Ceres Levenberg-Marquardt with exact (automatic) derivatives or by the Nelder-Mead simplex, both on
-// the tangent coordinates of pose_manifold.h; and the information matrix of the paper's appendix 3.
+// Ceres Levenberg-Marquardt with exact (automatic) derivatives or by the Nelder-Mead simplex, both
+// on the tangent coordinates of pose_manifold.h; and the information matrix of the paper's
+// appendix 3.
 
 #include "varcal/estimation/relative_pose.h"
 #include "varcal/estimation/trivedi_cost.h"

@@ -15,24 +15,24 @@ namespace varcal {
 // cx, cy are in that convention.
 enum class CameraModelId : int {
   kInvalid = -1,
-  kSimplePinhole = 0,         // f, cx, cy
-  kPinhole = 1,               // fx, fy, cx, cy
-  kSimpleRadial = 2,          // f, cx, cy, k
-  kRadial = 3,                // f, cx, cy, k1, k2
-  kOpenCV = 4,                // fx, fy, cx, cy, k1, k2, p1, p2
-  kOpenCVFisheye = 5,         // fx, fy, cx, cy, k1, k2, k3, k4
-  kFullOpenCV = 6,            // fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6
-  kFOV = 7,                   // fx, fy, cx, cy, omega
-  kSimpleRadialFisheye = 8,   // f, cx, cy, k
-  kRadialFisheye = 9,         // f, cx, cy, k1, k2
-  kThinPrismFisheye = 10,     // fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1
+  kSimplePinhole = 0,            // f, cx, cy
+  kPinhole = 1,                  // fx, fy, cx, cy
+  kSimpleRadial = 2,             // f, cx, cy, k
+  kRadial = 3,                   // f, cx, cy, k1, k2
+  kOpenCV = 4,                   // fx, fy, cx, cy, k1, k2, p1, p2
+  kOpenCVFisheye = 5,            // fx, fy, cx, cy, k1, k2, k3, k4
+  kFullOpenCV = 6,               // fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6
+  kFOV = 7,                      // fx, fy, cx, cy, omega
+  kSimpleRadialFisheye = 8,      // f, cx, cy, k
+  kRadialFisheye = 9,            // f, cx, cy, k1, k2
+  kThinPrismFisheye = 10,        // fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1
   kRadTanThinPrismFisheye = 11,  // 16 params (COLMAP >= 3.11)
-  kSimpleDivision = 12,       // f, cx, cy, k (COLMAP >= 4.0)
-  kDivision = 13,             // fx, fy, cx, cy, k
-  kSimpleFisheye = 14,        // f, cx, cy
-  kFisheye = 15,              // fx, fy, cx, cy
-  kEUCM = 16,                 // fx, fy, cx, cy, alpha, beta (COLMAP >= 4.1)
-  kEquirectangular = 17,      // w, h
+  kSimpleDivision = 12,          // f, cx, cy, k (COLMAP >= 4.0)
+  kDivision = 13,                // fx, fy, cx, cy, k
+  kSimpleFisheye = 14,           // f, cx, cy
+  kFisheye = 15,                 // fx, fy, cx, cy
+  kEUCM = 16,                    // fx, fy, cx, cy, alpha, beta (COLMAP >= 4.1)
+  kEquirectangular = 17,         // w, h
 };
 
 // "PINHOLE" etc.; kInvalid gives "INVALID".

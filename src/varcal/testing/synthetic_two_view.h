@@ -37,7 +37,7 @@ struct SyntheticTwoViewOptions {
 struct SyntheticTwoView {
   Camera camera1;
   Camera camera2;
-  Rigid3d cam2_from_cam1;  // |translation| = 1
+  Rigid3d cam2_from_cam1;                   // |translation| = 1
   std::vector<Eigen::Vector2d> points1_px;  // COLMAP pixel convention
   std::vector<Eigen::Vector2d> points2_px;
   std::vector<Eigen::Vector3d> points3D_in_cam1;  // scaled with |t| = 1; outliers' entries unused

@@ -10,7 +10,8 @@ namespace varcal {
 std::string CreateTestDir() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   std::filesystem::path dir = std::filesystem::temp_directory_path() / "varcal_test";
-  dir /= std::string(info ? info->test_suite_name() : "none") + "." + (info ? info->name() : "none");
+  dir /=
+      std::string(info ? info->test_suite_name() : "none") + "." + (info ? info->name() : "none");
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir.string();

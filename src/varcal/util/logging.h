@@ -38,22 +38,23 @@ std::string FormatComparison(const char* expression, const T1& a, const T2& b) {
 }  // namespace internal
 }  // namespace varcal
 
-#define VARCAL_THROW_CHECK_OP(a, b, op)                                                \
-  do {                                                                                 \
-    const auto& varcal_a_ = (a);                                                       \
-    const auto& varcal_b_ = (b);                                                       \
-    if (!(varcal_a_ op varcal_b_)) {                                                   \
-      ::varcal::internal::ThrowCheckFailure(                                           \
-          __FILE__, __LINE__,                                                          \
+#define VARCAL_THROW_CHECK_OP(a, b, op)                                                   \
+  do {                                                                                    \
+    const auto& varcal_a_ = (a);                                                          \
+    const auto& varcal_b_ = (b);                                                          \
+    if (!(varcal_a_ op varcal_b_)) {                                                      \
+      ::varcal::internal::ThrowCheckFailure(                                              \
+          __FILE__,                                                                       \
+          __LINE__,                                                                       \
           ::varcal::internal::FormatComparison(#a " " #op " " #b, varcal_a_, varcal_b_)); \
-    }                                                                                  \
+    }                                                                                     \
   } while (false)
 
-#define THROW_CHECK(condition)                                                  \
-  do {                                                                          \
-    if (!(condition)) {                                                         \
-      ::varcal::internal::ThrowCheckFailure(__FILE__, __LINE__, #condition);    \
-    }                                                                           \
+#define THROW_CHECK(condition)                                               \
+  do {                                                                       \
+    if (!(condition)) {                                                      \
+      ::varcal::internal::ThrowCheckFailure(__FILE__, __LINE__, #condition); \
+    }                                                                        \
   } while (false)
 #define THROW_CHECK_EQ(a, b) VARCAL_THROW_CHECK_OP(a, b, ==)
 #define THROW_CHECK_NE(a, b) VARCAL_THROW_CHECK_OP(a, b, !=)
@@ -62,19 +63,19 @@ std::string FormatComparison(const char* expression, const T1& a, const T2& b) {
 #define THROW_CHECK_GT(a, b) VARCAL_THROW_CHECK_OP(a, b, >)
 #define THROW_CHECK_GE(a, b) VARCAL_THROW_CHECK_OP(a, b, >=)
 
-#define VARCAL_CHECK_OPTION_OP(a, b, op)                                              \
-  do {                                                                                \
-    if (!((a)op(b))) {                                                                \
-      return ::varcal::internal::LogOptionFailure(                                    \
+#define VARCAL_CHECK_OPTION_OP(a, b, op)                                                          \
+  do {                                                                                            \
+    if (!((a)op(b))) {                                                                            \
+      return ::varcal::internal::LogOptionFailure(                                                \
           __FILE__, __LINE__, ::varcal::internal::FormatComparison(#a " " #op " " #b, (a), (b))); \
-    }                                                                                 \
+    }                                                                                             \
   } while (false)
 
-#define CHECK_OPTION(condition)                                                          \
-  do {                                                                                   \
-    if (!(condition)) {                                                                  \
-      return ::varcal::internal::LogOptionFailure(__FILE__, __LINE__, #condition);       \
-    }                                                                                    \
+#define CHECK_OPTION(condition)                                                    \
+  do {                                                                             \
+    if (!(condition)) {                                                            \
+      return ::varcal::internal::LogOptionFailure(__FILE__, __LINE__, #condition); \
+    }                                                                              \
   } while (false)
 #define CHECK_OPTION_EQ(a, b) VARCAL_CHECK_OPTION_OP(a, b, ==)
 #define CHECK_OPTION_NE(a, b) VARCAL_CHECK_OPTION_OP(a, b, !=)
