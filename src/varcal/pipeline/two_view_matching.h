@@ -1,0 +1,104 @@
+#pragma once
+
+// Two-view matching of one image pair, end to end: Harris corners (docs/method.md section 1),
+// correlation matching inside a disparity window (section 2), Trivedi's relative pose with its
+// covariance (section 3), then guided rounds: match again inside the epipolar band of that pose
+// and its covariance, and estimate again (section 2, "Guided matching").
+//
+// Corners are detected once per image (ExtractImageFeatures) and reused for every pair the image
+// takes part in; MatchTwoView does the rest for one pair. Everything is deterministic: there is no
+// global state, and RANSAC draws from relative_pose.ransac.random_seed.
+
+#include "varcal/estimation/relative_pose.h"
+#include "varcal/features/harris_detector.h"
+#include "varcal/features/image.h"
+#include "varcal/geometry/camera_models.h"
+#include "varcal/matching/correlation_matcher.h"
+#include "varcal/util/types.h"
+
+#include <vector>
+
+namespace varcal {
+
+struct TwoViewMatchingOptions {
+  // Corner detection (ExtractImageFeatures).
+  HarrisOptions harris;
+  // Correlation matching. The first, unguided round searches the disparity window of these
+  // options; guided rounds use the same cuts and patches but search the epipolar band instead of
+  // the window (the window's fields are ignored there).
+  CorrelationMatchingOptions matching;
+  // Relative pose of every round.
+  RelativePoseOptions relative_pose;
+  // Guided rounds after the first estimate: match again inside the epipolar band of the pose and
+  // its covariance, estimate again (method.md section 2). 0 = no guided matching.
+  int num_guided_rounds = 1;
+  // Probability of the band (chi-square, 1 dof); its pixel noise comes from relative_pose.trivedi
+  // (sigma_px, aspect_ratio).
+  double band_probability = 0.999;
+  // Start the estimate of a guided round from the previous round's pose (as
+  // relative_pose.prior_cam2_from_cam1) instead of RANSAC: the guided matches all lie in that
+  // pose's band, so its pose is a good start. On the aloe, EuRoC and rendered pairs of the tests
+  // both starts give the same matches, inliers and pose, in the same time within noise.
+  bool guided_start_from_previous_pose = true;
+  // Stop the guided rounds early when a round returns the same matches as the one before (the
+  // estimate would not change either).
+  bool stop_when_matches_repeat = true;
+
+  bool Check() const;
+};
+
+// The corners of one image together with the image they were detected on (the matcher samples its
+// patches there).
+struct ImageFeatures {
+  GrayImage image;
+  std::vector<Corner> corners;
+};
+
+// Detects the corners of one image (done once per image, then reused for every pair).
+// Throws std::invalid_argument when options.Check() fails.
+ImageFeatures ExtractImageFeatures(GrayImage image, const HarrisOptions& options);
+
+// What one round (matching then estimation) gave, for reports.
+struct TwoViewMatchingRound {
+  bool guided = false;
+  int num_matches = 0;
+  RelativePoseStatus status = RelativePoseStatus::kTooFewMatches;
+  int num_inliers = 0;  // 0 unless status is kSuccess
+  // Whether the round's matches and pose were kept (a failed guided round is discarded).
+  bool accepted = false;
+};
+
+struct TwoViewMatchingResult {
+  // The final round's correlation matches (indices into corners).
+  std::vector<FeatureMatch> matches;
+  // Estimated from `matches`; pose.inlier_mask is per match.
+  RelativePoseResult pose;
+  // Number of matches of the unguided round.
+  int num_initial_matches = 0;
+  // Rounds run, the unguided one included: every round that estimated a pose, also a guided round
+  // whose estimate failed and was discarded (a guided round that found the previous round's
+  // matches again stops the rounds without estimating and is not counted). `rounds` holds one
+  // entry per counted round, in order.
+  int num_rounds = 0;
+  std::vector<TwoViewMatchingRound> rounds;
+};
+
+// Matches the corners of two images and estimates their relative pose cam2_from_cam1:
+//   1. MatchCorners in the disparity window of options.matching; EstimateRelativePose on the
+//      matches. If that estimate fails, the result is returned as it is (pose.status and
+//      pose.message say why).
+//   2. Up to options.num_guided_rounds times: build the EpipolarBand of the current pose and its
+//      covariance (pixel noise sx = aspect_ratio * sigma_px, sy = sigma_px of
+//      relative_pose.trivedi, probability band_probability), MatchCorners inside it over the whole
+//      image, EstimateRelativePose again. A round whose estimate fails is discarded and ends the
+//      guided rounds: the previous round's matches and pose are returned. A second guided round
+//      adds under 1 % of inliers on the test pairs, hence the default of one.
+// Corners are in the pixels of the cameras (COLMAP's convention). Throws std::invalid_argument on
+// invalid options, InputError for a camera model varcal does not support.
+TwoViewMatchingResult MatchTwoView(const Camera& camera1,
+                                   const ImageFeatures& features1,
+                                   const Camera& camera2,
+                                   const ImageFeatures& features2,
+                                   const TwoViewMatchingOptions& options);
+
+}  // namespace varcal
