@@ -5,6 +5,7 @@
 // 1 internal failure (main turns exceptions into these).
 
 #include "varcal/estimation/relative_pose.h"
+#include "varcal/pipeline/two_view_matching.h"
 
 #include <string>
 #include <vector>
@@ -52,6 +53,30 @@ void AddRefineOptions(OptionManager* manager, RefineOptions* options);
 int RunRefine(int argc, char** argv);
 // Returns the number of pairs that failed.
 int RunRefineImpl(const RefineOptions& options);
+
+// varcal match: Harris corners, correlation matching and the relative pose of image pairs, the
+// full substitute for COLMAP's feature extraction, matching and verification.
+struct MatchOptions {
+  std::string database_path;
+  std::string image_path;
+  std::string pairs_path;   // empty: every pair of images (exhaustive)
+  std::string report_path;  // optional per-pair CSV report
+  std::string
+      debug_path;  // optional folder for per-pair images of corners, matches, epipolar lines
+  bool overwrite = false;  // replace the keypoints, descriptors and matches of an existing database
+  bool backup = true;
+  int num_threads = -1;
+  // Cameras of images registered into a new database, as colmap feature_extractor does.
+  std::string camera_model = "SIMPLE_RADIAL";
+  std::string camera_params;  // comma-separated; empty: f = 1.2 max(w, h), centre, no distortion
+  bool single_camera = false;
+  bool single_camera_per_folder = false;
+  TwoViewMatchingOptions matching;
+};
+void AddMatchOptions(OptionManager* manager, MatchOptions* options);
+int RunMatch(int argc, char** argv);
+// Returns the number of pairs that failed.
+int RunMatchImpl(const MatchOptions& options);
 
 // varcal project_generator --output_path FILE: an INI preset with every option and its default.
 int RunProjectGenerator(int argc, char** argv);

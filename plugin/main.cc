@@ -1,13 +1,12 @@
 // varcal: relative poses with covariances for COLMAP projects (Thacker and Mayhew, 1991).
 
+#include "plugin/commands.h"
 #include "varcal/util/logging.h"
 
 #include <cstring>
 #include <exception>
 #include <iomanip>
 #include <iostream>
-
-#include "plugin/commands.h"
 
 namespace {
 

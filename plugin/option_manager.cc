@@ -83,6 +83,74 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
                    "Pairs with fewer inliers fail (too_few_inliers)");
 }
 
+void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
+  matching_options_ = options;
+  HarrisOptions& harris = options->harris;
+  AddDefaultOption("Harris.sigma_d", &harris.sigma_d, "Derivative-of-Gaussian scale, pixels");
+  AddDefaultOption("Harris.sigma_w", &harris.sigma_w, "Structure-tensor integration scale, pixels");
+  AddDefaultOption("Harris.k", &harris.k, "k in det(M) - k tr(M)^2");
+  AddDefaultOption("Harris.relative_threshold",
+                   &harris.relative_threshold,
+                   "Corner strength above this fraction of the image's strongest");
+  AddDefaultOption("Harris.absolute_threshold",
+                   &harris.absolute_threshold,
+                   "Corner strength above this value (8-bit grey scale)");
+  AddDefaultOption("Harris.nms_radius", &harris.nms_radius, "Local maxima over (2r+1)^2 pixels");
+  AddDefaultOption("Harris.max_corners", &harris.max_corners, "Corners per image at most");
+  AddDefaultOption("Harris.adaptive_nms",
+                   &harris.adaptive_nms,
+                   "Spread the corners over the image (adaptive non-maximal suppression), 0 or 1");
+  AddDefaultOption("Harris.max_image_size",
+                   &harris.max_image_size,
+                   "Detect on a copy whose longer side is at most this, pixels (0: full size)");
+  AddDefaultOption("Harris.border_margin_px",
+                   &harris.border_margin_px,
+                   "Drop corners closer than this to the border, pixels");
+  AddDefaultOption("Harris.subpixel_radius",
+                   &harris.subpixel_radius,
+                   "Sub-pixel quadratic fitted over (2r+1)^2 pixels");
+
+  CorrelationMatchingOptions& matching = options->matching;
+  matching_measure_ = CorrelationMeasureToString(matching.measure);
+  AddDefaultOption("Matching.measure",
+                   &matching_measure_,
+                   "Correlation: zero-mean NCC or the paper's Gaussian-weighted measure")
+      ->check(CLI::IsMember({CorrelationMeasureToString(CorrelationMeasure::kZeroMeanNCC),
+                             CorrelationMeasureToString(CorrelationMeasure::kGaussianWeighted)}));
+  AddDefaultOption(
+      "Matching.patch_radius", &matching.patch_radius, "Correlation window (2r+1)^2 pixels");
+  AddDefaultOption(
+      "Matching.patch_sigma_px", &matching.patch_sigma_px, "Gaussian weight of the window, pixels");
+  AddDefaultOption("Matching.max_strength_asymmetry",
+                   &matching.max_strength_asymmetry,
+                   "eta: keep pairs with |C1 - C2| / (C1 + C2) below this");
+  AddDefaultOption("Matching.min_correlation",
+                   &min_correlation_,
+                   "rho: keep candidates above this correlation (-1: the measure's default)");
+  AddDefaultOption("Matching.ambiguity_margin",
+                   &ambiguity_margin_,
+                   "delta: reject if another candidate is within this of the best (-1: default)");
+  AddDefaultOption("Matching.max_disparity_x_px",
+                   &matching.max_disparity_x_px,
+                   "Search window half-width in x for the first round, pixels (0: whole image)");
+  AddDefaultOption("Matching.max_disparity_y_px",
+                   &matching.max_disparity_y_px,
+                   "Search window half-height in y, pixels (0: whole image)");
+  AddDefaultOption("Matching.disparity_offset_x_px",
+                   &matching.disparity_offset_x_px,
+                   "Centre of the window in x2 - x1, pixels");
+  AddDefaultOption("Matching.disparity_offset_y_px",
+                   &matching.disparity_offset_y_px,
+                   "Centre of the window in y2 - y1, pixels");
+  AddDefaultOption("Matching.num_guided_rounds",
+                   &options->num_guided_rounds,
+                   "Rounds of matching inside the epipolar band of the estimate");
+  AddDefaultOption("Matching.band_probability",
+                   &options->band_probability,
+                   "Probability of the epipolar band (chi-square, 1 dof)");
+  AddRelativePoseOptions(&options->relative_pose);
+}
+
 int OptionManager::Parse(int argc, char** argv) {
   try {
     app_->parse(argc, argv);
@@ -100,6 +168,16 @@ int OptionManager::Parse(int argc, char** argv) {
                                 &relative_pose_options_->trivedi.covariance_scaling);
     if (!relative_pose_options_->Check()) {
       std::cerr << app_->get_name() << ": error: invalid relative pose options (see above)\n";
+      return 2;
+    }
+  }
+  if (matching_options_ != nullptr) {
+    CorrelationMatchingOptions& matching = matching_options_->matching;
+    CorrelationMeasureFromString(matching_measure_, &matching.measure);
+    if (min_correlation_ >= 0) matching.min_correlation = min_correlation_;
+    if (ambiguity_margin_ >= 0) matching.ambiguity_margin = ambiguity_margin_;
+    if (!matching_options_->Check()) {
+      std::cerr << app_->get_name() << ": error: invalid matching options (see above)\n";
       return 2;
     }
   }

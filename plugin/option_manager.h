@@ -6,6 +6,7 @@
 // wins over the preset. Built on CLI11.
 
 #include "varcal/estimation/relative_pose.h"
+#include "varcal/pipeline/two_view_matching.h"
 
 #include <memory>
 #include <string>
@@ -43,6 +44,9 @@ class OptionManager {
   // --Ransac.* and --Trivedi.* and the pair-level limits of RelativePoseOptions.
   void AddRelativePoseOptions(RelativePoseOptions* options);
 
+  // --Harris.*, --Matching.* and the relative pose options of the matching pipeline.
+  void AddTwoViewMatchingOptions(TwoViewMatchingOptions* options);
+
   // Parses argv. Returns -1 when the command should run, otherwise the exit status (0 after -h,
   // 2 after bad options, with a one-line message on stderr).
   int Parse(int argc, char** argv);
@@ -53,6 +57,10 @@ class OptionManager {
   std::string trivedi_minimizer_;
   std::string trivedi_scaling_;
   RelativePoseOptions* relative_pose_options_ = nullptr;
+  TwoViewMatchingOptions* matching_options_ = nullptr;
+  std::string matching_measure_;
+  double min_correlation_ = -1;
+  double ambiguity_margin_ = -1;
 };
 
 // An INI preset with every option of the given managers and its default, one [Section] per

@@ -7,8 +7,8 @@
 
 namespace varcal {
 
-std::vector<std::pair<image_t, image_t>> ReadImagePairsFile(const std::string& path,
-                                                            const Database& database) {
+std::vector<std::pair<image_t, image_t>> ReadImagePairsFile(
+    const std::string& path, const std::map<std::string, image_t>& image_ids) {
   std::ifstream file(path);
   if (!file) throw InputError("pairs file not found: " + path + " (check --pairs_path)");
   std::vector<std::pair<image_t, image_t>> pairs;
@@ -22,9 +22,9 @@ std::vector<std::pair<image_t, image_t>> ReadImagePairsFile(const std::string& p
     image_t ids[2];
     int k = 0;
     for (const std::string& name : {name1, name2}) {
-      const auto image = database.ReadImageWithName(name);
-      if (!image) throw InputError(where + ": image '" + name + "' is not in the database");
-      ids[k++] = image->image_id;
+      const auto it = image_ids.find(name);
+      if (it == image_ids.end()) throw InputError(where + ": image '" + name + "' is unknown");
+      ids[k++] = it->second;
     }
     if (ids[0] == ids[1]) throw InputError(where + ": an image paired with itself");
     pairs.emplace_back(ids[0], ids[1]);

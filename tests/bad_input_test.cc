@@ -1,13 +1,13 @@
 // Bad input gets a one-line error naming the thing, exit status 2, and leaves the database as it
 // was.
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>
 #include <fstream>
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 

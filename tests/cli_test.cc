@@ -1,10 +1,10 @@
 // The command line: help, options with defaults, exit statuses, INI presets.
 
+#include "tests/e2e_utils.h"
 #include "varcal/testing/test_utils.h"
 
 #include <fstream>
 
-#include "tests/e2e_utils.h"
 #include <gtest/gtest.h>
 
 namespace varcal {

@@ -1,6 +1,8 @@
 // With the real colmap binary: varcal reads what colmap 3.8 writes from real photographs, and
 // colmap mapper reconstructs from what varcal refine writes. Skips without colmap or opencv-doc.
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <cstring>
@@ -8,8 +10,6 @@
 #include <map>
 #include <sstream>
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -53,6 +53,23 @@ std::string Query(const std::string& database_path, const std::string& sql) {
   return result.out;
 }
 
+// left01..03.jpg in images/L and right01..03.jpg in images/R (opencv-doc: one fixed stereo rig, the
+// chessboard moves between the three times); returns the image folder.
+std::string CopyStereoImages(const std::string& dir) {
+  const std::string images = dir + "/images";
+  fs::create_directories(images + "/L");
+  fs::create_directories(images + "/R");
+  for (const char* k : {"01", "02", "03"}) {
+    fs::copy_file(*OpenCVSampleDataDir() + "/left" + k + ".jpg", images + "/L/left" + k + ".jpg");
+    fs::copy_file(*OpenCVSampleDataDir() + "/right" + k + ".jpg", images + "/R/right" + k + ".jpg");
+  }
+  return images;
+}
+
+// opencv-doc's left_intrinsics.yml, principal point shifted by +0.5 to COLMAP's convention.
+const char* kCameraParams =
+    "535.9157,535.9157,342.7832,236.0708,-0.26637,-0.038589,0.0017832,-0.00028122,0.23839,0,0,0";
+
 class ColmapReal : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -63,24 +80,15 @@ class ColmapReal : public ::testing::Test {
 
 TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
   const std::string dir = CreateTestDir();
-  const std::string images = dir + "/images";
-  fs::create_directories(images + "/L");
-  fs::create_directories(images + "/R");
-  for (const char* k : {"01", "02", "03"}) {
-    fs::copy_file(*OpenCVSampleDataDir() + "/left" + k + ".jpg", images + "/L/left" + k + ".jpg");
-    fs::copy_file(*OpenCVSampleDataDir() + "/right" + k + ".jpg", images + "/R/right" + k + ".jpg");
-  }
+  const std::string images = CopyStereoImages(dir);
   const std::string database_path = dir + "/database.db";
-  // opencv-doc's left_intrinsics.yml, principal point shifted by +0.5 to COLMAP's convention.
-  const std::string params =
-      "535.9157,535.9157,342.7832,236.0708,-0.26637,-0.038589,0.0017832,-0.00028122,0.23839,0,0,0";
   ASSERT_EQ(RunShell("colmap feature_extractor --database_path " + database_path +
                      " --image_path " + images +
                      " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2"
                      " --SiftExtraction.max_num_features 4000 --ImageReader.camera_model "
                      "FULL_OPENCV --ImageReader.single_camera_per_folder 1"
                      " --ImageReader.camera_params " +
-                     params)
+                     kCameraParams)
                 .status,
             0);
   ASSERT_EQ(RunShell("colmap exhaustive_matcher --database_path " + database_path +
@@ -130,6 +138,38 @@ TEST_F(ColmapReal, ExportReadsColmapDatabaseAndMapperUsesRefinedPairs) {
   ASSERT_EQ(refined.status, 0) << refined.err;
   std::cerr << refined.out;
   EXPECT_GE(RunMapper(database_path, images, dir + "/sparse"), 6u);
+
+  // varcal match on the existing project replaces colmap's features only when asked to.
+  const std::string match = "match --database_path " + database_path + " --image_path " + images +
+                            " --Trivedi.sigma_px 0.5";
+  const std::string before = ReadFileBytes(database_path);
+  const CommandResult refused_match = RunVarcal(match);
+  EXPECT_EQ(refused_match.status, 2);
+  EXPECT_NE(refused_match.err.find("--overwrite 1"), std::string::npos) << refused_match.err;
+  EXPECT_EQ(ReadFileBytes(database_path), before);
+  const CommandResult matched = RunVarcal(match + " --overwrite 1");
+  ASSERT_EQ(matched.status, 0) << matched.err;
+  EXPECT_EQ(Query(database_path, "SELECT COUNT(*) FROM descriptors"), "0\n");
+  EXPECT_GE(RunMapper(database_path, images, dir + "/sparse_match"), 6u);
+}
+
+// The full substitute: an image folder in, a database colmap mapper reconstructs from out.
+TEST_F(ColmapReal, MatchTurnsAnImageFolderIntoADatabaseTheMapperUses) {
+  const std::string dir = CreateTestDir();
+  const std::string images = CopyStereoImages(dir);
+  const std::string database_path = dir + "/database.db";
+  const CommandResult matched =
+      RunVarcal("match --database_path " + database_path + " --image_path " + images +
+                " --ImageReader.camera_model FULL_OPENCV --ImageReader.single_camera_per_folder 1"
+                " --ImageReader.camera_params " +
+                kCameraParams + " --Trivedi.sigma_px 0.5 --debug_path " + dir + "/debug");
+  ASSERT_EQ(matched.status, 0) << matched.err;
+  std::cerr << matched.out;
+  EXPECT_EQ(Query(database_path, "SELECT COUNT(*) FROM cameras"), "2\n");
+  EXPECT_EQ(Query(database_path, "SELECT COUNT(*) FROM images"), "6\n");
+  EXPECT_EQ(Query(database_path, "SELECT COUNT(*) FROM two_view_geometries"), "15\n");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir + "/debug"), fs::directory_iterator()), 15);
+  EXPECT_EQ(RunMapper(database_path, images, dir + "/sparse"), 6u);
 }
 
 TEST_F(ColmapReal, MapperReconstructsASyntheticSceneFromRefine) {

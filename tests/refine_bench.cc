@@ -7,6 +7,8 @@
 //
 //   build/bench/refine_bench [num_pairs]
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include "varcal/testing/pose_error.h"
 
 #include <algorithm>
@@ -15,8 +17,6 @@
 #include <filesystem>
 #include <numeric>
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include <opencv2/calib3d.hpp>
 
 namespace varcal {

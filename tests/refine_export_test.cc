@@ -1,13 +1,13 @@
 // varcal refine and varcal export on databases of simulated pairs with known poses.
 
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
 #include "varcal/testing/pose_error.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>
 #include <fstream>
 
-#include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 

@@ -1,11 +1,10 @@
 #include "plugin/commands.h"
 
+#include "plugin/option_manager.h"
 #include "varcal/util/logging.h"
 
 #include <fstream>
 #include <iostream>
-
-#include "plugin/option_manager.h"
 
 namespace varcal {
 namespace {
@@ -20,6 +19,10 @@ void AddDefaults(OptionManager* manager) {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
+      {"match",
+       "detect Harris corners, match by correlation, estimate pose and covariance of pairs",
+       &RunMatch,
+       &AddDefaults<MatchOptions, &AddMatchOptions>},
       {"refine",
        "estimate relative pose and covariance of matched pairs (Trivedi)",
        &RunRefine,

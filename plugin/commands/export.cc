@@ -1,5 +1,7 @@
 // varcal export --database_path DB --output_path FILE(.json|.csv)
 
+#include "plugin/commands.h"
+#include "plugin/option_manager.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/util/logging.h"
 
@@ -9,8 +11,6 @@
 #include <map>
 #include <set>
 
-#include "plugin/commands.h"
-#include "plugin/option_manager.h"
 #include <nlohmann/json.hpp>
 
 namespace varcal {

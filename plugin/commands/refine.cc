@@ -2,22 +2,18 @@
 // ones), the relative pose from the stored matches and keypoints, written as COLMAP two-view
 // geometries with varcal's covariance.
 
+#include "plugin/commands.h"
+#include "plugin/option_manager.h"
+#include "plugin/pairs_file.h"
+#include "plugin/parallel.h"
+#include "plugin/two_view_results.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
-#include <atomic>
-#include <fstream>
 #include <iostream>
 #include <map>
-#include <mutex>
 #include <set>
-#include <thread>
-
-#include "plugin/commands.h"
-#include "plugin/option_manager.h"
-#include "plugin/pairs_file.h"
-#include "plugin/progress.h"
 
 namespace varcal {
 namespace {
@@ -28,40 +24,6 @@ struct PairTask {
   std::vector<FeatureMatch> matches;
   RelativePoseResult result;
 };
-
-// The pinhole part K of a supported camera model (COLMAP parameter order).
-Eigen::Matrix3d CalibrationMatrix(const Camera& camera) {
-  const auto& p = camera.params;
-  const bool single_focal = camera.model_id == CameraModelId::kSimplePinhole ||
-                            camera.model_id == CameraModelId::kSimpleRadial ||
-                            camera.model_id == CameraModelId::kRadial;
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  if (single_focal) {
-    K << p[0], 0, p[1], 0, p[0], p[2], 0, 0, 1;
-  } else {
-    K << p[0], 0, p[2], 0, p[1], p[3], 0, 0, 1;
-  }
-  return K;
-}
-
-// The row COLMAP writes for a pair it verified: inliers, E, F (of the pinhole part: exact for
-// undistorted cameras, an approximation with distortion), pose, no H.
-TwoViewGeometry GeometryFromResult(const PairTask& task,
-                                   const Camera& camera1,
-                                   const Camera& camera2) {
-  TwoViewGeometry geometry;
-  if (task.result.status != RelativePoseStatus::kSuccess) return geometry;  // as COLMAP: empty
-  geometry.config = TwoViewConfig::kCalibrated;
-  for (size_t i = 0; i < task.matches.size(); ++i) {
-    if (task.result.inlier_mask[i]) geometry.inlier_matches.push_back(task.matches[i]);
-  }
-  const Eigen::Matrix3d E = EssentialMatrixFromPose(task.result.cam2_from_cam1);
-  geometry.E = E;
-  geometry.F =
-      CalibrationMatrix(camera2).inverse().transpose() * E * CalibrationMatrix(camera1).inverse();
-  geometry.cam2_from_cam1 = task.result.cam2_from_cam1;
-  return geometry;
-}
 
 std::optional<Rigid3d> PriorPose(const RefineOptions& options) {
   if (options.prior == "none") return std::nullopt;
@@ -87,79 +49,32 @@ void EstimateAll(const RefineOptions& options,
                  std::vector<PairTask>* tasks) {
   RelativePoseOptions pose_options = options.relative_pose;
   pose_options.prior_cam2_from_cam1 = PriorPose(options);
-  const int num_threads = options.num_threads > 0
-                              ? options.num_threads
-                              : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  Progress progress("refine", tasks->size());
-  std::atomic<size_t> next{0};
-  std::atomic<size_t> done{0};
-  std::mutex progress_mutex;
-  std::exception_ptr failure;
-  auto worker = [&]() {
-    for (size_t index; (index = next++) < tasks->size();) {
-      PairTask& task = (*tasks)[index];
-      try {
-        const auto& points1 = keypoints.at(task.image_id1);
-        const auto& points2 = keypoints.at(task.image_id2);
-        std::vector<Eigen::Vector2d> x1, x2;
-        x1.reserve(task.matches.size());
-        x2.reserve(task.matches.size());
-        for (const auto& match : task.matches) {
-          x1.push_back(points1[match.point2D_idx1]);
-          x2.push_back(points2[match.point2D_idx2]);
-        }
-        RelativePoseOptions pair_options = pose_options;
-        // Each pair's own seed: results do not depend on the number of threads.
-        pair_options.ransac.random_seed =
-            options.relative_pose.ransac.random_seed ^
-            (ImagePairToPairId(task.image_id1, task.image_id2) * 0x9E3779B97F4A7C15ULL);
-        task.result = EstimateRelativePose(cameras.at(images.at(task.image_id1).camera_id),
-                                           cameras.at(images.at(task.image_id2).camera_id),
-                                           x1,
-                                           x2,
-                                           pair_options);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(progress_mutex);
-        if (!failure) failure = std::current_exception();
-        next = tasks->size();
-      }
-      std::lock_guard<std::mutex> lock(progress_mutex);
-      progress.Update(++done);
+  ParallelFor(tasks->size(), options.num_threads, "refine", [&](size_t index) {
+    PairTask& task = (*tasks)[index];
+    const auto& points1 = keypoints.at(task.image_id1);
+    const auto& points2 = keypoints.at(task.image_id2);
+    std::vector<Eigen::Vector2d> x1, x2;
+    x1.reserve(task.matches.size());
+    x2.reserve(task.matches.size());
+    for (const auto& match : task.matches) {
+      x1.push_back(points1[match.point2D_idx1]);
+      x2.push_back(points2[match.point2D_idx2]);
     }
-  };
-  std::vector<std::thread> threads;
-  for (int k = 0; k < num_threads; ++k) threads.emplace_back(worker);
-  for (auto& thread : threads) thread.join();
-  if (failure) std::rethrow_exception(failure);
+    RelativePoseOptions pair_options = pose_options;
+    pair_options.ransac.random_seed =
+        PairSeed(options.relative_pose.ransac.random_seed, task.image_id1, task.image_id2);
+    task.result = EstimateRelativePose(cameras.at(images.at(task.image_id1).camera_id),
+                                       cameras.at(images.at(task.image_id2).camera_id),
+                                       x1,
+                                       x2,
+                                       pair_options);
+  });
 }
 
-void WriteReport(const std::string& path,
-                 const std::vector<PairTask>& tasks,
-                 const std::map<image_t, Image>& images) {
-  std::ofstream stream(path);
-  if (!stream) throw InputError("cannot write --report_path " + path);
-  stream << "name1,name2,status,num_matches,num_inliers,chi2,variance_factor,epipolar_rms_px,"
-            "rotation_angle_deg,rotation_angle_std_deg,rotation_x_deg,rotation_y_deg,"
-            "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,message\n";
-  for (const auto& task : tasks) {
-    const RelativePoseResult& r = task.result;
-    stream << images.at(task.image_id1).name << "," << images.at(task.image_id2).name << ","
-           << RelativePoseStatusToString(r.status) << "," << task.matches.size() << ","
-           << r.num_inliers << "," << r.chi2 << "," << r.variance_factor << ","
-           << r.epipolar_rms_px;
-    if (r.status == RelativePoseStatus::kSuccess) {
-      const PoseAngles a = ComputePoseAngles(r.cam2_from_cam1, r.covariance);
-      stream << "," << a.rotation_angle_deg << "," << a.rotation_angle_std_deg << ","
-             << a.rotation_deg.x() << "," << a.rotation_deg.y() << "," << a.rotation_deg.z() << ","
-             << a.azimuth_deg << "," << a.azimuth_std_deg << "," << a.elevation_deg << ","
-             << a.elevation_std_deg;
-    } else {
-      stream << std::string(9, ',');
-    }
-    std::string message = r.message;
-    std::replace(message.begin(), message.end(), ',', ';');
-    stream << "," << message << "\n";
-  }
+std::map<std::string, image_t> ImageIdsByName(const std::map<image_t, Image>& images) {
+  std::map<std::string, image_t> ids;
+  for (const auto& [id, image] : images) ids[image.name] = id;
+  return ids;
 }
 
 }  // namespace
@@ -177,7 +92,7 @@ int RunRefineImpl(const RefineOptions& options) {
   std::set<std::pair<image_t, image_t>> pair_set;
   const auto requested = options.pairs_path.empty()
                              ? database.ReadMatchedImagePairs()
-                             : ReadImagePairsFile(options.pairs_path, database);
+                             : ReadImagePairsFile(options.pairs_path, ImageIdsByName(images));
   for (const auto& [a, b] : requested) pair_set.emplace(std::min(a, b), std::max(a, b));
   std::vector<PairTask> tasks;
   std::set<image_t> used_images;
@@ -212,52 +127,36 @@ int RunRefineImpl(const RefineOptions& options) {
   if (options.backup && database.HoldsResults() && !existing.empty()) {
     backup_path = database.Backup();
   }
-  const std::string method =
-      options.relative_pose.trivedi.minimizer == TrivediMinimizer::kNelderMead ? "trivedi_nm"
-                                                                               : "trivedi_lm";
-  std::map<std::string, int> status_counts;
   {
     Database::Transaction transaction(&database);
     for (const auto& task : tasks) {
-      const Camera& camera1 = cameras.at(images.at(task.image_id1).camera_id);
-      const Camera& camera2 = cameras.at(images.at(task.image_id2).camera_id);
-      database.WriteTwoViewGeometry(
-          task.image_id1, task.image_id2, GeometryFromResult(task, camera1, camera2));
-      const RelativePoseResult& r = task.result;
-      ++status_counts[RelativePoseStatusToString(r.status)];
-      if (r.status != RelativePoseStatus::kSuccess) {
-        database.DeleteTwoViewCovariance(task.image_id1, task.image_id2);
-        continue;
-      }
-      TwoViewCovariance covariance;
-      covariance.covariance = r.covariance;
-      covariance.num_inliers = r.num_inliers;
-      covariance.chi2 = r.chi2;
-      covariance.variance_factor = r.variance_factor;
-      covariance.sigma_px = options.relative_pose.trivedi.sigma_px;
-      covariance.scaling =
-          CovarianceScalingToString(options.relative_pose.trivedi.covariance_scaling);
-      covariance.method = method;
-      database.WriteTwoViewCovariance(task.image_id1, task.image_id2, r.cam2_from_cam1, covariance);
+      WriteTwoViewResult(task.image_id1,
+                         task.image_id2,
+                         cameras.at(images.at(task.image_id1).camera_id),
+                         cameras.at(images.at(task.image_id2).camera_id),
+                         task.matches,
+                         task.result,
+                         options.relative_pose.trivedi,
+                         &database);
     }
     transaction.Commit();
   }
-  if (!options.report_path.empty()) WriteReport(options.report_path, tasks, images);
-
-  const int num_failed = static_cast<int>(tasks.size()) - status_counts["ok"];
-  std::vector<double> rms;
+  std::vector<TwoViewReportRow> rows;
+  std::vector<const RelativePoseResult*> results;
   for (const auto& task : tasks) {
-    if (task.result.status == RelativePoseStatus::kSuccess)
-      rms.push_back(task.result.epipolar_rms_px);
+    rows.push_back({images.at(task.image_id1).name,
+                    images.at(task.image_id2).name,
+                    static_cast<int>(task.matches.size()),
+                    &task.result});
+    results.push_back(&task.result);
   }
-  std::sort(rms.begin(), rms.end());
-  std::cout << "refined " << tasks.size() << " pairs:";
-  for (const auto& [status, count] : status_counts) {
-    if (count > 0) std::cout << " " << count << " " << status;
-  }
-  if (!rms.empty()) std::cout << "; median epipolar RMS " << rms[rms.size() / 2] << " px";
-  std::cout << "\n";
+  if (!options.report_path.empty()) WriteTwoViewReport(options.report_path, rows);
+  std::cout << SummarizeTwoViewResults("refined", results) << "\n";
   if (!backup_path.empty()) std::cout << "backup of the database: " << backup_path << "\n";
+  const int num_failed =
+      static_cast<int>(std::count_if(tasks.begin(), tasks.end(), [](const PairTask& task) {
+        return task.result.status != RelativePoseStatus::kSuccess;
+      }));
   return num_failed;
 }
 

@@ -1278,4 +1278,18 @@ void Database::DeleteTwoViewCovariance(image_t image_id1, image_t image_id2) {
   stmt.Run();
 }
 
+void Database::DeleteDescriptors(image_t image_id) {
+  CheckInTransaction(db_, "DeleteDescriptors");
+  Statement stmt(db_, "DELETE FROM descriptors WHERE image_id = ?");
+  stmt.BindInt64(1, image_id);
+  stmt.Run();
+}
+
+void Database::DeleteAllMatchesAndGeometries() {
+  CheckInTransaction(db_, "DeleteAllMatchesAndGeometries");
+  Statement(db_, "DELETE FROM matches").Run();
+  Statement(db_, "DELETE FROM two_view_geometries").Run();
+  if (HasCovarianceTable()) Statement(db_, "DELETE FROM varcal_two_view_covariances").Run();
+}
+
 }  // namespace varcal

@@ -184,6 +184,12 @@ class Database {
                               const Rigid3d& cam2_from_cam1,
                               const TwoViewCovariance& covariance);
   void DeleteTwoViewCovariance(image_t image_id1, image_t image_id2);
+
+  // Deletes the descriptors of an image (stale once its keypoints are replaced).
+  void DeleteDescriptors(image_t image_id);
+  // Deletes every row of matches, two_view_geometries and varcal_two_view_covariances: their
+  // feature indices are meaningless once the keypoints are replaced.
+  void DeleteAllMatchesAndGeometries();
   bool HasCovarianceTable() const;
 
  private:

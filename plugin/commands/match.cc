@@ -1,0 +1,342 @@
+// varcal match --database_path DB --image_path DIR [--pairs_path FILE]: Harris corners, correlation
+// matching with guided rounds in the epipolar band, and Trivedi's relative pose with its covariance
+// for every pair (exhaustive without a pairs file). Writes keypoints, matches, two-view geometries
+// and covariances, ready for colmap mapper.
+
+#include "plugin/commands.h"
+#include "plugin/option_manager.h"
+#include "plugin/pairs_file.h"
+#include "plugin/parallel.h"
+#include "plugin/two_view_results.h"
+#include "varcal/colmap_io/database.h"
+#include "varcal/features/image.h"
+#include "varcal/pipeline/debug_image.h"
+#include "varcal/util/logging.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <set>
+#include <sstream>
+
+namespace varcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Image files below a folder, as names relative to it with '/' separators, sorted.
+std::vector<std::string> ListImages(const std::string& image_path) {
+  if (!fs::is_directory(image_path)) {
+    throw InputError("image folder not found: " + image_path + " (check --image_path)");
+  }
+  static const std::set<std::string> kExtensions = {
+      ".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".pgm", ".ppm", ".pnm"};
+  std::vector<std::string> names;
+  for (const auto& entry : fs::recursive_directory_iterator(image_path)) {
+    if (!entry.is_regular_file()) continue;
+    std::string extension = entry.path().extension().string();
+    std::transform(extension.begin(), extension.end(), extension.begin(), ::tolower);
+    if (kExtensions.count(extension) == 0) continue;
+    names.push_back(fs::relative(entry.path(), image_path).generic_string());
+  }
+  std::sort(names.begin(), names.end());
+  if (names.empty()) throw InputError("no images in " + image_path + " (check --image_path)");
+  return names;
+}
+
+// The camera colmap feature_extractor would make for an image of this size.
+Camera MakeCamera(const MatchOptions& options, int width, int height) {
+  Camera camera;
+  camera.model_id = CameraModelNameToId(options.camera_model);
+  if (camera.model_id == CameraModelId::kInvalid) {
+    throw InputError("--ImageReader.camera_model " + options.camera_model +
+                     ": not a COLMAP camera model (e.g. PINHOLE, OPENCV, SIMPLE_RADIAL)");
+  }
+  camera.width = width;
+  camera.height = height;
+  const int num_params = CameraModelNumParams(camera.model_id);
+  if (options.camera_params.empty()) {
+    // colmap's default: focal length 1.2 max(width, height), principal point at the centre.
+    const double focal = 1.2 * std::max(width, height);
+    const bool single_focal = camera.model_id == CameraModelId::kSimplePinhole ||
+                              camera.model_id == CameraModelId::kSimpleRadial ||
+                              camera.model_id == CameraModelId::kRadial;
+    camera.params.assign(num_params, 0.0);
+    if (single_focal) {
+      camera.params[0] = focal;
+      camera.params[1] = width / 2.0;
+      camera.params[2] = height / 2.0;
+    } else if (num_params >= 4) {
+      camera.params[0] = camera.params[1] = focal;
+      camera.params[2] = width / 2.0;
+      camera.params[3] = height / 2.0;
+    }
+    camera.has_prior_focal_length = false;
+  } else {
+    std::stringstream stream(options.camera_params);
+    for (std::string value; std::getline(stream, value, ',');) {
+      try {
+        camera.params.push_back(std::stod(value));
+      } catch (const std::exception&) {
+        throw InputError("--ImageReader.camera_params: '" + value + "' is not a number");
+      }
+    }
+    if (static_cast<int>(camera.params.size()) != num_params) {
+      throw InputError("--ImageReader.camera_params: " + options.camera_model + " takes " +
+                       std::to_string(num_params) + " parameters, " +
+                       std::to_string(camera.params.size()) + " given");
+    }
+    camera.has_prior_focal_length = true;
+  }
+  camera.CheckSupported();
+  return camera;
+}
+
+struct ImageEntry {
+  Image image;       // image_id is the database's (or, for new images, the one it will get)
+  int camera_index;  // into the cameras vector
+  ImageFeatures features;
+};
+
+struct PairTask {
+  size_t index1;  // into the entries; entries[index1].image.image_id < entries[index2]...
+  size_t index2;
+  TwoViewMatchingResult result;
+};
+
+std::string DebugImageName(const Image& image1, const Image& image2) {
+  std::string name = image1.name + "__" + image2.name;
+  std::replace(name.begin(), name.end(), '/', '_');
+  return fs::path(name).replace_extension(".jpg").string();
+}
+
+}  // namespace
+
+int RunMatchImpl(const MatchOptions& options) {
+  THROW_CHECK(options.matching.Check());
+  const bool is_new = !fs::exists(options.database_path);
+  Database database(options.database_path,
+                    is_new ? Database::OpenMode::kCreate : Database::OpenMode::kReadWrite);
+
+  // Images and cameras: the database's, or those of the image folder (registered like colmap
+  // feature_extractor) when the database has none.
+  std::vector<ImageEntry> entries;
+  std::vector<Camera> cameras;
+  const std::vector<Image> stored_images = database.ReadAllImages();
+  const bool register_images = stored_images.empty();
+  if (register_images) {
+    image_t next_id = 1;
+    for (const auto& name : ListImages(options.image_path)) {
+      ImageEntry entry;
+      entry.image.image_id = next_id++;
+      entry.image.name = name;
+      entries.push_back(std::move(entry));
+    }
+  } else {
+    std::map<camera_t, int> camera_index;
+    for (const auto& camera : database.ReadAllCameras()) {
+      camera_index[camera.camera_id] = static_cast<int>(cameras.size());
+      cameras.push_back(camera);
+    }
+    for (const auto& image : stored_images) {
+      if (!fs::exists(fs::path(options.image_path) / image.name)) {
+        throw InputError("image " + image.name + " of the database is not in " +
+                         options.image_path + " (check --image_path)");
+      }
+      ImageEntry entry;
+      entry.image = image;
+      entry.camera_index = camera_index.at(image.camera_id);
+      cameras[entry.camera_index].CheckSupported();
+      entries.push_back(std::move(entry));
+    }
+    int num_with_keypoints = 0;
+    for (const auto& image : stored_images)
+      num_with_keypoints += database.NumKeypoints(image.image_id) > 0;
+    const size_t num_pairs =
+        database.ReadMatchedImagePairs().size() + database.ReadTwoViewGeometryPairs().size();
+    if ((num_with_keypoints > 0 || num_pairs > 0) && !options.overwrite) {
+      throw InputError(options.database_path + " already holds keypoints of " +
+                       std::to_string(num_with_keypoints) + " images and matches of " +
+                       std::to_string(num_pairs) +
+                       " pairs; pass --overwrite 1 to replace them (the database is backed up "
+                       "first)");
+    }
+  }
+
+  // Corners of every image, once.
+  HarrisOptions harris = options.matching.harris;
+  harris.num_threads = 1;  // the images are processed in parallel instead
+  ParallelFor(entries.size(), options.num_threads, "detect", [&](size_t i) {
+    const std::string path = (fs::path(options.image_path) / entries[i].image.name).string();
+    entries[i].features = ExtractImageFeatures(ReadGrayImage(path), harris);
+  });
+
+  if (register_images) {
+    std::map<std::string, int> folder_camera;
+    for (auto& entry : entries) {
+      const int width = entry.features.image.width, height = entry.features.image.height;
+      const std::string folder = fs::path(entry.image.name).parent_path().generic_string();
+      if (options.single_camera && !cameras.empty()) {
+        if (cameras[0].width != width || cameras[0].height != height) {
+          throw InputError("--ImageReader.single_camera 1: " + entry.image.name + " is " +
+                           std::to_string(width) + "x" + std::to_string(height) +
+                           ", unlike the first image");
+        }
+        entry.camera_index = 0;
+      } else if (options.single_camera_per_folder && folder_camera.count(folder)) {
+        entry.camera_index = folder_camera[folder];
+      } else {
+        entry.camera_index = static_cast<int>(cameras.size());
+        cameras.push_back(MakeCamera(options, width, height));
+        folder_camera[folder] = entry.camera_index;
+      }
+    }
+  }
+
+  // Pairs, canonical (smaller id first), each once.
+  std::map<std::string, image_t> image_ids;
+  std::map<image_t, size_t> entry_of_id;
+  for (size_t i = 0; i < entries.size(); ++i) {
+    image_ids[entries[i].image.name] = entries[i].image.image_id;
+    entry_of_id[entries[i].image.image_id] = i;
+  }
+  std::set<std::pair<image_t, image_t>> pair_set;
+  if (options.pairs_path.empty()) {
+    for (const auto& a : entries) {
+      for (const auto& b : entries) {
+        if (a.image.image_id < b.image.image_id)
+          pair_set.emplace(a.image.image_id, b.image.image_id);
+      }
+    }
+  } else {
+    for (const auto& [a, b] : ReadImagePairsFile(options.pairs_path, image_ids)) {
+      pair_set.emplace(std::min(a, b), std::max(a, b));
+    }
+  }
+  std::vector<PairTask> tasks;
+  for (const auto& [id1, id2] : pair_set) tasks.push_back({entry_of_id[id1], entry_of_id[id2], {}});
+
+  if (!options.debug_path.empty()) fs::create_directories(options.debug_path);
+  ParallelFor(tasks.size(), options.num_threads, "match", [&](size_t index) {
+    PairTask& task = tasks[index];
+    const ImageEntry& entry1 = entries[task.index1];
+    const ImageEntry& entry2 = entries[task.index2];
+    TwoViewMatchingOptions pair_options = options.matching;
+    pair_options.relative_pose.ransac.random_seed =
+        PairSeed(options.matching.relative_pose.ransac.random_seed,
+                 entry1.image.image_id,
+                 entry2.image.image_id);
+    const Camera& camera1 = cameras[entry1.camera_index];
+    const Camera& camera2 = cameras[entry2.camera_index];
+    task.result = MatchTwoView(camera1, entry1.features, camera2, entry2.features, pair_options);
+    if (!options.debug_path.empty()) {
+      WriteMatchesDebugImage(
+          (fs::path(options.debug_path) / DebugImageName(entry1.image, entry2.image)).string(),
+          camera1,
+          entry1.features,
+          camera2,
+          entry2.features,
+          task.result);
+    }
+  });
+
+  std::string backup_path;
+  if (!is_new && options.backup && database.HoldsResults()) backup_path = database.Backup();
+  {
+    Database::Transaction transaction(&database);
+    if (register_images) {
+      std::vector<camera_t> camera_ids;
+      for (const auto& camera : cameras) camera_ids.push_back(database.WriteCamera(camera));
+      for (auto& entry : entries) {
+        entry.image.camera_id = camera_ids[entry.camera_index];
+        THROW_CHECK_EQ(database.WriteImage(entry.image), entry.image.image_id);
+      }
+    } else {
+      database.DeleteAllMatchesAndGeometries();
+    }
+    for (const auto& entry : entries) {
+      std::vector<Eigen::Vector2d> keypoints;
+      keypoints.reserve(entry.features.corners.size());
+      for (const auto& corner : entry.features.corners) keypoints.push_back(corner.xy_px);
+      database.WriteKeypoints(entry.image.image_id, keypoints);
+      // Descriptors of other detectors do not describe varcal's corners.
+      database.DeleteDescriptors(entry.image.image_id);
+    }
+    for (const auto& task : tasks) {
+      const ImageEntry& entry1 = entries[task.index1];
+      const ImageEntry& entry2 = entries[task.index2];
+      database.WriteMatches(entry1.image.image_id, entry2.image.image_id, task.result.matches);
+      WriteTwoViewResult(entry1.image.image_id,
+                         entry2.image.image_id,
+                         cameras[entry1.camera_index],
+                         cameras[entry2.camera_index],
+                         task.result.matches,
+                         task.result.pose,
+                         options.matching.relative_pose.trivedi,
+                         &database);
+    }
+    transaction.Commit();
+  }
+
+  std::vector<TwoViewReportRow> rows;
+  std::vector<const RelativePoseResult*> results;
+  size_t num_corners = 0;
+  for (const auto& entry : entries) num_corners += entry.features.corners.size();
+  for (const auto& task : tasks) {
+    rows.push_back({entries[task.index1].image.name,
+                    entries[task.index2].image.name,
+                    static_cast<int>(task.result.matches.size()),
+                    &task.result.pose});
+    results.push_back(&task.result.pose);
+  }
+  if (!options.report_path.empty()) WriteTwoViewReport(options.report_path, rows);
+  std::cout << entries.size() << " images, " << num_corners / std::max<size_t>(1, entries.size())
+            << " corners per image on average; " << SummarizeTwoViewResults("matched", results)
+            << "\n";
+  if (!backup_path.empty()) std::cout << "backup of the database: " << backup_path << "\n";
+  return static_cast<int>(std::count_if(results.begin(), results.end(), [](const auto* result) {
+    return result->status != RelativePoseStatus::kSuccess;
+  }));
+}
+
+void AddMatchOptions(OptionManager* manager, MatchOptions* options) {
+  manager->AddRequiredOption(
+      "database_path", &options->database_path, "COLMAP database (created if missing)");
+  manager->AddRequiredOption("image_path", &options->image_path, "Folder of the images");
+  manager->AddDefaultOption(
+      "pairs_path", &options->pairs_path, "Pairs file, 'name1 name2' a line (default: every pair)");
+  manager->AddDefaultOption("report_path", &options->report_path, "Per-pair CSV report (optional)");
+  manager->AddDefaultOption("debug_path",
+                            &options->debug_path,
+                            "Folder for per-pair images of corners, matches and epipolar lines");
+  manager->AddDefaultOption("overwrite",
+                            &options->overwrite,
+                            "Replace existing keypoints, descriptors and matches, 0 or 1");
+  manager->AddDefaultOption(
+      "backup", &options->backup, "Copy the database before replacing results, 0 or 1");
+  manager->AddDefaultOption("num_threads", &options->num_threads, "Threads, -1 for all cores");
+  manager->AddDefaultOption("ImageReader.camera_model",
+                            &options->camera_model,
+                            "Camera model of newly registered images");
+  manager->AddDefaultOption("ImageReader.camera_params",
+                            &options->camera_params,
+                            "Camera parameters, comma-separated (default: guessed, uncalibrated)");
+  manager->AddDefaultOption(
+      "ImageReader.single_camera", &options->single_camera, "One camera for all images, 0 or 1");
+  manager->AddDefaultOption("ImageReader.single_camera_per_folder",
+                            &options->single_camera_per_folder,
+                            "One camera per folder, 0 or 1");
+  manager->AddTwoViewMatchingOptions(&options->matching);
+}
+
+int RunMatch(int argc, char** argv) {
+  MatchOptions options;
+  OptionManager manager("match", "Harris corners, correlation matching, relative pose (Trivedi)");
+  AddMatchOptions(&manager, &options);
+  if (const int status = manager.Parse(argc, argv); status >= 0) return status;
+  RunMatchImpl(options);
+  return 0;
+}
+
+}  // namespace varcal

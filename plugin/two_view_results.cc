@@ -1,0 +1,128 @@
+#include "plugin/two_view_results.h"
+
+#include "varcal/util/logging.h"
+
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+
+namespace varcal {
+namespace {
+
+// The pinhole part K of a supported camera model (COLMAP parameter order).
+Eigen::Matrix3d CalibrationMatrix(const Camera& camera) {
+  const auto& p = camera.params;
+  const bool single_focal = camera.model_id == CameraModelId::kSimplePinhole ||
+                            camera.model_id == CameraModelId::kSimpleRadial ||
+                            camera.model_id == CameraModelId::kRadial;
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  if (single_focal) {
+    K << p[0], 0, p[1], 0, p[0], p[2], 0, 0, 1;
+  } else {
+    K << p[0], 0, p[2], 0, p[1], p[3], 0, 0, 1;
+  }
+  return K;
+}
+
+}  // namespace
+
+void WriteTwoViewResult(image_t image_id1,
+                        image_t image_id2,
+                        const Camera& camera1,
+                        const Camera& camera2,
+                        const std::vector<FeatureMatch>& matches,
+                        const RelativePoseResult& result,
+                        const TrivediOptions& trivedi_options,
+                        Database* database) {
+  TwoViewGeometry geometry;
+  const bool degenerate = result.status == RelativePoseStatus::kDegeneratePureRotation ||
+                          result.status == RelativePoseStatus::kDegeneratePlanar;
+  if (result.status == RelativePoseStatus::kSuccess || degenerate) {
+    THROW_CHECK_EQ(matches.size(), result.inlier_mask.size());
+    for (size_t i = 0; i < matches.size(); ++i) {
+      if (result.inlier_mask[i]) geometry.inlier_matches.push_back(matches[i]);
+    }
+  }
+  if (result.status != RelativePoseStatus::kSuccess) {
+    // As COLMAP: a pure rotation is PANORAMIC with H = K2 R K1^-1, a plane PLANAR (H left NULL),
+    // both with their inliers (the mapper uses them as tracks) but no relative pose; other failures
+    // get no inliers and config UNDEFINED.
+    if (result.status == RelativePoseStatus::kDegeneratePureRotation) {
+      geometry.config = TwoViewConfig::kPanoramic;
+      geometry.H = CalibrationMatrix(camera2) * result.cam2_from_cam1.rotation.toRotationMatrix() *
+                   CalibrationMatrix(camera1).inverse();
+    } else if (result.status == RelativePoseStatus::kDegeneratePlanar) {
+      geometry.config = TwoViewConfig::kPlanar;
+    }
+    database->WriteTwoViewGeometry(image_id1, image_id2, geometry);
+    database->DeleteTwoViewCovariance(image_id1, image_id2);
+    return;
+  }
+  geometry.config = TwoViewConfig::kCalibrated;
+  const Eigen::Matrix3d E = EssentialMatrixFromPose(result.cam2_from_cam1);
+  geometry.E = E;
+  // F of the pinhole part: exact for undistorted cameras, an approximation with distortion.
+  geometry.F =
+      CalibrationMatrix(camera2).inverse().transpose() * E * CalibrationMatrix(camera1).inverse();
+  geometry.cam2_from_cam1 = result.cam2_from_cam1;
+  database->WriteTwoViewGeometry(image_id1, image_id2, geometry);
+
+  TwoViewCovariance covariance;
+  covariance.covariance = result.covariance;
+  covariance.num_inliers = result.num_inliers;
+  covariance.chi2 = result.chi2;
+  covariance.variance_factor = result.variance_factor;
+  covariance.sigma_px = trivedi_options.sigma_px;
+  covariance.scaling = CovarianceScalingToString(trivedi_options.covariance_scaling);
+  covariance.method =
+      trivedi_options.minimizer == TrivediMinimizer::kNelderMead ? "trivedi_nm" : "trivedi_lm";
+  database->WriteTwoViewCovariance(image_id1, image_id2, result.cam2_from_cam1, covariance);
+}
+
+void WriteTwoViewReport(const std::string& path, const std::vector<TwoViewReportRow>& rows) {
+  std::ofstream stream(path);
+  if (!stream) throw InputError("cannot write --report_path " + path);
+  stream << "name1,name2,status,num_matches,num_inliers,chi2,variance_factor,epipolar_rms_px,"
+            "rotation_angle_deg,rotation_angle_std_deg,rotation_x_deg,rotation_y_deg,"
+            "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,message\n";
+  for (const auto& row : rows) {
+    const RelativePoseResult& r = *row.result;
+    stream << row.name1 << "," << row.name2 << "," << RelativePoseStatusToString(r.status) << ","
+           << row.num_matches << "," << r.num_inliers << "," << r.chi2 << "," << r.variance_factor
+           << "," << r.epipolar_rms_px;
+    if (r.status == RelativePoseStatus::kSuccess) {
+      const PoseAngles a = ComputePoseAngles(r.cam2_from_cam1, r.covariance);
+      stream << "," << a.rotation_angle_deg << "," << a.rotation_angle_std_deg << ","
+             << a.rotation_deg.x() << "," << a.rotation_deg.y() << "," << a.rotation_deg.z() << ","
+             << a.azimuth_deg << "," << a.azimuth_std_deg << "," << a.elevation_deg << ","
+             << a.elevation_std_deg;
+    } else {
+      stream << std::string(9, ',');
+    }
+    std::string message = r.message;
+    std::replace(message.begin(), message.end(), ',', ';');
+    stream << "," << message << "\n";
+  }
+  stream.close();
+  if (!stream) throw InputError("writing --report_path " + path + " failed");
+}
+
+std::string SummarizeTwoViewResults(const std::string& verb,
+                                    const std::vector<const RelativePoseResult*>& results) {
+  std::map<std::string, int> counts;
+  std::vector<double> rms;
+  for (const RelativePoseResult* result : results) {
+    ++counts[RelativePoseStatusToString(result->status)];
+    if (result->status == RelativePoseStatus::kSuccess) rms.push_back(result->epipolar_rms_px);
+  }
+  std::ostringstream stream;
+  stream << verb << " " << results.size() << " pairs:";
+  for (const auto& [status, count] : counts) stream << " " << count << " " << status;
+  if (!rms.empty()) {
+    std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
+    stream << "; median epipolar RMS " << rms[rms.size() / 2] << " px";
+  }
+  return stream.str();
+}
+
+}  // namespace varcal

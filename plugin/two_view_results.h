@@ -1,0 +1,48 @@
+#pragma once
+
+// Writing a pair's estimate into a COLMAP database, shared by `varcal refine` and `varcal match`.
+
+#include "varcal/colmap_io/database.h"
+#include "varcal/estimation/relative_pose.h"
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace varcal {
+
+// The RANSAC seed of one pair: the user's seed combined with the pair's id, so that results do not
+// depend on the order or the number of threads in which pairs are processed.
+inline uint64_t PairSeed(uint64_t seed, image_t image_id1, image_t image_id2) {
+  return seed ^ (ImagePairToPairId(image_id1, image_id2) * 0x9E3779B97F4A7C15ULL);
+}
+
+// Writes the pair's two_view_geometries row as COLMAP would: for a verified pair config
+// CALIBRATED, the inlier matches, E, F, qvec/tvec, H NULL; for a degenerate pair PANORAMIC (pure
+// rotation, with H) or PLANAR with its inliers and no pose; for any other failure what COLMAP
+// writes for a pair it could not verify (no inliers, config UNDEFINED, NULL geometry). The
+// covariance row is written for a verified pair and deleted otherwise. matches[i] goes with
+// result.inlier_mask[i].
+void WriteTwoViewResult(image_t image_id1,
+                        image_t image_id2,
+                        const Camera& camera1,
+                        const Camera& camera2,
+                        const std::vector<FeatureMatch>& matches,
+                        const RelativePoseResult& result,
+                        const TrivediOptions& trivedi_options,
+                        Database* database);
+
+// One CSV row a pair of the per-pair report (--report_path).
+struct TwoViewReportRow {
+  std::string name1;
+  std::string name2;
+  int num_matches = 0;
+  const RelativePoseResult* result = nullptr;
+};
+void WriteTwoViewReport(const std::string& path, const std::vector<TwoViewReportRow>& rows);
+
+// "refined 12 pairs: 11 ok 1 too_few_matches; median epipolar RMS 0.41 px" (verb "refined").
+std::string SummarizeTwoViewResults(const std::string& verb,
+                                    const std::vector<const RelativePoseResult*>& results);
+
+}  // namespace varcal
