@@ -2,13 +2,14 @@
 # varcal's main job on real photographs, from a fresh Debian 12 machine (run as root the first
 # time: it installs the packages it lacks, then builds).
 #
-# The 13 stereo pairs left/rightNN.jpg of Debian's opencv-doc were taken by one fixed stereo rig:
-# colmap extracts SIFT features and matches the 13 pairs, then `varcal refine` replaces colmap's
-# geometric verification with Trivedi's estimate and its covariance. Because the rig is fixed,
-# all 13 estimates describe the same relative pose: the per-pair standard deviations can be
-# compared with the spread between pairs. Finally colmap mapper reconstructs from varcal's output.
+# The 26 images left/rightNN.jpg of Debian's opencv-doc were taken by one fixed stereo rig (13
+# times, the chessboard moves). `varcal match` detects Harris corners, matches every pair by
+# correlation and estimates its relative pose with the covariance; the 13 stereo pairs describe the
+# same rig, so their estimates can be compared. colmap mapper then reconstructs from varcal's output.
+# Last, the route for an existing COLMAP project: colmap's SIFT matching, then `varcal refine`.
 #
-# Output (default out/demo): database.db, pairs.txt, refine_report.csv, export.json, sparse/.
+# Output (default out/demo): database.db, match_report.csv, export.json, debug/, sparse/,
+# colmap.db, refine_report.csv.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 root=$(pwd)
@@ -30,38 +31,50 @@ done
 # left_intrinsics.yml (OpenCV's 5 coefficients as FULL_OPENCV), principal point +0.5 for COLMAP's
 # pixel convention. The right camera of this rig is taken to be alike.
 params="535.9157,535.9157,342.7832,236.0708,-0.26637,-0.038589,0.0017832,-0.00028122,0.23839,0,0,0"
-echo "demo: colmap feature_extractor and matches_importer (SIFT, CPU)" >&2
-colmap feature_extractor --database_path "$out/database.db" --image_path "$out/images" \
-  --SiftExtraction.use_gpu 0 --ImageReader.camera_model FULL_OPENCV \
-  --ImageReader.single_camera_per_folder 1 --ImageReader.camera_params "$params" > "$out/colmap.log" 2>&1
-colmap matches_importer --database_path "$out/database.db" --match_list_path "$out/pairs.txt" \
-  --match_type pairs --SiftMatching.use_gpu 0 >> "$out/colmap.log" 2>&1
 
-echo "demo: varcal refine (replaces colmap's verification; the database is backed up first)" >&2
-build/varcal refine --database_path "$out/database.db" --pairs_path "$out/pairs.txt" \
-  --overwrite 1 --Trivedi.sigma_px 0.5 --report_path "$out/refine_report.csv"
+echo "demo: varcal match (Harris corners, correlation matching, Trivedi pose) on all 325 pairs" >&2
+build/varcal match --database_path "$out/database.db" --image_path "$out/images" \
+  --ImageReader.camera_model FULL_OPENCV --ImageReader.single_camera_per_folder 1 \
+  --ImageReader.camera_params "$params" --Trivedi.sigma_px 0.5 \
+  --report_path "$out/match_report.csv" --debug_path "$out/debug"
 build/varcal export --database_path "$out/database.db" --output_path "$out/export.json"
 
-echo "demo: the 13 estimates of one rig (rotation about x, y, z and azimuth, elevation, degrees):"
-python3 - "$out/refine_report.csv" <<'PY'
-import csv, statistics, sys
-rows = [r for r in csv.DictReader(open(sys.argv[1])) if r["status"] == "ok"]
+echo "demo: the 13 stereo pairs are one fixed rig (rotation about x, y, z; azimuth, elevation; degrees):"
+python3 - "$out/match_report.csv" <<'PY'
+import csv, re, statistics, sys
+rows = []
+for r in csv.DictReader(open(sys.argv[1])):
+    k1, k2 = re.findall(r"(\d+)\.jpg", r["name1"] + r["name2"])
+    if r["name1"].startswith("L/") and r["name2"].startswith("R/") and k1 == k2:
+        rows.append(r)
 keys = ["rotation_x_deg", "rotation_y_deg", "rotation_z_deg", "azimuth_deg", "elevation_deg"]
+ok = [r for r in rows if r["status"] == "ok"]
 for r in rows:
-    print("  %-26s %4s inliers  " % (r["name1"] + " " + r["name2"], r["num_inliers"]) +
-          "  ".join("%8.3f" % float(r[k]) for k in keys))
-if len(rows) > 1:
-    print("  spread between pairs (std):    " +
-          "  ".join("%8.3f" % statistics.stdev(float(r[k]) for r in rows) for k in keys))
+    values = "  ".join("%8.3f" % float(r[k]) for k in keys) if r["status"] == "ok" else r["status"]
+    print("  %-26s %4s inliers  %s" % (r["name1"] + " " + r["name2"], r["num_inliers"], values))
+if len(ok) > 1:
+    print("  median over the rig:            " +
+          "  ".join("%8.3f" % statistics.median(float(r[k]) for r in ok) for k in keys))
 PY
 
 echo "demo: colmap mapper on varcal's two-view geometries" >&2
 mkdir -p "$out/sparse"
 colmap mapper --database_path "$out/database.db" --image_path "$out/images" \
   --output_path "$out/sparse" --Mapper.ba_refine_focal_length 0 \
-  --Mapper.ba_refine_extra_params 0 >> "$out/colmap.log" 2>&1
+  --Mapper.ba_refine_extra_params 0 > "$out/colmap.log" 2>&1
 for model in "$out"/sparse/*/; do
   [ -f "$model/images.bin" ] || continue
-  echo "demo: model $(basename "$model"): $(od -An -t u8 -N 8 "$model/images.bin" | tr -d ' ') images registered"
+  echo "demo: model $(basename "$model"): $(od -An -t u8 -N 8 "$model/images.bin" | tr -d ' ') of 26 images registered"
 done
-echo "demo: results in $out"
+
+# The other way in: an existing COLMAP project (SIFT features and matches), whose geometric
+# verification varcal refine replaces.
+echo "demo: colmap feature_extractor + matches_importer, then varcal refine on the stereo pairs" >&2
+colmap feature_extractor --database_path "$out/colmap.db" --image_path "$out/images" \
+  --SiftExtraction.use_gpu 0 --ImageReader.camera_model FULL_OPENCV \
+  --ImageReader.single_camera_per_folder 1 --ImageReader.camera_params "$params" >> "$out/colmap.log" 2>&1
+colmap matches_importer --database_path "$out/colmap.db" --match_list_path "$out/pairs.txt" \
+  --match_type pairs --SiftMatching.use_gpu 0 >> "$out/colmap.log" 2>&1
+build/varcal refine --database_path "$out/colmap.db" --pairs_path "$out/pairs.txt" \
+  --overwrite 1 --Trivedi.sigma_px 0.5 --report_path "$out/refine_report.csv"
+echo "demo: results in $out (debug/ has an image of the matches of every pair)"

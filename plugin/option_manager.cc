@@ -1,5 +1,7 @@
 #include "plugin/option_manager.h"
 
+#include "varcal/util/logging.h"
+
 #include <algorithm>
 #include <iostream>
 #include <set>
@@ -162,12 +164,13 @@ int OptionManager::Parse(int argc, char** argv) {
               << " -h)\n";
     return 2;
   }
+  TakeOptionFailure();  // forget failures of earlier checks
   if (relative_pose_options_ != nullptr) {
     TrivediMinimizerFromString(trivedi_minimizer_, &relative_pose_options_->trivedi.minimizer);
     CovarianceScalingFromString(trivedi_scaling_,
                                 &relative_pose_options_->trivedi.covariance_scaling);
     if (!relative_pose_options_->Check()) {
-      std::cerr << app_->get_name() << ": error: invalid relative pose options (see above)\n";
+      std::cerr << app_->get_name() << ": error: invalid option: " << TakeOptionFailure() << "\n";
       return 2;
     }
   }
@@ -177,7 +180,7 @@ int OptionManager::Parse(int argc, char** argv) {
     if (min_correlation_ >= 0) matching.min_correlation = min_correlation_;
     if (ambiguity_margin_ >= 0) matching.ambiguity_margin = ambiguity_margin_;
     if (!matching_options_->Check()) {
-      std::cerr << app_->get_name() << ": error: invalid matching options (see above)\n";
+      std::cerr << app_->get_name() << ": error: invalid option: " << TakeOptionFailure() << "\n";
       return 2;
     }
   }

@@ -37,6 +37,8 @@ TEST(Cli, UnknownCommandAndBadOptionsExitWithTwoAndOneLine) {
   EXPECT_EQ(bad_choice.status, 2);
   const CommandResult bad_range = RunVarcal("refine --database_path x.db --Trivedi.sigma_px -1");
   EXPECT_EQ(bad_range.status, 2) << bad_range.err;
+  EXPECT_EQ(CountLines(bad_range.err), 1) << bad_range.err;
+  EXPECT_NE(bad_range.err.find("sigma_px"), std::string::npos) << bad_range.err;
 }
 
 TEST(Cli, CommandHelpListsOptionsWithDefaults) {

@@ -1540,3 +1540,39 @@ TEST(Database, BackupCheckpointsWal) {
 
 }  // namespace
 }  // namespace varcal
+
+namespace varcal {
+namespace {
+
+TEST(Database, DeleteDescriptorsAndAllMatchesAndGeometries) {
+  const std::string path = CreateDatabaseWithImages(CreateTestDir(), 3);
+  Database database(path, Database::OpenMode::kReadWrite);
+  Database::Transaction transaction(&database);
+  for (image_t id = 1; id <= 3; ++id) {
+    database.WriteKeypoints(id, MakeKeypoints(4));
+    database.WriteDescriptors(id, Database::Descriptors::Constant(4, 128, 7));
+  }
+  TwoViewGeometry geometry;
+  geometry.config = TwoViewConfig::kCalibrated;
+  geometry.inlier_matches = {{0, 1}, {2, 3}};
+  geometry.cam2_from_cam1 = MakePose(0.1, Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitX());
+  std::mt19937 rng(5);
+  for (const auto& [id1, id2] : {std::pair<image_t, image_t>{1, 2}, {2, 3}}) {
+    database.WriteMatches(id1, id2, geometry.inlier_matches);
+    database.WriteTwoViewGeometry(id1, id2, geometry);
+    database.WriteTwoViewCovariance(
+        id1, id2, *geometry.cam2_from_cam1, MakeCovariance(Eigen::Vector3d::UnitX(), &rng));
+  }
+  database.DeleteDescriptors(2);
+  EXPECT_EQ(database.ReadDescriptors(2).rows(), 0);
+  EXPECT_EQ(database.ReadDescriptors(1).rows(), 4);
+  database.DeleteAllMatchesAndGeometries();
+  EXPECT_TRUE(database.ReadMatchedImagePairs().empty());
+  EXPECT_TRUE(database.ReadTwoViewGeometryPairs().empty());
+  EXPECT_FALSE(database.ReadTwoViewCovariance(1, 2));
+  EXPECT_EQ(database.NumKeypoints(3), 4);
+  transaction.Commit();
+}
+
+}  // namespace
+}  // namespace varcal

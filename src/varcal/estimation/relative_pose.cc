@@ -356,6 +356,159 @@ double EpipolarRmsPx(const std::vector<TrivediCorrespondence>& correspondences,
   return indices.empty() ? 0 : std::sqrt(sum / (2.0 * indices.size()));
 }
 
+// ------------------------------------------------------------------------------------------------
+// Rogue-point removal (steps 3-4 of EstimateRelativePose, where the rule is explained) from one
+// start, and the cheirality consistency of its result.
+// ------------------------------------------------------------------------------------------------
+
+// A pose is inconsistent with the cheirality of the data when more than this many points, and more
+// than kMaxBehindFraction of the inliers, pass the epipolar test at the pose but lie behind a camera
+// with a clear parallax. At the right pose such a point is an outlier that happens to fall in its
+// epipolar band on the wrong side: outliers spread over the image do so rarely (relative_pose_bench,
+// 10 % outliers: at most 2 such points in 6000 pairs), and even outliers matched inside the band
+// (guided matching) put only a minority of it behind. A pose in a wrong basin puts matches of the
+// scene there by the dozen: with a lateral baseline and a narrow field of view, a rotation a few
+// degrees off with the depth component of the translation mirrored explains most matches within a
+// pixel or two, but gives part of them negative depths (relative_pose_bench 400 13, setting (c),
+// pair 175: 56 such points against 122 inliers, translation 160 degrees off). The cheirality part
+// of the inlier test then removes exactly the matches that would pull the fit out of that basin, so
+// the refinement cannot leave it, and the covariance of the self-consistent remainder is far too
+// small.
+constexpr int kMinBehindCount = 5;
+constexpr double kMaxBehindFraction = 0.1;
+
+struct RogueRemovalOutcome {
+  // kSuccess, or kTooFewInliers / kNoConvergence with a message.
+  RelativePoseStatus status = RelativePoseStatus::kSuccess;
+  std::string message;
+  Rigid3d pose;
+  std::vector<char> inlier_mask;
+  std::vector<int> indices;
+  TrivediRefinementSummary summary;
+  int num_rounds = 0;
+  double noise_scale = 1;
+  // Valid points that pass the epipolar test at the final pose but lie behind a camera.
+  int num_behind = 0;
+
+  bool CheiralityConsistent() const {
+    return num_behind <= std::max(static_cast<double>(kMinBehindCount),
+                                  kMaxBehindFraction * static_cast<double>(indices.size()));
+  }
+};
+
+// One classification of all valid points at the pose fitted to `indices` (mask): the new inlier
+// mask, the robust noise scale and the number of points that pass the epipolar test but are behind
+// a camera.
+void ClassifyPoints(const std::vector<TrivediCorrespondence>& correspondences,
+                    const std::vector<int>& valid_indices,
+                    const std::vector<int>& indices,
+                    const std::vector<char>& mask,
+                    const Rigid3d& pose,
+                    double rogue_threshold,
+                    std::vector<char>* new_mask,
+                    double* noise_scale,
+                    int* num_behind) {
+  const std::vector<double> errors = ComputeTrivediErrors(correspondences, pose);
+  const std::vector<double> statistics =
+      StudentizedErrors(correspondences, indices, mask, errors, pose);
+  std::vector<double> inlier_statistics;
+  inlier_statistics.reserve(indices.size());
+  for (const int i : indices) inlier_statistics.push_back(statistics[i]);
+  *noise_scale = std::max(1.0, Median(inlier_statistics) / kChiSquare1Median);
+  const double threshold = rogue_threshold * *noise_scale;
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(pose);
+  new_mask->assign(mask.size(), 0);
+  *num_behind = 0;
+  for (const int i : valid_indices) {
+    if (!(statistics[i] < threshold)) continue;
+    if (IsInFrontOfBothCameras(pose, essential, correspondences[i])) {
+      (*new_mask)[i] = 1;
+    } else {
+      ++*num_behind;
+    }
+  }
+}
+
+RogueRemovalOutcome RefineWithRogueRemoval(const std::vector<TrivediCorrespondence>& correspondences,
+                                           const std::vector<int>& valid_indices,
+                                           const Rigid3d& start_pose,
+                                           const std::vector<char>& start_mask,
+                                           const TrivediRefinementOptions& refinement,
+                                           const TrivediOptions& trivedi,
+                                           int min_num_inliers) {
+  const double rogue_threshold = ChiSquareQuantile(trivedi.rogue_probability, 1);
+  RogueRemovalOutcome outcome;
+  outcome.pose = start_pose;
+  outcome.inlier_mask = start_mask;
+  outcome.indices = MaskToIndices(outcome.inlier_mask);
+  bool stable = false;
+  std::vector<char> new_mask;
+  for (int round = 0; round < trivedi.max_rogue_rounds; ++round) {
+    outcome.num_rounds = round + 1;
+    outcome.summary =
+        RefineRelativePoseTrivedi(correspondences, outcome.indices, refinement, &outcome.pose);
+    if (!outcome.summary.success) {
+      std::ostringstream message;
+      message << TrivediMinimizerToString(trivedi.minimizer) << " failed in rogue round "
+              << round + 1 << " on " << outcome.indices.size() << " points";
+      outcome.status = RelativePoseStatus::kNoConvergence;
+      outcome.message = message.str();
+      return outcome;
+    }
+    ClassifyPoints(correspondences,
+                   valid_indices,
+                   outcome.indices,
+                   outcome.inlier_mask,
+                   outcome.pose,
+                   rogue_threshold,
+                   &new_mask,
+                   &outcome.noise_scale,
+                   &outcome.num_behind);
+    if (new_mask == outcome.inlier_mask) {
+      stable = true;
+      break;
+    }
+    outcome.inlier_mask = new_mask;
+    outcome.indices = MaskToIndices(outcome.inlier_mask);
+    if (static_cast<int>(outcome.indices.size()) < std::max(min_num_inliers, 6)) break;
+  }
+  if (static_cast<int>(outcome.indices.size()) < min_num_inliers) {
+    std::ostringstream message;
+    message << outcome.indices.size()
+            << " inliers after rogue-point removal, fewer than min_num_inliers = "
+            << min_num_inliers;
+    outcome.status = RelativePoseStatus::kTooFewInliers;
+    outcome.message = message.str();
+    return outcome;
+  }
+  if (!stable) {
+    // max_rogue_rounds reached while the set still changed: fit the final set once more, so that
+    // the reported pose, chi-square and covariance all belong to the reported inliers, and count
+    // the points behind at that pose.
+    outcome.summary =
+        RefineRelativePoseTrivedi(correspondences, outcome.indices, refinement, &outcome.pose);
+    if (!outcome.summary.success) {
+      std::ostringstream message;
+      message << TrivediMinimizerToString(trivedi.minimizer) << " failed on the final "
+              << outcome.indices.size() << " inliers";
+      outcome.status = RelativePoseStatus::kNoConvergence;
+      outcome.message = message.str();
+      return outcome;
+    }
+    double noise_scale_unused;
+    ClassifyPoints(correspondences,
+                   valid_indices,
+                   outcome.indices,
+                   outcome.inlier_mask,
+                   outcome.pose,
+                   rogue_threshold,
+                   &new_mask,
+                   &noise_scale_unused,
+                   &outcome.num_behind);
+  }
+  return outcome;
+}
+
 std::string FormatMessage(const std::ostringstream& stream) { return stream.str(); }
 
 }  // namespace
@@ -563,15 +716,46 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     return fail(RelativePoseStatus::kTooFewMatches, message);
   }
 
-  // 2. Start: the prior, or 5-point LO-RANSAC on the valid points. The per-point pixel scale turns
-  //    a normalized Sampson distance into pixels: the mean of the local focal lengths
-  //    1 / sqrt(det J) of the two points.
+  // 2. Start: the prior, or 5-point RANSAC on the valid points. The per-point pixel scale turns a
+  //    normalized Sampson distance into pixels: the mean of the local focal lengths 1 / sqrt(det J)
+  //    of the two points.
   Rigid3d pose;
   std::vector<char> inlier_mask(num_points, 0);
   TrivediRefinementOptions refinement;
   refinement.minimizer = trivedi.minimizer;
   refinement.max_iterations = trivedi.max_iterations;
   const double rogue_threshold = ChiSquareQuantile(trivedi.rogue_probability, 1);
+  std::vector<Eigen::Vector3d> x1(valid_indices.size());
+  std::vector<Eigen::Vector3d> x2(valid_indices.size());
+  std::vector<double> pixel_scales(valid_indices.size());
+  for (size_t k = 0; k < valid_indices.size(); ++k) {
+    const int i = valid_indices[k];
+    x1[k] = correspondences[i].x1;
+    x2[k] = correspondences[i].x2;
+    pixel_scales[k] = 0.5 * (1 / std::sqrt(std::abs(point_data[i].cam_from_img1.determinant())) +
+                             1 / std::sqrt(std::abs(point_data[i].cam_from_img2.determinant())));
+  }
+  // A RANSAC start: its pose and inliers (behind-camera points excluded), or false with the message
+  // of a kTooFewInliers failure.
+  const auto ransac_start = [&](const RansacOptions& ransac_options,
+                                Rigid3d* start_pose,
+                                std::vector<char>* start_mask,
+                                std::ostringstream* message) {
+    const RansacReport report = EstimateRelativePoseRansac(x1, x2, pixel_scales, ransac_options);
+    if (!report.success || report.num_inliers < options.min_num_inliers) {
+      *message << "RANSAC found " << (report.success ? report.num_inliers : 0) << " inliers of "
+               << valid_indices.size()
+               << ", fewer than min_num_inliers = " << options.min_num_inliers;
+      return false;
+    }
+    *start_pose =
+        Rigid3d(report.cam2_from_cam1.rotation, report.cam2_from_cam1.translation.normalized());
+    start_mask->assign(num_points, 0);
+    for (size_t k = 0; k < valid_indices.size(); ++k) {
+      if (report.inlier_mask[k]) (*start_mask)[valid_indices[k]] = 1;
+    }
+    return true;
+  };
   if (options.prior_cam2_from_cam1) {
     pose = Rigid3d(options.prior_cam2_from_cam1->rotation,
                    options.prior_cam2_from_cam1->translation.normalized());
@@ -583,27 +767,9 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     robust.cauchy_scale = std::sqrt(rogue_threshold);
     RefineRelativePoseTrivedi(correspondences, valid_indices, robust, &pose);
   } else {
-    std::vector<Eigen::Vector3d> x1(valid_indices.size());
-    std::vector<Eigen::Vector3d> x2(valid_indices.size());
-    std::vector<double> pixel_scales(valid_indices.size());
-    for (size_t k = 0; k < valid_indices.size(); ++k) {
-      const int i = valid_indices[k];
-      x1[k] = correspondences[i].x1;
-      x2[k] = correspondences[i].x2;
-      pixel_scales[k] = 0.5 * (1 / std::sqrt(std::abs(point_data[i].cam_from_img1.determinant())) +
-                               1 / std::sqrt(std::abs(point_data[i].cam_from_img2.determinant())));
-    }
-    const RansacReport report = EstimateRelativePoseRansac(x1, x2, pixel_scales, options.ransac);
-    if (!report.success || report.num_inliers < options.min_num_inliers) {
-      std::ostringstream message;
-      message << "RANSAC found " << (report.success ? report.num_inliers : 0) << " inliers of "
-              << valid_indices.size()
-              << ", fewer than min_num_inliers = " << options.min_num_inliers;
+    std::ostringstream message;
+    if (!ransac_start(options.ransac, &pose, &inlier_mask, &message)) {
       return fail(RelativePoseStatus::kTooFewInliers, message);
-    }
-    pose = Rigid3d(report.cam2_from_cam1.rotation, report.cam2_from_cam1.translation.normalized());
-    for (size_t k = 0; k < valid_indices.size(); ++k) {
-      if (report.inlier_mask[k]) inlier_mask[valid_indices[k]] = 1;
     }
   }
 
@@ -626,57 +792,59 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   //    that overstates the noise only widens the cut, which costs little here, whereas a scale
   //    below 1 from an unlucky median would cut good points. Points removed in one round may come
   //    back in a later one. Rounds end when the set repeats.
-  std::vector<int> indices = MaskToIndices(inlier_mask);
-  TrivediRefinementSummary summary;
-  bool stable = false;
-  for (int round = 0; round < trivedi.max_rogue_rounds; ++round) {
-    result.num_rogue_rounds = round + 1;
-    summary = RefineRelativePoseTrivedi(correspondences, indices, refinement, &pose);
-    if (!summary.success) {
+  RogueRemovalOutcome outcome = RefineWithRogueRemoval(
+      correspondences, valid_indices, pose, inlier_mask, refinement, trivedi, options.min_num_inliers);
+  // 4b. Cheirality consistency (kMinBehindCount): many points that fit the epipolar geometry but
+  //    lie behind a camera mean the start was in a wrong basin (or a prior was far off) and the
+  //    refinement could not leave it. The start is drawn again, by RANSAC with local optimisation
+  //    (its refits on the inliers of every new best model escape the noisy minimal models that
+  //    lead there) from an independent sample sequence, and refined the same way. A result that is
+  //    still inconsistent is not reported as a pose: its covariance would describe the wrong basin.
+  //    The extra RANSAC costs time only on the rare pairs that need it.
+  if (outcome.status == RelativePoseStatus::kSuccess && !outcome.CheiralityConsistent()) {
+    VLOG(2) << outcome.num_behind << " points fit the epipolar geometry behind a camera, "
+            << outcome.indices.size() << " inliers: restarting from LO-RANSAC";
+    const int first_num_behind = outcome.num_behind;
+    const size_t first_num_inliers = outcome.indices.size();
+    RansacOptions retry = options.ransac;
+    retry.local_optimization = true;
+    retry.random_seed = options.ransac.random_seed + 1;
+    Rigid3d retry_pose;
+    std::vector<char> retry_mask;
+    std::ostringstream retry_message;
+    bool retry_consistent = false;
+    if (ransac_start(retry, &retry_pose, &retry_mask, &retry_message)) {
+      RogueRemovalOutcome second = RefineWithRogueRemoval(correspondences,
+                                                          valid_indices,
+                                                          retry_pose,
+                                                          retry_mask,
+                                                          refinement,
+                                                          trivedi,
+                                                          options.min_num_inliers);
+      if (second.status == RelativePoseStatus::kSuccess && second.CheiralityConsistent()) {
+        outcome = std::move(second);
+        retry_consistent = true;
+      }
+    }
+    if (!retry_consistent) {
       std::ostringstream message;
-      message << TrivediMinimizerToString(trivedi.minimizer) << " failed in rogue round "
-              << round + 1 << " on " << indices.size() << " points";
+      message << "pose inconsistent with cheirality: " << first_num_behind
+              << " points fit the epipolar geometry behind a camera against " << first_num_inliers
+              << " inliers, also after a restart from LO-RANSAC";
       return fail(RelativePoseStatus::kNoConvergence, message);
     }
-    const std::vector<double> errors = ComputeTrivediErrors(correspondences, pose);
-    const std::vector<double> statistics =
-        StudentizedErrors(correspondences, indices, inlier_mask, errors, pose);
-    std::vector<double> inlier_statistics;
-    inlier_statistics.reserve(indices.size());
-    for (const int i : indices) inlier_statistics.push_back(statistics[i]);
-    result.noise_scale = std::max(1.0, Median(inlier_statistics) / kChiSquare1Median);
-    const double threshold = rogue_threshold * result.noise_scale;
-    const Eigen::Matrix3d essential = EssentialMatrixFromPose(pose);
-    std::vector<char> new_mask(num_points, 0);
-    for (const int i : valid_indices) {
-      new_mask[i] =
-          statistics[i] < threshold && IsInFrontOfBothCameras(pose, essential, correspondences[i]);
-    }
-    if (new_mask == inlier_mask) {
-      stable = true;
-      break;
-    }
-    inlier_mask = new_mask;
-    indices = MaskToIndices(inlier_mask);
-    if (static_cast<int>(indices.size()) < std::max(options.min_num_inliers, 6)) break;
   }
-  if (static_cast<int>(indices.size()) < options.min_num_inliers) {
+  result.num_rogue_rounds = outcome.num_rounds;
+  result.noise_scale = outcome.noise_scale;
+  if (outcome.status != RelativePoseStatus::kSuccess) {
     std::ostringstream message;
-    message << indices.size() << " inliers after rogue-point removal, fewer than min_num_inliers = "
-            << options.min_num_inliers;
-    return fail(RelativePoseStatus::kTooFewInliers, message);
+    message << outcome.message;
+    return fail(outcome.status, message);
   }
-  if (!stable) {
-    // max_rogue_rounds reached while the set still changed: fit the final set once more, so that
-    // the reported pose, chi-square and covariance all belong to the reported inliers.
-    summary = RefineRelativePoseTrivedi(correspondences, indices, refinement, &pose);
-    if (!summary.success) {
-      std::ostringstream message;
-      message << TrivediMinimizerToString(trivedi.minimizer) << " failed on the final "
-              << indices.size() << " inliers";
-      return fail(RelativePoseStatus::kNoConvergence, message);
-    }
-  }
+  pose = outcome.pose;
+  inlier_mask = outcome.inlier_mask;
+  const std::vector<int>& indices = outcome.indices;
+  const TrivediRefinementSummary& summary = outcome.summary;
 
   result.cam2_from_cam1 = pose;
   result.inlier_mask = inlier_mask;

@@ -26,6 +26,8 @@ class InputError : public std::runtime_error {
 namespace internal {
 
 [[noreturn]] void ThrowCheckFailure(const char* file, int line, const std::string& message);
+// Logs a violated option constraint (VLOG(1)) and remembers the first one since the last
+// TakeOptionFailure() of this thread; returns false.
 bool LogOptionFailure(const char* file, int line, const std::string& message);
 
 template <typename T1, typename T2>
@@ -36,6 +38,11 @@ std::string FormatComparison(const char* expression, const T1& a, const T2& b) {
 }
 
 }  // namespace internal
+
+// The first option constraint that failed in this thread since the last call ("" if none), e.g.
+// "patch_radius >= 1 (0 vs. 1)", and forgets it: for one-line error messages.
+std::string TakeOptionFailure();
+
 }  // namespace varcal
 
 #define VARCAL_THROW_CHECK_OP(a, b, op)                                                   \

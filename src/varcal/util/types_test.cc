@@ -45,6 +45,8 @@ TEST(Logging, ThrowCheckThrowsWithValuesAndCheckOptionReturnsFalse) {
   EXPECT_TRUE(options.Check());
   options.value = -1;
   EXPECT_FALSE(options.Check());
+  EXPECT_EQ(TakeOptionFailure(), "value > 0.0 (-1 vs. 0)");
+  EXPECT_EQ(TakeOptionFailure(), "");
 }
 
 }  // namespace
