@@ -7,24 +7,6 @@
 #include <sstream>
 
 namespace varcal {
-namespace {
-
-// The pinhole part K of a supported camera model (COLMAP parameter order).
-Eigen::Matrix3d CalibrationMatrix(const Camera& camera) {
-  const auto& p = camera.params;
-  const bool single_focal = camera.model_id == CameraModelId::kSimplePinhole ||
-                            camera.model_id == CameraModelId::kSimpleRadial ||
-                            camera.model_id == CameraModelId::kRadial;
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  if (single_focal) {
-    K << p[0], 0, p[1], 0, p[0], p[2], 0, 0, 1;
-  } else {
-    K << p[0], 0, p[2], 0, p[1], p[3], 0, 0, 1;
-  }
-  return K;
-}
-
-}  // namespace
 
 void WriteTwoViewResult(image_t image_id1,
                         image_t image_id2,
@@ -49,8 +31,8 @@ void WriteTwoViewResult(image_t image_id1,
     // get no inliers and config UNDEFINED.
     if (result.status == RelativePoseStatus::kDegeneratePureRotation) {
       geometry.config = TwoViewConfig::kPanoramic;
-      geometry.H = CalibrationMatrix(camera2) * result.cam2_from_cam1.rotation.toRotationMatrix() *
-                   CalibrationMatrix(camera1).inverse();
+      geometry.H = camera2.CalibrationMatrix() * result.cam2_from_cam1.rotation.toRotationMatrix() *
+                   camera1.CalibrationMatrix().inverse();
     } else if (result.status == RelativePoseStatus::kDegeneratePlanar) {
       geometry.config = TwoViewConfig::kPlanar;
     }
@@ -63,7 +45,7 @@ void WriteTwoViewResult(image_t image_id1,
   geometry.E = E;
   // F of the pinhole part: exact for undistorted cameras, an approximation with distortion.
   geometry.F =
-      CalibrationMatrix(camera2).inverse().transpose() * E * CalibrationMatrix(camera1).inverse();
+      camera2.CalibrationMatrix().inverse().transpose() * E * camera1.CalibrationMatrix().inverse();
   geometry.cam2_from_cam1 = result.cam2_from_cam1;
   database->WriteTwoViewGeometry(image_id1, image_id2, geometry);
 

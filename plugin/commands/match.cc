@@ -47,33 +47,15 @@ std::vector<std::string> ListImages(const std::string& image_path) {
 
 // The camera colmap feature_extractor would make for an image of this size.
 Camera MakeCamera(const MatchOptions& options, int width, int height) {
-  Camera camera;
-  camera.model_id = CameraModelNameToId(options.camera_model);
-  if (camera.model_id == CameraModelId::kInvalid) {
+  const CameraModelId model_id = CameraModelNameToId(options.camera_model);
+  if (model_id == CameraModelId::kInvalid) {
     throw InputError("--ImageReader.camera_model " + options.camera_model +
                      ": not a COLMAP camera model (e.g. PINHOLE, OPENCV, SIMPLE_RADIAL)");
   }
-  camera.width = width;
-  camera.height = height;
-  const int num_params = CameraModelNumParams(camera.model_id);
-  if (options.camera_params.empty()) {
-    // colmap's default: focal length 1.2 max(width, height), principal point at the centre.
-    const double focal = 1.2 * std::max(width, height);
-    const bool single_focal = camera.model_id == CameraModelId::kSimplePinhole ||
-                              camera.model_id == CameraModelId::kSimpleRadial ||
-                              camera.model_id == CameraModelId::kRadial;
-    camera.params.assign(num_params, 0.0);
-    if (single_focal) {
-      camera.params[0] = focal;
-      camera.params[1] = width / 2.0;
-      camera.params[2] = height / 2.0;
-    } else if (num_params >= 4) {
-      camera.params[0] = camera.params[1] = focal;
-      camera.params[2] = width / 2.0;
-      camera.params[3] = height / 2.0;
-    }
-    camera.has_prior_focal_length = false;
-  } else {
+  // Without parameters, colmap's guess: focal length 1.2 max(width, height), image centre.
+  Camera camera = CameraFromFocalLength(model_id, 1.2 * std::max(width, height), width, height);
+  if (!options.camera_params.empty()) {
+    camera.params.clear();
     std::stringstream stream(options.camera_params);
     for (std::string value; std::getline(stream, value, ',');) {
       try {
@@ -82,6 +64,7 @@ Camera MakeCamera(const MatchOptions& options, int width, int height) {
         throw InputError("--ImageReader.camera_params: '" + value + "' is not a number");
       }
     }
+    const int num_params = CameraModelNumParams(model_id);
     if (static_cast<int>(camera.params.size()) != num_params) {
       throw InputError("--ImageReader.camera_params: " + options.camera_model + " takes " +
                        std::to_string(num_params) + " parameters, " +

@@ -362,18 +362,18 @@ double EpipolarRmsPx(const std::vector<TrivediCorrespondence>& correspondences,
 // ------------------------------------------------------------------------------------------------
 
 // A pose is inconsistent with the cheirality of the data when more than this many points, and more
-// than kMaxBehindFraction of the inliers, pass the epipolar test at the pose but lie behind a camera
-// with a clear parallax. At the right pose such a point is an outlier that happens to fall in its
-// epipolar band on the wrong side: outliers spread over the image do so rarely (relative_pose_bench,
-// 10 % outliers: at most 2 such points in 6000 pairs), and even outliers matched inside the band
-// (guided matching) put only a minority of it behind. A pose in a wrong basin puts matches of the
-// scene there by the dozen: with a lateral baseline and a narrow field of view, a rotation a few
-// degrees off with the depth component of the translation mirrored explains most matches within a
-// pixel or two, but gives part of them negative depths (relative_pose_bench 400 13, setting (c),
-// pair 175: 56 such points against 122 inliers, translation 160 degrees off). The cheirality part
-// of the inlier test then removes exactly the matches that would pull the fit out of that basin, so
-// the refinement cannot leave it, and the covariance of the self-consistent remainder is far too
-// small.
+// than kMaxBehindFraction of the inliers, pass the epipolar test at the pose but lie behind a
+// camera with a clear parallax. At the right pose such a point is an outlier that happens to fall
+// in its epipolar band on the wrong side: outliers spread over the image do so rarely
+// (relative_pose_bench, 10 % outliers: at most 2 such points in 6000 pairs), and even outliers
+// matched inside the band (guided matching) put only a minority of it behind. A pose in a wrong
+// basin puts matches of the scene there by the dozen: with a lateral baseline and a narrow field of
+// view, a rotation a few degrees off with the depth component of the translation mirrored explains
+// most matches within a pixel or two, but gives part of them negative depths (relative_pose_bench
+// 400 13, setting (c), pair 175: 56 such points against 122 inliers, translation 160 degrees off).
+// The cheirality part of the inlier test then removes exactly the matches that would pull the fit
+// out of that basin, so the refinement cannot leave it, and the covariance of the self-consistent
+// remainder is far too small.
 constexpr int kMinBehindCount = 5;
 constexpr double kMaxBehindFraction = 0.1;
 
@@ -429,13 +429,14 @@ void ClassifyPoints(const std::vector<TrivediCorrespondence>& correspondences,
   }
 }
 
-RogueRemovalOutcome RefineWithRogueRemoval(const std::vector<TrivediCorrespondence>& correspondences,
-                                           const std::vector<int>& valid_indices,
-                                           const Rigid3d& start_pose,
-                                           const std::vector<char>& start_mask,
-                                           const TrivediRefinementOptions& refinement,
-                                           const TrivediOptions& trivedi,
-                                           int min_num_inliers) {
+RogueRemovalOutcome RefineWithRogueRemoval(
+    const std::vector<TrivediCorrespondence>& correspondences,
+    const std::vector<int>& valid_indices,
+    const Rigid3d& start_pose,
+    const std::vector<char>& start_mask,
+    const TrivediRefinementOptions& refinement,
+    const TrivediOptions& trivedi,
+    int min_num_inliers) {
   const double rogue_threshold = ChiSquareQuantile(trivedi.rogue_probability, 1);
   RogueRemovalOutcome outcome;
   outcome.pose = start_pose;
@@ -792,8 +793,13 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   //    that overstates the noise only widens the cut, which costs little here, whereas a scale
   //    below 1 from an unlucky median would cut good points. Points removed in one round may come
   //    back in a later one. Rounds end when the set repeats.
-  RogueRemovalOutcome outcome = RefineWithRogueRemoval(
-      correspondences, valid_indices, pose, inlier_mask, refinement, trivedi, options.min_num_inliers);
+  RogueRemovalOutcome outcome = RefineWithRogueRemoval(correspondences,
+                                                       valid_indices,
+                                                       pose,
+                                                       inlier_mask,
+                                                       refinement,
+                                                       trivedi,
+                                                       options.min_num_inliers);
   // 4b. Cheirality consistency (kMinBehindCount): many points that fit the epipolar geometry but
   //    lie behind a camera mean the start was in a wrong basin (or a prior was far off) and the
   //    refinement could not leave it. The start is drawn again, by RANSAC with local optimisation

@@ -5,7 +5,9 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
@@ -308,6 +310,56 @@ TEST(EstimateRelativePose, PriorStartWithOutliers) {
       EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
   ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
   EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
+}
+
+// A start in a wrong basin that the refinement cannot leave (relative_pose_bench 400 13, setting
+// (c), pair 175): a lateral baseline seen through a narrow field of view, anisotropic noise, 10 %
+// outliers. The best minimal model of 50 plain RANSAC trials has its rotation 5.7 degrees off and
+// the depth component of the translation mirrored; it explains 155 of the 200 matches within 2 px,
+// and the cheirality test then removes the true inliers that would pull the fit back. The estimator
+// used to return that basin as kSuccess (translation 160 degrees off, NEES 445). Many epipolar
+// inliers behind a camera now trigger a restart from LO-RANSAC, which finds the right pose.
+TEST(EstimateRelativePose, StartInWrongBasinIsRestarted) {
+  constexpr uint64_t kSceneSeed = 39;  // relative_pose_bench: base seed 13 times setting 3
+  constexpr int kPair = 175;
+  std::mt19937_64 rng(kSceneSeed);
+  SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
+  scene_options.outlier_ratio = 0.1;
+  scene_options.aspect_ratio = 2;
+  SyntheticTwoView view;
+  for (int pair = 0; pair <= kPair; ++pair) view = SynthesizeTwoView(scene_options, &rng);
+  RelativePoseOptions options = EstimatorOptions(0.5, /*aspect_ratio=*/2);
+  options.ransac.confidence = 0.999;
+  options.ransac.random_seed = kSceneSeed + kPair;
+
+  // The failure mode is still there at the start: plain RANSAC lands in the wrong basin.
+  std::vector<Eigen::Vector3d> x1, x2;
+  for (size_t i = 0; i < view.points1_px.size(); ++i) {
+    x1.push_back(view.camera1.CamFromImg(view.points1_px[i]).homogeneous());
+    x2.push_back(view.camera2.CamFromImg(view.points2_px[i]).homogeneous());
+  }
+  const std::vector<double> pixel_scales(x1.size(), view.camera1.MeanFocalLength());
+  const RansacReport start = EstimateRelativePoseRansac(x1, x2, pixel_scales, options.ransac);
+  ASSERT_TRUE(start.success);
+  EXPECT_GT(RotationError(start.cam2_from_cam1, view.cam2_from_cam1), /*min_error_rad=*/0.05);
+  EXPECT_GT(TranslationError(start.cam2_from_cam1, view.cam2_from_cam1), /*min_error_rad=*/1.0);
+
+  const RelativePoseResult result =
+      EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+  ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+  EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
+  EXPECT_LT(TranslationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/0.02);
+  // The reported covariance covers the error (chi2_5(0.999) = 20.5).
+  const Vector5d delta = RelativePoseMinus(view.cam2_from_cam1, result.cam2_from_cam1);
+  const Matrix5d covariance =
+      ProjectTangentCovariance(result.covariance, result.cam2_from_cam1.translation);
+  EXPECT_LT(delta.dot(covariance.ldlt().solve(delta)), 20.5);
+  int num_true_inliers = 0;
+  for (size_t i = 0; i < view.is_inlier.size(); ++i) {
+    EXPECT_FALSE(result.inlier_mask[i] && !view.is_inlier[i]) << "outlier " << i << " kept";
+    num_true_inliers += view.is_inlier[i];
+  }
+  EXPECT_GT(result.num_inliers, 0.95 * num_true_inliers);
 }
 
 TEST(EstimateRelativePose, CovarianceHasStorageConvention) {

@@ -470,6 +470,31 @@ double Camera::MeanFocalLength() const {
   return num_focal == 1 ? params[0] : 0.5 * (params[0] + params[1]);
 }
 
+Eigen::Matrix3d Camera::CalibrationMatrix() const {
+  const Intrinsics intrinsics = GetIntrinsics(*this);
+  Eigen::Matrix3d K;
+  K << intrinsics.fx, 0, intrinsics.cx, 0, intrinsics.fy, intrinsics.cy, 0, 0, 1;
+  return K;
+}
+
+Camera CameraFromFocalLength(CameraModelId model_id,
+                             double focal_length_px,
+                             int width,
+                             int height) {
+  Camera camera;
+  camera.model_id = model_id;
+  camera.width = width;
+  camera.height = height;
+  camera.params.assign(CameraModelNumParams(model_id), 0.0);
+  const int num_focal = NumFocalLengthParams(model_id);
+  THROW_CHECK_GT(num_focal, 0);
+  for (int k = 0; k < num_focal; ++k) camera.params[k] = focal_length_px;
+  camera.params[num_focal] = width / 2.0;
+  camera.params[num_focal + 1] = height / 2.0;
+  camera.has_prior_focal_length = false;
+  return camera;
+}
+
 Eigen::Vector2d Camera::CamFromImg(const Eigen::Vector2d& point_px) const {
   const Intrinsics intrinsics = GetIntrinsics(*this);
   const Eigen::Vector2d distorted((point_px.x() - intrinsics.cx) / intrinsics.fx,

@@ -61,6 +61,8 @@ struct Camera {
   void CheckSupported() const;
 
   double MeanFocalLength() const;
+  // The pinhole part K = [fx 0 cx; 0 fy cy; 0 0 1] of a supported model (no distortion).
+  Eigen::Matrix3d CalibrationMatrix() const;
 
   // Pixel (COLMAP convention) -> normalized image coordinates (undistorted, z = 1).
   // Undistortion is iterative (Newton) for the distorted models; exact inverse of ImgFromCam.
@@ -75,5 +77,9 @@ struct Camera {
   // Jacobian d ImgFromCam / d point_cam at point_cam (2x2).
   Eigen::Matrix2d ImgFromCamJacobian(const Eigen::Vector2d& point_cam) const;
 };
+
+// The camera colmap feature_extractor makes when no parameters are given: focal length
+// focal_length_px, principal point at the image centre, no distortion, no prior focal length.
+Camera CameraFromFocalLength(CameraModelId model_id, double focal_length_px, int width, int height);
 
 }  // namespace varcal

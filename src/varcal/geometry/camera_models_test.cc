@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
@@ -419,6 +420,28 @@ TEST(Camera, PixelConventionCentreOfTopLeftPixel) {
   EXPECT_LE(camera.CamFromImg(Eigen::Vector2d(0.5, 0.5)).norm(), /*tol=*/0);
   EXPECT_LE((camera.CamFromImg(Eigen::Vector2d(10.5, 20.5)) - Eigen::Vector2d(0.1, 0.1)).norm(),
             /*tol=*/1e-15);
+}
+
+}  // namespace
+}  // namespace varcal
+
+namespace varcal {
+namespace {
+
+TEST(Camera, CalibrationMatrixAndCameraFromFocalLength) {
+  for (CameraModelId model_id : {CameraModelId::kSimpleRadial, CameraModelId::kOpenCV}) {
+    const Camera camera = CameraFromFocalLength(model_id, 768, 640, 480);
+    EXPECT_EQ(camera.params.size(), static_cast<size_t>(CameraModelNumParams(model_id)));
+    EXPECT_FALSE(camera.has_prior_focal_length);
+    Eigen::Matrix3d expected;
+    expected << 768, 0, 320, 0, 768, 240, 0, 0, 1;
+    EXPECT_EQ(camera.CalibrationMatrix(), expected);
+    // Without distortion, K maps normalized points to pixels as ImgFromCam does.
+    const Eigen::Vector2d x(0.1, -0.2);
+    EXPECT_LT((camera.ImgFromCam(x) - (camera.CalibrationMatrix() * x.homogeneous()).hnormalized())
+                  .norm(),
+              /*tol_px=*/1e-12);
+  }
 }
 
 }  // namespace
