@@ -19,8 +19,12 @@ void WriteTwoViewResult(image_t image_id1,
   TwoViewGeometry geometry;
   const bool degenerate = result.status == RelativePoseStatus::kDegeneratePureRotation ||
                           result.status == RelativePoseStatus::kDegeneratePlanar;
-  if (result.status == RelativePoseStatus::kSuccess || degenerate) {
+  if (result.status == RelativePoseStatus::kSuccess) {
     THROW_CHECK_EQ(matches.size(), result.inlier_mask.size());
+  }
+  // A degenerate result may come without an inlier set; it then gets none.
+  if (matches.size() == result.inlier_mask.size() &&
+      (result.status == RelativePoseStatus::kSuccess || degenerate)) {
     for (size_t i = 0; i < matches.size(); ++i) {
       if (result.inlier_mask[i]) geometry.inlier_matches.push_back(matches[i]);
     }

@@ -3,7 +3,6 @@ varcal_add_library(NAME varcal_estimation
   SRCS
     relative_pose_ransac.h relative_pose_ransac.cc
     relative_pose.h relative_pose.cc
-    chi_square.h chi_square.cc
     nelder_mead.h nelder_mead.cc
     pose_manifold.h trivedi_cost.h
     trivedi_refinement.h trivedi_refinement.cc
@@ -14,7 +13,6 @@ varcal_add_benchmark(NAME relative_pose_ransac_benchmark SRCS relative_pose_rans
   LINK_LIBS varcal_estimation benchmark::benchmark ${OpenCV_LIBS})
 varcal_add_test(NAME relative_pose_test SRCS relative_pose_test.cc
   LINK_LIBS varcal_estimation varcal_testing)
-varcal_add_test(NAME chi_square_test SRCS chi_square_test.cc LINK_LIBS varcal_estimation)
 varcal_add_test(NAME nelder_mead_test SRCS nelder_mead_test.cc LINK_LIBS varcal_estimation)
 varcal_add_test(NAME pose_manifold_test SRCS pose_manifold_test.cc LINK_LIBS varcal_estimation)
 varcal_add_test(NAME trivedi_cost_test SRCS trivedi_cost_test.cc LINK_LIBS varcal_estimation)

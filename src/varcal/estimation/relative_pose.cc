@@ -1,9 +1,9 @@
 #include "varcal/estimation/relative_pose.h"
 
-#include "varcal/estimation/chi_square.h"
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/trivedi_cost.h"
 #include "varcal/estimation/trivedi_refinement.h"
+#include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
@@ -833,6 +833,23 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
       }
     }
     if (!retry_consistent) {
+      // A plane is the usual cause: its two E solutions both fit, and the wrong one puts points
+      // behind a camera. Say so when a homography explains the inliers (as in step 7).
+      const double planar_limit =
+          std::max(1.0, outcome.noise_scale) *
+          ChiSquareQuantile(kSetTestProbability, 2.0 * outcome.indices.size() - 8);
+      if (outcome.indices.size() >= 8 &&
+          FitHomographyChi2(correspondences,
+                            outcome.indices,
+                            planar_limit,
+                            kSkipRefinementFactor * planar_limit) < planar_limit) {
+        std::ostringstream message;
+        message << "inliers explained by a homography, and the pose is inconsistent with "
+                   "cheirality; relative pose ambiguous";
+        result.inlier_mask = outcome.inlier_mask;
+        result.num_inliers = static_cast<int>(outcome.indices.size());
+        return fail(RelativePoseStatus::kDegeneratePlanar, message);
+      }
       std::ostringstream message;
       message << "pose inconsistent with cheirality: " << first_num_behind
               << " points fit the epipolar geometry behind a camera against " << first_num_inliers

@@ -1,5 +1,6 @@
 #include "varcal/matching/epipolar_band.h"
 
+#include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
 
 #include <cmath>
@@ -21,25 +22,6 @@ bool EpipolarBandOptions::Check() const {
   CHECK_OPTION_GT(probability, 0.0);
   CHECK_OPTION_LT(probability, 1.0);
   return true;
-}
-
-double ChiSquare1Quantile(double probability) {
-  THROW_CHECK_GT(probability, 0.0);
-  THROW_CHECK_LT(probability, 1.0);
-  // For Z ~ N(0, 1), P(Z^2 <= z^2) = P(|Z| <= z) = erf(z / sqrt(2)), increasing in z: bisection on
-  // z in [0, 40] (erf(40 / sqrt 2) is 1 in double precision), to the resolution of double.
-  double lo = 0.0;
-  double hi = 40.0;
-  for (int iteration = 0; iteration < 200 && hi - lo > 1e-15 * hi; ++iteration) {
-    const double mid = 0.5 * (lo + hi);
-    if (std::erf(mid / std::sqrt(2.0)) < probability) {
-      lo = mid;
-    } else {
-      hi = mid;
-    }
-  }
-  const double z = 0.5 * (lo + hi);
-  return z * z;
 }
 
 EpipolarBand::EpipolarBand(const Camera& camera1,
@@ -67,7 +49,7 @@ EpipolarBand::EpipolarBand(const Camera& camera1,
   pixel_covariance_ = Eigen::Vector2d(options.sigma_x_px * options.sigma_x_px,
                                       options.sigma_y_px * options.sigma_y_px)
                           .asDiagonal();
-  threshold_ = ChiSquare1Quantile(options.probability);
+  threshold_ = ChiSquareQuantile(options.probability, /*dof=*/1);
 }
 
 EpipolarBand::Point EpipolarBand::PrepareImage1Point(const Eigen::Vector2d& x1_px) const {

@@ -46,10 +46,6 @@ struct EpipolarBandOptions {
   bool Check() const;
 };
 
-// The quantile of the chi-square distribution with one degree of freedom: the x with
-// P(X <= x) = probability, 0 < probability < 1; chi2_1(p) = (Phi^-1((1 + p) / 2))^2.
-double ChiSquare1Quantile(double probability);
-
 class EpipolarBand {
  public:
   // A corner prepared once for all its pairings: the normalized point (z = 1) and its 2x2

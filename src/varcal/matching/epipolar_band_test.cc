@@ -46,14 +46,6 @@ Matrix6d PoseCovariance(const Eigen::Vector3d& t, double rotation_std, double tr
   return root * root.transpose();
 }
 
-TEST(ChiSquare1Quantile, KnownValues) {
-  EXPECT_NEAR(ChiSquare1Quantile(0.95), 3.841458820694124, /*tol=*/1e-9);
-  EXPECT_NEAR(ChiSquare1Quantile(0.999), 10.827566170662733, /*tol=*/1e-9);
-  // P(|Z| <= 1) = 0.682689492137086.
-  EXPECT_NEAR(ChiSquare1Quantile(0.682689492137086), 1.0, /*tol=*/1e-9);
-  EXPECT_THROW(ChiSquare1Quantile(1.0), std::invalid_argument);
-}
-
 TEST(EpipolarBandOptions, Check) {
   EXPECT_TRUE(EpipolarBandOptions().Check());
   EpipolarBandOptions options;

@@ -1,4 +1,4 @@
-#include "varcal/estimation/chi_square.h"
+#include "varcal/util/chi_square.h"
 
 #include <cmath>
 
