@@ -4,6 +4,7 @@
 #include "varcal/estimation/trivedi_cost.h"
 #include "varcal/estimation/trivedi_refinement.h"
 #include "varcal/util/chi_square.h"
+#include "varcal/util/enum_utils.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
@@ -530,14 +531,10 @@ std::string TrivediMinimizerToString(TrivediMinimizer minimizer) {
 
 bool TrivediMinimizerFromString(const std::string& name, TrivediMinimizer* minimizer) {
   THROW_CHECK(minimizer != nullptr);
-  for (const TrivediMinimizer value :
-       {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead}) {
-    if (name == TrivediMinimizerToString(value)) {
-      *minimizer = value;
-      return true;
-    }
-  }
-  return false;
+  return EnumFromString(name,
+                        {TrivediMinimizer::kLevenbergMarquardt, TrivediMinimizer::kNelderMead},
+                        &TrivediMinimizerToString,
+                        minimizer);
 }
 
 std::string CovarianceScalingToString(CovarianceScaling scaling) {
@@ -552,14 +549,10 @@ std::string CovarianceScalingToString(CovarianceScaling scaling) {
 
 bool CovarianceScalingFromString(const std::string& name, CovarianceScaling* scaling) {
   THROW_CHECK(scaling != nullptr);
-  for (const CovarianceScaling value :
-       {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori}) {
-    if (name == CovarianceScalingToString(value)) {
-      *scaling = value;
-      return true;
-    }
-  }
-  return false;
+  return EnumFromString(name,
+                        {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori},
+                        &CovarianceScalingToString,
+                        scaling);
 }
 
 std::string RelativePoseStatusToString(RelativePoseStatus status) {

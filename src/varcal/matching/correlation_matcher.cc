@@ -1,5 +1,6 @@
 #include "varcal/matching/correlation_matcher.h"
 
+#include "varcal/util/enum_utils.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
@@ -72,15 +73,10 @@ std::string CorrelationMeasureToString(CorrelationMeasure measure) {
 
 bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* measure) {
   THROW_CHECK(measure != nullptr);
-  if (name == "gaussian_weighted") {
-    *measure = CorrelationMeasure::kGaussianWeighted;
-    return true;
-  }
-  if (name == "zncc") {
-    *measure = CorrelationMeasure::kZeroMeanNCC;
-    return true;
-  }
-  return false;
+  return EnumFromString(name,
+                        {CorrelationMeasure::kGaussianWeighted, CorrelationMeasure::kZeroMeanNCC},
+                        &CorrelationMeasureToString,
+                        measure);
 }
 
 double DefaultMinCorrelation(CorrelationMeasure measure) {
