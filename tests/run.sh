@@ -5,6 +5,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
+VARCAL_CMAKE_ARGS="-DVARCAL_TESTS_ENABLED=ON -DVARCAL_WERROR_ENABLED=ON" scripts/setup.sh
+# Formatting (clang-format 14, installed by setup.sh) is checked like a test.
 if command -v clang-format >/dev/null 2>&1; then
   mapfile -t sources < <(git ls-files '*.h' '*.cc' 2>/dev/null || true)
   if [ ${#sources[@]} -gt 0 ]; then
@@ -12,7 +14,6 @@ if command -v clang-format >/dev/null 2>&1; then
   fi
 fi
 
-VARCAL_CMAKE_ARGS="-DVARCAL_TESTS_ENABLED=ON -DVARCAL_WERROR_ENABLED=ON" scripts/setup.sh
 export QT_QPA_PLATFORM=offscreen
 cd build
 ctest --output-on-failure -j"$(nproc)" --timeout 1200
