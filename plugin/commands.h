@@ -78,6 +78,20 @@ int RunMatch(int argc, char** argv);
 // Returns the number of pairs that failed.
 int RunMatchImpl(const MatchOptions& options);
 
+// varcal rig: the fused calibration of a stereo rig from its pairs' estimates (plugin/commands/rig.cc).
+int RunRig(int argc, char** argv);
+void AddRigDefaultOptions(OptionManager* manager);
+
+// varcal compare: varcal's two-view estimates against a COLMAP sparse model
+// (plugin/commands/compare.cc).
+int RunCompare(int argc, char** argv);
+void AddCompareDefaultOptions(OptionManager* manager);
+
+// varcal import: a stereo or multi-view dataset as a COLMAP database and a pairs file
+// (plugin/commands/import.cc).
+int RunImport(int argc, char** argv);
+void AddImportDefaultOptions(OptionManager* manager);
+
 // varcal project_generator --output_path FILE: an INI preset with every option and its default.
 int RunProjectGenerator(int argc, char** argv);
 

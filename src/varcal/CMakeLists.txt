@@ -1,4 +1,5 @@
-# Modules from the bottom layer up: util -> geometry -> estimation -> colmap_io (-> plugin).
+# Modules from the bottom layer up: util -> geometry -> features -> matching -> estimation ->
+# pipeline -> fusion -> colmap_io (-> plugin); plot beside them.
 add_subdirectory(util)
 add_subdirectory(testing)
 add_subdirectory(geometry)
@@ -6,4 +7,6 @@ add_subdirectory(features)
 add_subdirectory(matching)
 add_subdirectory(estimation)
 add_subdirectory(pipeline)
+add_subdirectory(fusion)
+add_subdirectory(plot)
 add_subdirectory(colmap_io)

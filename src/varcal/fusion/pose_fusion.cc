@@ -1,0 +1,1 @@
+#include "varcal/fusion/pose_fusion.h"

@@ -1,0 +1,6 @@
+set(FOLDER_NAME "plot")
+# PNG plots for reports (OpenCV drawing, privately).
+varcal_add_library(NAME varcal_plot
+  SRCS plot.h plot.cc
+  PUBLIC_LINK_LIBS varcal_util
+  PRIVATE_LINK_LIBS opencv_core opencv_imgproc opencv_imgcodecs)

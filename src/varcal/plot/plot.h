@@ -1,0 +1,46 @@
+#pragma once
+
+// Plots written as PNG images (drawn with OpenCV), for the pictures people would rather look at
+// than read: a rig's fused estimate with its 1-sigma band against the pair index, the
+// distribution of Mahalanobis distances against a chi-square density, differences against the
+// number of inliers. Axes with ticks and labels, a legend, one or more panels stacked vertically.
+
+#include <string>
+#include <vector>
+
+namespace varcal {
+
+struct PlotColor {
+  unsigned char r = 0, g = 0, b = 0;
+};
+
+struct PlotSeries {
+  enum class Style { kLine, kPoints, kBars };
+  Style style = Style::kLine;
+  std::string label;  // in the legend; empty: not listed
+  PlotColor color;
+  std::vector<double> x;
+  std::vector<double> y;
+  // Optional band drawn shaded behind the series (e.g. y -/+ 1 sigma): empty, or one per x.
+  std::vector<double> band_low;
+  std::vector<double> band_high;
+};
+
+struct PlotPanel {
+  std::string title;
+  std::string x_label;
+  std::string y_label;
+  std::vector<PlotSeries> series;
+  // Optional horizontal reference lines (e.g. a reference value, a 95 % gate), dashed.
+  std::vector<double> reference_lines_y;
+};
+
+// Writes the panels stacked vertically, each panel_width x panel_height pixels, to a PNG file.
+// Axis ranges cover all data, bands and reference lines with a margin. Throws InputError when the
+// file cannot be written.
+void WritePlot(const std::string& path,
+               const std::vector<PlotPanel>& panels,
+               int panel_width = 900,
+               int panel_height = 320);
+
+}  // namespace varcal
