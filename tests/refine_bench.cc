@@ -5,7 +5,7 @@
 // setting: median rotation error of both, the consistency of the stored covariances (mean NEES,
 // fraction under the 95 % point of chi-square(5)), and the wall-time ratio.
 //
-//   build/bench/refine_bench [num_pairs]
+//   build/bench/refine_bench [num_pairs=400] [seed=2024]
 
 #include "tests/e2e_utils.h"
 #include "tests/synthetic_database.h"
@@ -13,7 +13,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <numeric>
 
@@ -37,7 +39,7 @@ struct Setting {
   double aspect_ratio;
 };
 
-void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
+void RunSetting(const Setting& setting, int num_pairs, uint64_t seed, const std::string& dir) {
   SyntheticTwoViewOptions options;  // f = 800 px, 640 x 480, rotations up to 20 degrees
   options.num_points = 200;
   options.noise_px = 0.5;
@@ -45,7 +47,7 @@ void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
   options.aspect_ratio = setting.aspect_ratio;
   const std::string database_path = dir + "/" + setting.name + ".db";
   std::filesystem::remove(database_path);
-  std::mt19937_64 rng(2024);
+  std::mt19937_64 rng(seed);
   const auto truths = WriteSyntheticPairsDatabase(database_path, options, num_pairs, &rng);
 
   char arguments[512];
@@ -128,12 +130,14 @@ void RunSetting(const Setting& setting, int num_pairs, const std::string& dir) {
 
 int main(int argc, char** argv) {
   const int num_pairs = argc > 1 ? std::atoi(argv[1]) : 400;
+  const uint64_t seed = argc > 2 ? std::strtoull(argv[2], nullptr, 10) : 2024;
   const std::string dir = std::filesystem::temp_directory_path() / "varcal_refine_bench";
   std::filesystem::create_directories(dir);
   std::printf(
       "varcal refine (whole run, all cores) vs OpenCV USAC_MAGSAC + recoverPose (loop), "
-      "%d pairs, 200 points, 0.5 px\n",
-      num_pairs);
+      "%d pairs, 200 points, 0.5 px, seed %llu\n",
+      num_pairs,
+      static_cast<unsigned long long>(seed));
   std::printf("%-28s %6s %8s %8s %9s %9s %8s %10s %8s\n",
               "setting",
               "failed",
@@ -147,7 +151,7 @@ int main(int argc, char** argv) {
   for (const varcal::Setting& setting : {varcal::Setting{"no_outliers", 0.0, 1.0},
                                          varcal::Setting{"outliers_10pct", 0.1, 1.0},
                                          varcal::Setting{"outliers_10pct_aspect_2", 0.1, 2.0}}) {
-    varcal::RunSetting(setting, num_pairs, dir);
+    varcal::RunSetting(setting, num_pairs, seed, dir);
   }
   std::printf("rot_med, cv_med: median rotation error (degrees) of varcal and OpenCV\n");
   return 0;

@@ -543,6 +543,8 @@ std::string CovarianceScalingToString(CovarianceScaling scaling) {
       return "a_posteriori";
     case CovarianceScaling::kAPriori:
       return "a_priori";
+    case CovarianceScaling::kConservative:
+      return "conservative";
   }
   return "unknown";
 }
@@ -550,7 +552,9 @@ std::string CovarianceScalingToString(CovarianceScaling scaling) {
 bool CovarianceScalingFromString(const std::string& name, CovarianceScaling* scaling) {
   THROW_CHECK(scaling != nullptr);
   return EnumFromString(name,
-                        {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori},
+                        {CovarianceScaling::kAPosteriori,
+                         CovarianceScaling::kAPriori,
+                         CovarianceScaling::kConservative},
                         &CovarianceScalingToString,
                         scaling);
 }
@@ -940,9 +944,17 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     return fail(RelativePoseStatus::kNoConvergence, message);
   }
   result.covariance_a_priori = EmbedTangentCovariance(covariance5, pose.translation);
-  result.covariance = trivedi.covariance_scaling == CovarianceScaling::kAPosteriori
-                          ? Matrix6d(result.covariance_a_priori * result.variance_factor)
-                          : result.covariance_a_priori;
+  switch (trivedi.covariance_scaling) {
+    case CovarianceScaling::kAPosteriori:
+      result.covariance = result.covariance_a_priori * result.variance_factor;
+      break;
+    case CovarianceScaling::kAPriori:
+      result.covariance = result.covariance_a_priori;
+      break;
+    case CovarianceScaling::kConservative:
+      result.covariance = result.covariance_a_priori * std::max(1.0, result.variance_factor);
+      break;
+  }
   if (!result.covariance.allFinite()) {
     std::ostringstream message;
     message << "non-finite covariance";

@@ -19,9 +19,14 @@
 namespace varcal {
 
 enum class TrivediMinimizer { kLevenbergMarquardt, kNelderMead };
-enum class CovarianceScaling { kAPosteriori, kAPriori };
+// kAPosteriori: a priori * variance factor; kAPriori: from sigma_px alone; kConservative: a priori
+// * max(1, variance factor), never more confident than the stated corner accuracy (for real data,
+// where a variance factor below 1 more often means correlated or systematic corner errors than a
+// pessimistic sigma_px).
+enum class CovarianceScaling { kAPosteriori, kAPriori, kConservative };
 
-// "levenberg_marquardt" / "nelder_mead"; "a_posteriori" / "a_priori". The parsers return false for
+// "levenberg_marquardt" / "nelder_mead"; "a_posteriori" / "a_priori" /
+// "conservative". The parsers return false for
 // an unknown name.
 std::string TrivediMinimizerToString(TrivediMinimizer minimizer);
 bool TrivediMinimizerFromString(const std::string& name, TrivediMinimizer* minimizer);

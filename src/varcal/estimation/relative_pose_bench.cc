@@ -2,7 +2,10 @@
 // the Cramer-Rao bound and against OpenCV's findEssentialMat (USAC_MAGSAC) + recoverPose on the
 // same matches. A plain program that prints a table (not a test, not run by ctest):
 //
-//   relative_pose_bench [num_pairs=400] [seed=1000]
+//   relative_pose_bench [num_pairs=400] [seed=1000] [num_seeds=1]
+//
+// With num_seeds > 1 it runs seeds seed, seed + 1, ... and then prints the settings pooled over all
+// runs, with the standard error of each efficiency.
 //
 // Scenes: f = 800 px, 640 x 480, 200 correspondences, 0.5 px noise (sigma_px = 0.5), rotations up
 // to 20 degrees, baselines 0.5 to 2 times the depth range (SynthesizeTwoView's defaults), in three
@@ -16,6 +19,12 @@
 // ComputeTrivediInformation is exactly J^T J). NEES = e^T C^-1 e of the 5-DoF error under the
 // reported covariance (a posteriori, the default scaling; the a-priori one is printed too); its
 // mean is 5 and 95 % of it lies under chi2_5(0.95) = 11.07 for a consistent estimator.
+//
+// The oracle columns give the same efficiencies for the Trivedi fit started at the true pose on the
+// true inliers (no RANSAC, no rogue-point removal): the sample's own noise floor. At 400 pairs the
+// efficiency of an efficient estimator still scatters by several percent from run to run (the mean
+// is dominated by the weakest pairs), and the oracle shows how much of a run's value is that
+// sample's noise rather than a loss in the pipeline.
 
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/relative_pose.h"
@@ -24,6 +33,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
@@ -63,8 +73,33 @@ struct Stats {
   std::vector<double> nees_a_priori;
   std::vector<double> varcal_rotation_errors;
   std::vector<double> opencv_rotation_errors;
+  // The oracle: the Trivedi fit from the true pose on the true inliers, same pairs.
+  double sum_oracle_rotation_sq = 0;
+  double sum_oracle_translation_sq = 0;
   double varcal_seconds = 0;
   double opencv_seconds = 0;
+
+  void Append(const Stats& other) {
+    num_pairs += other.num_pairs;
+    varcal_failures += other.varcal_failures;
+    opencv_failures += other.opencv_failures;
+    sum_rotation_sq += other.sum_rotation_sq;
+    sum_translation_sq += other.sum_translation_sq;
+    sum_crb_rotation += other.sum_crb_rotation;
+    sum_crb_translation += other.sum_crb_translation;
+    sum_oracle_rotation_sq += other.sum_oracle_rotation_sq;
+    sum_oracle_translation_sq += other.sum_oracle_translation_sq;
+    for (auto [to, from] : {std::pair{&normalized_rotation, &other.normalized_rotation},
+                            std::pair{&normalized_translation, &other.normalized_translation},
+                            std::pair{&nees, &other.nees},
+                            std::pair{&nees_a_priori, &other.nees_a_priori},
+                            std::pair{&varcal_rotation_errors, &other.varcal_rotation_errors},
+                            std::pair{&opencv_rotation_errors, &other.opencv_rotation_errors}}) {
+      to->insert(to->end(), from->begin(), from->end());
+    }
+    varcal_seconds += other.varcal_seconds;
+    opencv_seconds += other.opencv_seconds;
+  }
 };
 
 double Median(std::vector<double> values) {
@@ -79,30 +114,58 @@ double Mean(const std::vector<double>& values) {
   return values.empty() ? std::nan("") : sum / values.size();
 }
 
-// The CRB of the 5 tangent parameters at the true pose, true inliers, noise-free positions.
-Matrix5d CramerRaoBound(const SyntheticTwoView& view, const Setting& setting) {
+// The true inliers as Trivedi correspondences with the setting's pixel noise: at their noise-free
+// positions (for the CRB) or at the observed ones (for the oracle fit).
+std::vector<TrivediCorrespondence> TrueInliers(const SyntheticTwoView& view,
+                                               const Setting& setting,
+                                               bool noise_free) {
   const double sy = kNoisePx;
   const double sx = setting.aspect_ratio * kNoisePx;
   const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
   std::vector<TrivediCorrespondence> correspondences;
-  std::vector<int> indices;
   for (size_t i = 0; i < view.is_inlier.size(); ++i) {
     if (!view.is_inlier[i]) continue;
-    const Eigen::Vector3d& point1 = view.points3D_in_cam1[i];
-    const Eigen::Vector3d point2 = view.cam2_from_cam1 * point1;
+    Eigen::Vector2d p1 = view.points1_px[i];
+    Eigen::Vector2d p2 = view.points2_px[i];
+    if (noise_free) {
+      const Eigen::Vector3d& point1 = view.points3D_in_cam1[i];
+      const Eigen::Vector3d point2 = view.cam2_from_cam1 * point1;
+      p1 = view.camera1.ImgFromCam(point1.hnormalized());
+      p2 = view.camera2.ImgFromCam(point2.hnormalized());
+    }
     TrivediCorrespondence c;
-    c.x1 = point1 / point1.z();
-    c.x2 = point2 / point2.z();
-    const Eigen::Vector2d p1 = view.camera1.ImgFromCam(c.x1.head<2>());
-    const Eigen::Vector2d p2 = view.camera2.ImgFromCam(c.x2.head<2>());
+    c.x1 = view.camera1.CamFromImg(p1).homogeneous();
+    c.x2 = view.camera2.CamFromImg(p2).homogeneous();
     const Eigen::Matrix2d j1 = view.camera1.CamFromImgJacobian(p1);
     const Eigen::Matrix2d j2 = view.camera2.CamFromImgJacobian(p2);
     c.cov1 = j1 * cov_px * j1.transpose();
     c.cov2 = j2 * cov_px * j2.transpose();
-    indices.push_back(static_cast<int>(correspondences.size()));
     correspondences.push_back(c);
   }
-  return ComputeTrivediInformation(correspondences, indices, view.cam2_from_cam1).inverse();
+  return correspondences;
+}
+
+std::vector<int> AllIndices(size_t size) {
+  std::vector<int> indices(size);
+  for (size_t i = 0; i < size; ++i) indices[i] = static_cast<int>(i);
+  return indices;
+}
+
+// The CRB of the 5 tangent parameters at the true pose, true inliers, noise-free positions.
+Matrix5d CramerRaoBound(const SyntheticTwoView& view, const Setting& setting) {
+  const std::vector<TrivediCorrespondence> correspondences = TrueInliers(view, setting, true);
+  return ComputeTrivediInformation(
+             correspondences, AllIndices(correspondences.size()), view.cam2_from_cam1)
+      .inverse();
+}
+
+// The oracle fit: Trivedi from the true pose on the observed true inliers.
+Rigid3d OracleEstimate(const SyntheticTwoView& view, const Setting& setting) {
+  const std::vector<TrivediCorrespondence> correspondences = TrueInliers(view, setting, false);
+  Rigid3d pose = view.cam2_from_cam1;
+  RefineRelativePoseTrivedi(
+      correspondences, AllIndices(correspondences.size()), TrivediRefinementOptions(), &pose);
+  return pose;
 }
 
 // OpenCV on normalized points (identity camera matrix); returns false if it found no pose.
@@ -198,6 +261,11 @@ Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
                                         crb.topLeftCorner<3, 3>().trace());
     stats.normalized_translation.push_back(translation_error * translation_error /
                                            crb.bottomRightCorner<2, 2>().trace());
+    const Rigid3d oracle = OracleEstimate(view, setting);
+    stats.sum_oracle_rotation_sq +=
+        std::pow(RotationAngleBetween(oracle.rotation, view.cam2_from_cam1.rotation), 2);
+    stats.sum_oracle_translation_sq +=
+        std::pow(AngleBetween(oracle.translation, view.cam2_from_cam1.translation), 2);
 
     // 5-DoF error in the chart of the estimate: truth = Plus(estimate, delta).
     const Vector5d delta = RelativePoseMinus(view.cam2_from_cam1, result.cam2_from_cam1);
@@ -210,31 +278,25 @@ Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
   return stats;
 }
 
-}  // namespace
-}  // namespace varcal
+// The standard error of the ratio sum(a) / sum(b) over the pairs (delta method), from the per-pair
+// normalized errors' spread: a rough guide to the run-to-run scatter of an efficiency.
+double EfficiencyStandardError(const std::vector<double>& normalized) {
+  if (normalized.size() < 2) return std::nan("");
+  const double mean = Mean(normalized);
+  double sum = 0;
+  for (const double v : normalized) sum += (v - mean) * (v - mean);
+  return std::sqrt(sum / (normalized.size() - 1) / normalized.size());
+}
 
-int main(int argc, char** argv) {
-  using namespace varcal;
-  const int num_pairs = argc > 1 ? std::atoi(argv[1]) : 400;
-  const uint64_t base_seed = argc > 2 ? std::strtoull(argv[2], nullptr, 10) : 1000;
-  const std::vector<Setting> settings = {
-      {"(a) no outliers", 0.0, 1.0},
-      {"(b) 10% outliers", 0.1, 1.0},
-      {"(c) 10% outl., aspect 2", 0.1, 2.0},
-  };
-  std::printf(
-      "relative_pose_bench: %d pairs per setting, f = %.0f px, 640x480, 200 points, %.1f px "
-      "noise, sigma_px = %.1f\n",
-      num_pairs,
-      kFocalPx,
-      kNoisePx,
-      kNoisePx);
-  std::printf("%-24s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s %5s\n",
+void PrintHeader() {
+  std::printf("%-24s %6s %6s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s %5s\n",
               "setting",
               "eff_R",
               "eff_t",
               "effR'",
               "efft'",
+              "orc_R",
+              "orc_t",
               "NEES",
               "<11.07",
               "NEES_ap",
@@ -245,36 +307,88 @@ int main(int argc, char** argv) {
               "t_cv[s]",
               "fail",
               "failcv");
-  for (size_t k = 0; k < settings.size(); ++k) {
-    const Setting& setting = settings[k];
-    const Stats stats = RunSetting(setting, num_pairs, base_seed * (k + 1));
-    const int n = stats.num_pairs - stats.varcal_failures;
-    const auto fraction_under = [](const std::vector<double>& values) {
-      int count = 0;
-      for (const double v : values) count += v < kNeesLimit;
-      return values.empty() ? std::nan("") : static_cast<double>(count) / values.size();
-    };
-    std::printf(
-        "%-24s %6.3f %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %9.2e %9.2e %8.3f %8.3f %5d %5d\n",
-        setting.name.c_str(),
-        (stats.sum_rotation_sq / n) / (stats.sum_crb_rotation / n),
-        (stats.sum_translation_sq / n) / (stats.sum_crb_translation / n),
-        Mean(stats.normalized_rotation),
-        Mean(stats.normalized_translation),
-        Mean(stats.nees),
-        fraction_under(stats.nees),
-        Mean(stats.nees_a_priori),
-        fraction_under(stats.nees_a_priori),
-        Median(stats.varcal_rotation_errors),
-        Median(stats.opencv_rotation_errors),
-        stats.varcal_seconds,
-        stats.opencv_seconds,
-        stats.varcal_failures,
-        stats.opencv_failures);
+}
+
+void PrintRow(const std::string& name, const Stats& stats) {
+  const int n = stats.num_pairs - stats.varcal_failures;
+  const auto fraction_under = [](const std::vector<double>& values) {
+    int count = 0;
+    for (const double v : values) count += v < kNeesLimit;
+    return values.empty() ? std::nan("") : static_cast<double>(count) / values.size();
+  };
+  std::printf(
+      "%-24s %6.3f %6.3f %6.3f %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %9.2e %9.2e %8.3f %8.3f "
+      "%5d %5d\n",
+      name.c_str(),
+      (stats.sum_rotation_sq / n) / (stats.sum_crb_rotation / n),
+      (stats.sum_translation_sq / n) / (stats.sum_crb_translation / n),
+      Mean(stats.normalized_rotation),
+      Mean(stats.normalized_translation),
+      stats.sum_oracle_rotation_sq / stats.sum_crb_rotation,
+      stats.sum_oracle_translation_sq / stats.sum_crb_translation,
+      Mean(stats.nees),
+      fraction_under(stats.nees),
+      Mean(stats.nees_a_priori),
+      fraction_under(stats.nees_a_priori),
+      Median(stats.varcal_rotation_errors),
+      Median(stats.opencv_rotation_errors),
+      stats.varcal_seconds,
+      stats.opencv_seconds,
+      stats.varcal_failures,
+      stats.opencv_failures);
+}
+
+}  // namespace
+}  // namespace varcal
+
+int main(int argc, char** argv) {
+  using namespace varcal;
+  const int num_pairs = argc > 1 ? std::atoi(argv[1]) : 400;
+  const uint64_t base_seed = argc > 2 ? std::strtoull(argv[2], nullptr, 10) : 1000;
+  const int num_seeds = argc > 3 ? std::max(1, std::atoi(argv[3])) : 1;
+  const std::vector<Setting> settings = {
+      {"(a) no outliers", 0.0, 1.0},
+      {"(b) 10% outliers", 0.1, 1.0},
+      {"(c) 10% outl., aspect 2", 0.1, 2.0},
+  };
+  std::printf(
+      "relative_pose_bench: %d pairs per setting and seed, %d seed(s) from %llu, f = %.0f px, "
+      "640x480, 200 points, %.1f px noise, sigma_px = %.1f\n",
+      num_pairs,
+      num_seeds,
+      static_cast<unsigned long long>(base_seed),
+      kFocalPx,
+      kNoisePx,
+      kNoisePx);
+  PrintHeader();
+  std::vector<Stats> pooled(settings.size());
+  for (int run = 0; run < num_seeds; ++run) {
+    const uint64_t seed = base_seed + run;
+    for (size_t k = 0; k < settings.size(); ++k) {
+      const Stats stats = RunSetting(settings[k], num_pairs, seed * (k + 1));
+      PrintRow(settings[k].name + (num_seeds > 1 ? " s" + std::to_string(seed) : ""), stats);
+      pooled[k].Append(stats);
+    }
+  }
+  if (num_seeds > 1) {
+    std::printf("pooled over %d seeds (%d pairs per setting):\n", num_seeds, num_pairs * num_seeds);
+    for (size_t k = 0; k < settings.size(); ++k) {
+      PrintRow(settings[k].name, pooled[k]);
+      std::printf(
+          "%-24s   +/- %.3f (standard error of effR'), +/- %.3f (efft'); one run of %d "
+          "pairs: +/- %.3f, %.3f\n",
+          "",
+          EfficiencyStandardError(pooled[k].normalized_rotation),
+          EfficiencyStandardError(pooled[k].normalized_translation),
+          num_pairs,
+          EfficiencyStandardError(pooled[k].normalized_rotation) * std::sqrt(num_seeds),
+          EfficiencyStandardError(pooled[k].normalized_translation) * std::sqrt(num_seeds));
+    }
   }
   std::printf(
       "eff_R, eff_t: mean squared error / mean CRB variance (rotation angle, translation "
-      "direction); effR', efft': mean over pairs of squared error / CRB variance. NEES: 5-DoF, "
+      "direction); effR', efft': mean over pairs of squared error / CRB variance; orc_R, orc_t: "
+      "eff_R, eff_t of the oracle (Trivedi from the true pose on the true inliers). NEES: 5-DoF, "
       "reported (a posteriori) covariance; NEES_ap: a priori.\n"
       "medR: median rotation error [rad], varcal vs OpenCV USAC_MAGSAC + recoverPose on the "
       "same matches (threshold %.1f px). t: total wall time over the pairs. fail: pairs "

@@ -95,7 +95,9 @@ TEST(RelativePoseOptions, CheckAndStrings) {
     ASSERT_TRUE(TrivediMinimizerFromString(TrivediMinimizerToString(m), &parsed));
     EXPECT_EQ(parsed, m);
   }
-  for (const CovarianceScaling s : {CovarianceScaling::kAPosteriori, CovarianceScaling::kAPriori}) {
+  for (const CovarianceScaling s : {CovarianceScaling::kAPosteriori,
+                                    CovarianceScaling::kAPriori,
+                                    CovarianceScaling::kConservative}) {
     CovarianceScaling parsed;
     ASSERT_TRUE(CovarianceScalingFromString(CovarianceScalingToString(s), &parsed));
     EXPECT_EQ(parsed, s);
@@ -312,6 +314,41 @@ TEST(EstimateRelativePose, PriorStartWithOutliers) {
   EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
 }
 
+// A prior that is exactly right (a rig's known calibration) with 10 % outliers: the Cauchy fit on
+// all points and the rogue rounds that follow must keep the true inliers and reach the minimum the
+// RANSAC start reaches.
+TEST(EstimateRelativePose, ExactPriorWithOutliersKeepsTheInliers) {
+  for (int seed = 0; seed < 20; ++seed) {
+    std::mt19937_64 rng(850 + seed);
+    SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
+    scene_options.outlier_ratio = 0.1;
+    scene_options.aspect_ratio = seed % 2 == 0 ? 1.0 : 2.0;
+    const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
+    RelativePoseOptions options = EstimatorOptions(0.5);
+    options.trivedi.aspect_ratio = scene_options.aspect_ratio;
+    options.prior_cam2_from_cam1 = view.cam2_from_cam1;
+    const RelativePoseResult result =
+        EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+    ASSERT_EQ(result.status, RelativePoseStatus::kSuccess)
+        << "seed " << seed << ": " << result.message;
+    int num_true_inliers_found = 0;
+    for (size_t i = 0; i < view.is_inlier.size(); ++i) {
+      num_true_inliers_found += view.is_inlier[i] && result.inlier_mask[i];
+    }
+    // At most 1 % of the 180 true inliers lost (the rogue test removes 0.1 % by design).
+    EXPECT_GE(num_true_inliers_found, 178) << "seed " << seed;
+    // The same minimum as from the RANSAC start.
+    RelativePoseOptions ransac_options = options;
+    ransac_options.prior_cam2_from_cam1.reset();
+    const RelativePoseResult from_ransac = EstimateRelativePose(
+        view.camera1, view.camera2, view.points1_px, view.points2_px, ransac_options);
+    ASSERT_EQ(from_ransac.status, RelativePoseStatus::kSuccess) << from_ransac.message;
+    EXPECT_EQ(result.inlier_mask, from_ransac.inlier_mask) << "seed " << seed;
+    EXPECT_LT(RotationError(result.cam2_from_cam1, from_ransac.cam2_from_cam1), 1e-7);
+    EXPECT_LT(TranslationError(result.cam2_from_cam1, from_ransac.cam2_from_cam1), 1e-7);
+  }
+}
+
 // A start in a wrong basin that the refinement cannot leave (relative_pose_bench 400 13, setting
 // (c), pair 175): a lateral baseline seen through a narrow field of view, anisotropic noise, 10 %
 // outliers. The best minimal model of 50 plain RANSAC trials has its rotation 5.7 degrees off and
@@ -360,6 +397,26 @@ TEST(EstimateRelativePose, StartInWrongBasinIsRestarted) {
     num_true_inliers += view.is_inlier[i];
   }
   EXPECT_GT(result.num_inliers, 0.95 * num_true_inliers);
+}
+
+// Conservative scaling is a priori * max(1, variance factor): the a-posteriori covariance when
+// sigma_px understates the noise, the a-priori one when it overstates it.
+TEST(EstimateRelativePose, ConservativeScalingNeverBelowAPriori) {
+  std::mt19937_64 rng(950);
+  const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(150, 0.5), &rng);
+  for (const double sigma_px : {0.25, 1.0}) {
+    RelativePoseOptions options = EstimatorOptions(sigma_px);
+    options.trivedi.covariance_scaling = CovarianceScaling::kConservative;
+    const RelativePoseResult result =
+        EstimateRelativePose(view.camera1, view.camera2, view.points1_px, view.points2_px, options);
+    ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+    // The variance factor is about (0.5 / sigma_px)^2: 4 or 0.25.
+    EXPECT_NEAR(result.variance_factor, 0.25 / (sigma_px * sigma_px), 0.3 / (sigma_px * sigma_px));
+    const double expected_factor = sigma_px < 0.5 ? result.variance_factor : 1.0;
+    EXPECT_LT((result.covariance - expected_factor * result.covariance_a_priori).norm(),
+              1e-12 * result.covariance.norm())
+        << "sigma_px " << sigma_px;
+  }
 }
 
 TEST(EstimateRelativePose, CovarianceHasStorageConvention) {

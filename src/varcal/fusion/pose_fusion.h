@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 namespace varcal {
 
 // One pair's estimate of cam2_from_cam1 (|t| = 1) with its 6x6 covariance.
@@ -66,24 +68,70 @@ struct PoseFusionStep {
 };
 
 // Sequential information filter over the measurements of one rig, in time order.
+//
+// Each update is the maximum a posteriori pose of two Gaussians on the manifold, the estimate
+// (covariance in the chart of the estimate) and the measurement (covariance in the chart of the
+// measurement), found by Gauss-Newton in the chart of the current iterate: each chart's residual
+// is carried into the iterate's chart by TangentTransportJacobian (fusion_math.h), so the result
+// does not depend on which of the two charts the covariances were given in nor on the order of
+// the measurements, and the combination of many pairs agrees with the pooled fit (up to each
+// pair's own O(sigma^2) bias, which averaging keeps and pooling removes). The process noise is
+// added at every pair, before its update (also when the pair is held back); after each update
+// the floor is applied (the marginal covariance of the rotation and of the direction is raised to
+// at least the floor in every direction; the correlations are kept).
+//
+// Inconsistent measurements (innovation above the gate): under kFlag they are fused like any
+// other; under kRestart they are held back, and either a run of change_min_consecutive of them
+// declares a change and the estimate restarts from the run, or a consistent measurement ends the
+// run and they are dropped (a single wild pair is rejected). A measurement whose translation
+// direction is 90 degrees or more from the estimate's cannot be combined in a chart: its distance
+// is +inf and it is never fused except as the start of a restart.
 class PoseFusion {
  public:
   explicit PoseFusion(const PoseFusionOptions& options);  // std::invalid_argument on bad options
 
+  // std::invalid_argument when the measurement's covariance is not positive definite on the
+  // tangent space (or not finite).
   PoseFusionStep Add(const PoseMeasurement& measurement);
 
   bool HasEstimate() const;
-  const Rigid3d& Estimate() const;
-  const Matrix6d& Covariance() const;
-  int NumMeasurements() const;             // used in the current estimate (since the last restart)
+  const Rigid3d& Estimate() const;          // requires HasEstimate()
+  const Matrix6d& Covariance() const;       // requires HasEstimate()
+  int NumMeasurements() const;              // used in the current estimate (since the last restart)
   const std::vector<int>& Changes() const;  // indices (0-based, in Add order) of declared changes
+
+ private:
+  struct Gaussian {
+    Rigid3d pose;
+    Matrix5d covariance = Matrix5d::Zero();  // in the chart of pose
+  };
+  static Gaussian ToGaussian(const PoseMeasurement& measurement);
+  void Restart(const std::vector<Gaussian>& run);
+  void Fuse(const Gaussian& measurement);
+  void ApplyFloor();
+
+  PoseFusionOptions options_;
+  Matrix5d process_noise_ = Matrix5d::Zero();
+  double gate_ = 0;  // chi-square quantile, 5 dof
+  bool has_estimate_ = false;
+  Gaussian estimate_;
+  Matrix6d covariance6_ = Matrix6d::Zero();
+  int num_measurements_ = 0;
+  int num_added_ = 0;
+  std::vector<int> changes_;
+  // The current run of consecutive inconsistent measurements (held back under kRestart) and its
+  // length; a run declares at most one change.
+  std::vector<Gaussian> inconsistent_run_;
+  int run_length_ = 0;
 };
 
 // The pooled reference of method.md section 4: one Trivedi fit sharing one pose over the
 // correspondences of all pairs at once (each pair's inliers, already carried into normalized
 // coordinates with their S), from the start pose; returns the pose and its a-priori 6x6
-// covariance (inverse of the summed information), scaled by the pooled variance factor when
-// a_posteriori is true.
+// covariance (inverse of the summed information), scaled by the pooled variance factor
+// chi2 / (n - 5) when a_posteriori is true; num_inliers is n, the number of correspondences.
+// std::invalid_argument when there are fewer than 6 correspondences, the refinement fails, or the
+// information is not positive definite.
 PoseMeasurement EstimatePooledRelativePose(
     const std::vector<std::vector<TrivediCorrespondence>>& pairs,
     const Rigid3d& start,
@@ -100,20 +148,38 @@ struct VergenceCalibrationOptions {
   bool Check() const;
 };
 
+// A measurement (z, C) enters as e = Minus(z, reference) with the covariance J C J^T carried from
+// the chart of z into the chart of the reference (TangentTransportJacobian), against the model
+// e(phi) = H g (KnotInterpolationJacobian); the model is linear in g, so one update per
+// measurement is exact. The prior is g = 0 with covariance prior_std^2 I.
 class VergenceCalibration {
  public:
   // reference: the pose the knots are tangent coordinates about (e.g. the first measurement).
+  // std::invalid_argument on bad options.
   VergenceCalibration(const VergenceCalibrationOptions& options, const Rigid3d& reference);
 
   // One measurement at angle phi (clamped to the knot range). Returns the squared Mahalanobis
-  // distance of its innovation.
+  // distance of its innovation (5 dof, under the measurement's and the prediction's covariance).
+  // A measurement whose translation direction is 90 degrees or more from the reference's is not
+  // used (+inf); std::invalid_argument when its covariance is not positive definite on the
+  // tangent space.
   double Add(double angle_deg, const PoseMeasurement& measurement);
 
-  // The calibration and its 6x6 covariance at an angle, and at the knots.
+  // The calibration and its 6x6 covariance at an angle (clamped to the knot range), and at the
+  // knots; num_inliers is the total over all measurements added.
   PoseMeasurement At(double angle_deg) const;
   const std::vector<double>& KnotAngles() const;
   std::vector<PoseMeasurement> Knots() const;
   int NumMeasurements() const;
+
+ private:
+  VergenceCalibrationOptions options_;
+  Rigid3d reference_;
+  Eigen::VectorXd knots_;        // g, 5 per knot
+  Eigen::MatrixXd information_;  // C_g^-1
+  Eigen::MatrixXd covariance_;   // C_g
+  int num_measurements_ = 0;
+  int num_inliers_ = 0;
 };
 
 }  // namespace varcal

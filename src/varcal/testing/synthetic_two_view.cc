@@ -127,6 +127,10 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
   // Scaling the scene by 1 / baseline leaves every image unchanged and gives |t| = 1.
   const double scale = 1.0 / baseline;
   view.cam2_from_cam1 = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)), direction);
+  if (options.cam2_from_cam1) {
+    view.cam2_from_cam1 =
+        Rigid3d(options.cam2_from_cam1->rotation, options.cam2_from_cam1->translation.normalized());
+  }
 
   // 3. Plane, in camera 1 coordinates before scaling.
   Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();

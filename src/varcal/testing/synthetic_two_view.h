@@ -3,6 +3,7 @@
 #include "varcal/geometry/camera_models.h"
 #include "varcal/geometry/rigid3.h"
 
+#include <optional>
 #include <random>
 #include <vector>
 
@@ -32,6 +33,10 @@ struct SyntheticTwoViewOptions {
   double max_depth = 12;
   // All points on one plane (for degeneracy tests).
   bool planar = false;
+  // A fixed relative pose (translation normalized) instead of the random one, e.g. a stereo rig
+  // seeing a new scene in every pair (set min_baseline = max_baseline for a rigid one); the random
+  // numbers of the random pose are still drawn, and discarded.
+  std::optional<Rigid3d> cam2_from_cam1;
 };
 
 struct SyntheticTwoView {
