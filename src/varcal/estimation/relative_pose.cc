@@ -632,6 +632,28 @@ Eigen::Matrix<double, 6, 6> PoseAnglesJacobian(const Rigid3d& cam2_from_cam1) {
 
 }  // namespace internal
 
+TrivediCorrespondence MakeTrivediCorrespondence(const Camera& camera1,
+                                                const Camera& camera2,
+                                                const Eigen::Vector2d& point1_px,
+                                                const Eigen::Vector2d& point2_px,
+                                                const TrivediOptions& options,
+                                                Eigen::Matrix2d* cam_from_img1,
+                                                Eigen::Matrix2d* cam_from_img2) {
+  const double sy = options.sigma_px;
+  const double sx = options.aspect_ratio * sy;
+  const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
+  const Eigen::Matrix2d j1 = camera1.CamFromImgJacobian(point1_px);
+  const Eigen::Matrix2d j2 = camera2.CamFromImgJacobian(point2_px);
+  TrivediCorrespondence c;
+  c.x1 = camera1.CamFromImg(point1_px).homogeneous();
+  c.x2 = camera2.CamFromImg(point2_px).homogeneous();
+  c.cov1 = j1 * cov_px * j1.transpose();
+  c.cov2 = j2 * cov_px * j2.transpose();
+  if (cam_from_img1 != nullptr) *cam_from_img1 = j1;
+  if (cam_from_img2 != nullptr) *cam_from_img2 = j2;
+  return c;
+}
+
 PoseAngles ComputePoseAngles(const Rigid3d& cam2_from_cam1, const Matrix6d& covariance) {
   constexpr double kDeg = 180.0 / M_PI;
   PoseAngles angles;
@@ -687,21 +709,19 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
 
   // 1. Normalized coordinates and their covariances: S = J S_px J^T, S_px = diag(sx^2, sy^2),
   //    sy = sigma_px, sx = aspect_ratio * sy, J = d CamFromImg / d pixel.
-  const double sy = trivedi.sigma_px;
-  const double sx = trivedi.aspect_ratio * sy;
-  const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
   std::vector<TrivediCorrespondence> correspondences(num_points);
   std::vector<PointData> point_data(num_points);
   std::vector<int> valid_indices;
   for (int i = 0; i < num_points; ++i) {
     TrivediCorrespondence& c = correspondences[i];
     PointData& data = point_data[i];
-    c.x1 = camera1.CamFromImg(points1_px[i]).homogeneous();
-    c.x2 = camera2.CamFromImg(points2_px[i]).homogeneous();
-    data.cam_from_img1 = camera1.CamFromImgJacobian(points1_px[i]);
-    data.cam_from_img2 = camera2.CamFromImgJacobian(points2_px[i]);
-    c.cov1 = data.cam_from_img1 * cov_px * data.cam_from_img1.transpose();
-    c.cov2 = data.cam_from_img2 * cov_px * data.cam_from_img2.transpose();
+    c = MakeTrivediCorrespondence(camera1,
+                                  camera2,
+                                  points1_px[i],
+                                  points2_px[i],
+                                  trivedi,
+                                  &data.cam_from_img1,
+                                  &data.cam_from_img2);
     data.valid = c.x1.allFinite() && c.x2.allFinite() && c.cov1.allFinite() && c.cov2.allFinite() &&
                  c.cov1.determinant() > 0 && c.cov2.determinant() > 0;
     if (data.valid) valid_indices.push_back(i);

@@ -6,6 +6,7 @@
 // iterative rogue-point removal, and the 5x5 information matrix at the optimum.
 
 #include "varcal/estimation/relative_pose_ransac.h"
+#include "varcal/estimation/trivedi_cost.h"
 #include "varcal/geometry/camera_models.h"
 #include "varcal/geometry/rigid3.h"
 #include "varcal/util/types.h"
@@ -80,6 +81,17 @@ enum class RelativePoseStatus {
 // "ok", "too_few_matches", "too_few_inliers", "degenerate_pure_rotation", "degenerate_planar",
 // "no_convergence".
 std::string RelativePoseStatusToString(RelativePoseStatus status);
+
+// The correspondence of the matched pixels point1_px, point2_px (COLMAP's pixel convention):
+// normalized points and S = J S_px J^T, S_px = diag(sx^2, sy^2) from sigma_px and aspect_ratio,
+// J = d CamFromImg / d pixel (with distortion). The Jacobians are returned when asked for.
+TrivediCorrespondence MakeTrivediCorrespondence(const Camera& camera1,
+                                                const Camera& camera2,
+                                                const Eigen::Vector2d& point1_px,
+                                                const Eigen::Vector2d& point2_px,
+                                                const TrivediOptions& options,
+                                                Eigen::Matrix2d* cam_from_img1 = nullptr,
+                                                Eigen::Matrix2d* cam_from_img2 = nullptr);
 
 // Angles derived from a pose and its covariance, in degrees, standard deviations to first order.
 struct PoseAngles {

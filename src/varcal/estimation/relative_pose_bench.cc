@@ -119,9 +119,9 @@ double Mean(const std::vector<double>& values) {
 std::vector<TrivediCorrespondence> TrueInliers(const SyntheticTwoView& view,
                                                const Setting& setting,
                                                bool noise_free) {
-  const double sy = kNoisePx;
-  const double sx = setting.aspect_ratio * kNoisePx;
-  const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
+  TrivediOptions noise;
+  noise.sigma_px = kNoisePx;
+  noise.aspect_ratio = setting.aspect_ratio;
   std::vector<TrivediCorrespondence> correspondences;
   for (size_t i = 0; i < view.is_inlier.size(); ++i) {
     if (!view.is_inlier[i]) continue;
@@ -133,14 +133,7 @@ std::vector<TrivediCorrespondence> TrueInliers(const SyntheticTwoView& view,
       p1 = view.camera1.ImgFromCam(point1.hnormalized());
       p2 = view.camera2.ImgFromCam(point2.hnormalized());
     }
-    TrivediCorrespondence c;
-    c.x1 = view.camera1.CamFromImg(p1).homogeneous();
-    c.x2 = view.camera2.CamFromImg(p2).homogeneous();
-    const Eigen::Matrix2d j1 = view.camera1.CamFromImgJacobian(p1);
-    const Eigen::Matrix2d j2 = view.camera2.CamFromImgJacobian(p2);
-    c.cov1 = j1 * cov_px * j1.transpose();
-    c.cov2 = j2 * cov_px * j2.transpose();
-    correspondences.push_back(c);
+    correspondences.push_back(MakeTrivediCorrespondence(view.camera1, view.camera2, p1, p2, noise));
   }
   return correspondences;
 }

@@ -44,18 +44,10 @@ MeasuredPair MeasurePair(const Rigid3d& truth, std::mt19937_64* rng) {
   pair.measurement.covariance = result.covariance;
   pair.measurement.num_inliers = result.num_inliers;
   pair.covariance_a_priori = result.covariance_a_priori;
-  const double sigma = options.trivedi.sigma_px;
-  const Eigen::Matrix2d cov_px = sigma * sigma * Eigen::Matrix2d::Identity();
   for (size_t i = 0; i < view.points1_px.size(); ++i) {
     if (!result.inlier_mask[i]) continue;
-    TrivediCorrespondence c;
-    c.x1 = view.camera1.CamFromImg(view.points1_px[i]).homogeneous();
-    c.x2 = view.camera2.CamFromImg(view.points2_px[i]).homogeneous();
-    const Eigen::Matrix2d j1 = view.camera1.CamFromImgJacobian(view.points1_px[i]);
-    const Eigen::Matrix2d j2 = view.camera2.CamFromImgJacobian(view.points2_px[i]);
-    c.cov1 = j1 * cov_px * j1.transpose();
-    c.cov2 = j2 * cov_px * j2.transpose();
-    pair.inliers.push_back(c);
+    pair.inliers.push_back(MakeTrivediCorrespondence(
+        view.camera1, view.camera2, view.points1_px[i], view.points2_px[i], options.trivedi));
   }
   return pair;
 }
