@@ -67,8 +67,9 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
   trivedi_scaling_ = CovarianceScalingToString(trivedi.covariance_scaling);
   AddDefaultOption("Trivedi.covariance_scaling",
                    &trivedi_scaling_,
-                   "Stored covariance: scaled by the variance factor, or a priori")
-      ->check(CLI::IsMember({"a_posteriori", "a_priori"}));
+                   "Stored covariance: scaled by the variance factor, a priori, or "
+                   "conservative (scaled by max(1, variance factor))")
+      ->check(CLI::IsMember({"a_posteriori", "a_priori", "conservative"}));
   AddDefaultOption(
       "Trivedi.max_iterations", &trivedi.max_iterations, "Iterations of one minimisation at most");
   AddDefaultOption("Trivedi.rogue_probability",
@@ -150,6 +151,10 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
   AddDefaultOption("Matching.band_probability",
                    &options->band_probability,
                    "Probability of the epipolar band (chi-square, 1 dof)");
+  AddDefaultOption("Matching.temporal",
+                   &options->temporal,
+                   "Keep stereo matches that close temporal loops; the pairs file lists the stereo "
+                   "pairs 'left right' in time order, 0 or 1");
   AddRelativePoseOptions(&options->relative_pose);
 }
 

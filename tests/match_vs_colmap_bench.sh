@@ -3,6 +3,7 @@
 # `colmap matches_importer` (CPU, SIFT) on the same 13 stereo pairs of opencv-doc's 26 images
 # left/rightNN.jpg, run one after the other in this script. Prints both times and the ratio.
 #   tests/match_vs_colmap_bench.sh [work_dir]   (after scripts/setup.sh)
+# VARCAL_BIN=<path> runs another build's varcal (default: build/varcal).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 root=$(pwd)
@@ -24,7 +25,7 @@ camera=(--ImageReader.camera_model FULL_OPENCV --ImageReader.single_camera_per_f
 
 now() { date +%s.%N; }
 start=$(now)
-"$root/build/varcal" match --database_path "$work/varcal.db" --image_path "$work/images" \
+"${VARCAL_BIN:-$root/build/varcal}" match --database_path "$work/varcal.db" --image_path "$work/images" \
   --pairs_path "$work/pairs.txt" "${camera[@]}" --Trivedi.sigma_px 0.5 > "$work/varcal.log" 2>&1
 varcal_s=$(awk -v a="$(now)" -v b="$start" 'BEGIN { print a - b }')
 

@@ -11,12 +11,14 @@
 #include "varcal/colmap_io/database.h"
 #include "varcal/features/image.h"
 #include "varcal/pipeline/debug_image.h"
+#include "varcal/pipeline/stereo_sequence.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -86,7 +88,54 @@ struct PairTask {
   size_t index1;  // into the entries; entries[index1].image.image_id < entries[index2]...
   size_t index2;
   TwoViewMatchingResult result;
+  // --Matching.temporal 1: the loop-consistent unguided matches (index1's corners first).
+  std::optional<std::vector<FeatureMatch>> initial_matches;
 };
+
+// --Matching.temporal 1: the pairs file's lines are the stereo pairs (left, right) in time order.
+// Matches every stereo pair, consecutive left and consecutive right images, and sets each task's
+// initial matches to the stereo matches that close a temporal loop. tasks[t] is line t's pair.
+// Returns the number of unguided stereo matches before the filter.
+size_t MatchTemporalLoops(const std::vector<std::pair<size_t, size_t>>& left_right,
+                          const std::vector<ImageEntry>& entries,
+                          const MatchOptions& options,
+                          std::vector<PairTask>* tasks) {
+  const size_t num_times = left_right.size();
+  StereoSequenceMatches sequence;
+  sequence.stereo.resize(num_times);
+  sequence.left_motion.resize(num_times - 1);
+  sequence.right_motion.resize(num_times - 1);
+  const CorrelationMatchingOptions& stereo_options = options.matching.matching;
+  const CorrelationMatchingOptions motion_options = WithoutDisparityWindow(stereo_options);
+  // Jobs: the stereo pairs, then the left motions, then the right motions.
+  ParallelFor(3 * num_times - 2, options.num_threads, "temporal", [&](size_t job) {
+    const auto features = [&](size_t index) -> const ImageFeatures& {
+      return entries[index].features;
+    };
+    if (job < num_times) {
+      sequence.stereo[job] = MatchUnguided(
+          features(left_right[job].first), features(left_right[job].second), stereo_options);
+      return;
+    }
+    const size_t t = (job - num_times) % (num_times - 1);
+    const bool left = job - num_times < num_times - 1;
+    const size_t a = left ? left_right[t].first : left_right[t].second;
+    const size_t b = left ? left_right[t + 1].first : left_right[t + 1].second;
+    (left ? sequence.left_motion : sequence.right_motion)[t] =
+        MatchUnguided(features(a), features(b), motion_options);
+  });
+  size_t num_unguided = 0;
+  for (const auto& matches : sequence.stereo) num_unguided += matches.size();
+  std::vector<std::vector<FeatureMatch>> consistent = TemporallyConsistentStereoMatches(sequence);
+  for (size_t t = 0; t < num_times; ++t) {
+    if ((*tasks)[t].index1 != left_right[t].first) {
+      // The task holds the pair in the database's order (right image first).
+      for (FeatureMatch& match : consistent[t]) std::swap(match.point2D_idx1, match.point2D_idx2);
+    }
+    (*tasks)[t].initial_matches = std::move(consistent[t]);
+  }
+  return num_unguided;
+}
 
 std::string DebugImageName(const Image& image1, const Image& image2) {
   std::string name = image1.name + "__" + image2.name;
@@ -185,7 +234,29 @@ int RunMatchImpl(const MatchOptions& options) {
     entry_of_id[entries[i].image.image_id] = i;
   }
   std::set<std::pair<image_t, image_t>> pair_set;
-  if (options.pairs_path.empty()) {
+  std::vector<PairTask> tasks;
+  // --Matching.temporal 1: the pairs in the file's (time) order, (left, right) entry indices.
+  std::vector<std::pair<size_t, size_t>> left_right;
+  if (options.matching.temporal) {
+    if (options.pairs_path.empty()) {
+      throw InputError(
+          "--Matching.temporal 1 needs --pairs_path: a file of the stereo pairs 'left right' in "
+          "time order");
+    }
+    for (const auto& [left, right] : ReadImagePairsFile(options.pairs_path, image_ids)) {
+      if (!pair_set.emplace(std::min(left, right), std::max(left, right)).second) {
+        throw InputError("--Matching.temporal 1: " + options.pairs_path + " lists the pair of " +
+                         entries[entry_of_id[left]].image.name + " twice (one stereo pair a time)");
+      }
+      left_right.emplace_back(entry_of_id[left], entry_of_id[right]);
+      tasks.push_back(
+          {entry_of_id[std::min(left, right)], entry_of_id[std::max(left, right)], {}, {}});
+    }
+    if (left_right.size() < 2) {
+      throw InputError("--Matching.temporal 1: " + options.pairs_path +
+                       " lists fewer than 2 stereo pairs; temporal loops need a sequence");
+    }
+  } else if (options.pairs_path.empty()) {
     for (const auto& a : entries) {
       for (const auto& b : entries) {
         if (a.image.image_id < b.image.image_id)
@@ -197,8 +268,13 @@ int RunMatchImpl(const MatchOptions& options) {
       pair_set.emplace(std::min(a, b), std::max(a, b));
     }
   }
-  std::vector<PairTask> tasks;
-  for (const auto& [id1, id2] : pair_set) tasks.push_back({entry_of_id[id1], entry_of_id[id2], {}});
+  if (!options.matching.temporal) {
+    for (const auto& [id1, id2] : pair_set) {
+      tasks.push_back({entry_of_id[id1], entry_of_id[id2], {}, {}});
+    }
+  }
+  const size_t num_unguided =
+      options.matching.temporal ? MatchTemporalLoops(left_right, entries, options, &tasks) : 0;
 
   if (!options.debug_path.empty()) fs::create_directories(options.debug_path);
   ParallelFor(tasks.size(), options.num_threads, "match", [&](size_t index) {
@@ -212,7 +288,15 @@ int RunMatchImpl(const MatchOptions& options) {
                  entry2.image.image_id);
     const Camera& camera1 = cameras[entry1.camera_index];
     const Camera& camera2 = cameras[entry2.camera_index];
-    task.result = MatchTwoView(camera1, entry1.features, camera2, entry2.features, pair_options);
+    task.result =
+        task.initial_matches
+            ? MatchTwoView(camera1,
+                           entry1.features,
+                           camera2,
+                           entry2.features,
+                           pair_options,
+                           *task.initial_matches)
+            : MatchTwoView(camera1, entry1.features, camera2, entry2.features, pair_options);
     if (!options.debug_path.empty()) {
       WriteMatchesDebugImage(
           (fs::path(options.debug_path) / DebugImageName(entry1.image, entry2.image)).string(),
@@ -277,6 +361,12 @@ int RunMatchImpl(const MatchOptions& options) {
   std::cout << entries.size() << " images, " << num_corners / std::max<size_t>(1, entries.size())
             << " corners per image on average; " << SummarizeTwoViewResults("matched", results)
             << "\n";
+  if (options.matching.temporal) {
+    size_t num_consistent = 0;
+    for (const auto& task : tasks) num_consistent += task.result.num_initial_matches;
+    std::cout << "temporal loops: " << num_consistent << " of " << num_unguided
+              << " unguided stereo matches close a loop\n";
+  }
   if (!backup_path.empty()) std::cout << "backup of the database: " << backup_path << "\n";
   return static_cast<int>(std::count_if(results.begin(), results.end(), [](const auto* result) {
     return result->status != RelativePoseStatus::kSuccess;

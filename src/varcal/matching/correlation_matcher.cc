@@ -52,6 +52,14 @@ float SampleBilinear(const GrayImage& image, double x_px, double y_px) {
   return (1.f - ty) * top + ty * bottom;
 }
 
+// The lowest correlation a candidate list holds: rho, or rho - delta when runner-ups below rho
+// count for the ambiguity cut (lower ones cannot reach M12 - delta of a pair above rho).
+double CandidateFloor(const CorrelationMatchingOptions& options) {
+  return options.ambiguity_below_min_correlation
+             ? options.MinCorrelation() - options.AmbiguityMargin()
+             : options.MinCorrelation();
+}
+
 // |C1 - C2| / (C1 + C2), 0 when both strengths are zero.
 double StrengthAsymmetry(double strength1, double strength2) {
   const double sum = strength1 + strength2;
@@ -191,7 +199,8 @@ void CandidateLists::Add(int index1, int index2, float correlation) {
   Insert(&lists2_[index2], MatchCandidate{index1, correlation}, capacity_);
 }
 
-std::vector<FeatureMatch> CandidateLists::SelectMatches(double ambiguity_margin,
+std::vector<FeatureMatch> CandidateLists::SelectMatches(double min_correlation,
+                                                        double ambiguity_margin,
                                                         std::vector<float>* correlations) const {
   std::vector<FeatureMatch> matches;
   if (correlations != nullptr) correlations->clear();
@@ -203,6 +212,7 @@ std::vector<FeatureMatch> CandidateLists::SelectMatches(double ambiguity_margin,
     // Mutual best: j heads i's list and i heads j's list (one to one).
     if (list2.empty() || list2.front().index != static_cast<int>(i)) continue;
     const double best = list1.front().correlation;
+    if (!(best > min_correlation)) continue;
     // Ambiguity: the runner-up of either list (the lists are ordered) within delta of the best.
     if (list1.size() > 1 && list1[1].correlation > best - ambiguity_margin) continue;
     if (list2.size() > 1 && list2[1].correlation > best - ambiguity_margin) continue;
@@ -220,20 +230,21 @@ std::vector<FeatureMatch> MatchCorrelationMatrix(const Eigen::MatrixXf& correlat
   THROW_CHECK_EQ(static_cast<size_t>(correlations.rows()), strengths1.size());
   THROW_CHECK_EQ(static_cast<size_t>(correlations.cols()), strengths2.size());
   const double min_correlation = options.MinCorrelation();
+  const double candidate_floor = CandidateFloor(options);
   CandidateLists lists(static_cast<int>(correlations.rows()),
                        static_cast<int>(correlations.cols()),
                        options.max_num_candidates);
   for (Eigen::Index i = 0; i < correlations.rows(); ++i) {
     for (Eigen::Index j = 0; j < correlations.cols(); ++j) {
       const float m = correlations(i, j);
-      if (std::isnan(m) || !(m > min_correlation)) continue;
+      if (std::isnan(m) || !(m > candidate_floor)) continue;
       if (!(StrengthAsymmetry(strengths1[i], strengths2[j]) < options.max_strength_asymmetry)) {
         continue;
       }
       lists.Add(static_cast<int>(i), static_cast<int>(j), m);
     }
   }
-  return lists.SelectMatches(options.AmbiguityMargin());
+  return lists.SelectMatches(min_correlation, options.AmbiguityMargin());
 }
 
 }  // namespace internal
@@ -282,7 +293,7 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
     }
   }
 
-  const float min_correlation = static_cast<float>(options.MinCorrelation());
+  const float candidate_floor = static_cast<float>(CandidateFloor(options));
   const double max_dx = options.max_disparity_x_px;
   const double max_dy = options.max_disparity_y_px;
   internal::CandidateLists lists(n1, n2, options.max_num_candidates);
@@ -300,7 +311,7 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
       for (int j = 0; j < n2; ++j) {
         // Cheapest tests first: the absolute cut rejects almost every entry.
         const float m = column[j];
-        if (!(m > min_correlation)) continue;
+        if (!(m > candidate_floor)) continue;
         const Eigen::Vector2d& x2 = corners2[j].xy_px;
         if (max_dx > 0.0 && std::abs(x2.x() - x1.x() - options.disparity_offset_x_px) > max_dx) {
           continue;
@@ -317,7 +328,7 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
       }
     }
   }
-  return lists.SelectMatches(options.AmbiguityMargin(), correlations);
+  return lists.SelectMatches(options.MinCorrelation(), options.AmbiguityMargin(), correlations);
 }
 
 }  // namespace varcal

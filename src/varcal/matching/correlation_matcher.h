@@ -18,7 +18,9 @@
 //   - the absolute cut            M12 > rho.
 // The candidates of each corner form a list ordered by M12, both ways (1 -> 2 and 2 -> 1).
 // A pair (i, j) is a match when j heads i's list and i heads j's list (mutual best: one to one),
-// and it passes the ambiguity cut: no other candidate in either list has M > M12 - delta.
+// and it passes the ambiguity cut: no other candidate in either list has M > M12 - delta. By
+// default the lists for this cut also hold the runner-ups below rho (down to rho - delta): a pair
+// just above rho with a rival just below it is as ambiguous as one with a rival above it.
 
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
@@ -71,6 +73,11 @@ struct CorrelationMatchingOptions {
   // Ambiguity cut delta: a mutual best pair is rejected when either of its candidate lists holds
   // another candidate with M > M12 - delta. Unset: DefaultAmbiguityMargin(measure).
   std::optional<double> ambiguity_margin;
+  // Whether candidates below rho (down to rho - delta, those that can matter) count as rivals in
+  // the ambiguity cut. The paper's lists hold only candidates that passed the cuts (false); true
+  // rejects a pair just above rho whose runner-up lies just below it. On the opencv-doc chessboard
+  // rig most wrong unguided matches are such pairs (matching_benchmark, table 1).
+  bool ambiguity_below_min_correlation = true;
   // Disparity window: corner j of image 2 is a candidate for corner i of image 1 only if
   // |x2 - x1 - disparity_offset_x| <= max_disparity_x_px and likewise in y; 0 means no limit on
   // that axis (the whole image). For a side-by-side stereo pair with camera 2 to the right, the
@@ -136,8 +143,10 @@ class CandidateLists {
   void Add(int index1, int index2, float correlation);
   const std::vector<MatchCandidate>& List1(int index1) const { return lists1_[index1]; }
   const std::vector<MatchCandidate>& List2(int index2) const { return lists2_[index2]; }
-  // Mutual best pairs that pass the ambiguity cut with margin delta, ordered by index1.
-  std::vector<FeatureMatch> SelectMatches(double ambiguity_margin,
+  // Mutual best pairs whose correlation exceeds min_correlation and that pass the ambiguity cut
+  // with margin delta, ordered by index1.
+  std::vector<FeatureMatch> SelectMatches(double min_correlation,
+                                          double ambiguity_margin,
                                           std::vector<float>* correlations = nullptr) const;
 
  private:
@@ -148,8 +157,8 @@ class CandidateLists {
 };
 
 // The selection of MatchCorners on a given correlation matrix (n1 x n2): entries that are NaN are
-// outside the search region; the asymmetry cut uses the strengths, then the absolute cut, the
-// candidate lists, the mutual best and the ambiguity cut follow as in MatchCorners.
+// outside the search region; the asymmetry cut uses the strengths, then the candidate lists, the
+// mutual best, the absolute cut and the ambiguity cut follow as in MatchCorners.
 std::vector<FeatureMatch> MatchCorrelationMatrix(const Eigen::MatrixXf& correlations,
                                                  const std::vector<double>& strengths1,
                                                  const std::vector<double>& strengths2,

@@ -1,8 +1,11 @@
 #include "varcal/pipeline/two_view_matching.h"
 
 #include "varcal/matching/epipolar_band.h"
+#include "varcal/pipeline/pose_support.h"
 #include "varcal/util/logging.h"
 
+#include <optional>
+#include <sstream>
 #include <utility>
 
 namespace varcal {
@@ -26,19 +29,6 @@ void MatchedPoints(const std::vector<Corner>& corners1,
   }
 }
 
-// One round: matches (given) -> relative pose.
-RelativePoseResult EstimateFromMatches(const Camera& camera1,
-                                       const ImageFeatures& features1,
-                                       const Camera& camera2,
-                                       const ImageFeatures& features2,
-                                       const std::vector<FeatureMatch>& matches,
-                                       const RelativePoseOptions& options) {
-  std::vector<Eigen::Vector2d> points1_px;
-  std::vector<Eigen::Vector2d> points2_px;
-  MatchedPoints(features1.corners, features2.corners, matches, &points1_px, &points2_px);
-  return EstimateRelativePose(camera1, camera2, points1_px, points2_px, options);
-}
-
 TwoViewMatchingRound SummarizeRound(bool guided,
                                     const std::vector<FeatureMatch>& matches,
                                     const RelativePoseResult& pose) {
@@ -48,6 +38,14 @@ TwoViewMatchingRound SummarizeRound(bool guided,
   round.status = pose.status;
   round.num_inliers = pose.status == RelativePoseStatus::kSuccess ? pose.num_inliers : 0;
   return round;
+}
+
+// The covariance that sets the band's width: a posteriori, but never below a priori. A variance
+// factor below 1 says the inliers fit better than sigma_px predicts, which on weak geometry is the
+// refinement fitting its own few inliers (chessboard left02: 0.13) rather than evidence that the
+// pose is better known than the corner accuracy allows.
+Matrix6d BandCovariance(const RelativePoseResult& pose) {
+  return std::max(1.0, pose.variance_factor) * pose.covariance_a_priori;
 }
 
 }  // namespace
@@ -62,11 +60,27 @@ bool TwoViewMatchingOptions::Check() const {
   return true;
 }
 
+CorrelationMatchingOptions WithoutDisparityWindow(const CorrelationMatchingOptions& options) {
+  CorrelationMatchingOptions without = options;
+  without.max_disparity_x_px = 0.0;
+  without.max_disparity_y_px = 0.0;
+  without.disparity_offset_x_px = 0.0;
+  without.disparity_offset_y_px = 0.0;
+  return without;
+}
+
 ImageFeatures ExtractImageFeatures(GrayImage image, const HarrisOptions& options) {
   ImageFeatures features;
   features.corners = DetectHarrisCorners(image, options);
   features.image = std::move(image);
   return features;
+}
+
+std::vector<FeatureMatch> MatchUnguided(const ImageFeatures& features1,
+                                        const ImageFeatures& features2,
+                                        const CorrelationMatchingOptions& options) {
+  return MatchCorners(
+      features1.image, features1.corners, features2.image, features2.corners, options);
 }
 
 TwoViewMatchingResult MatchTwoView(const Camera& camera1,
@@ -75,32 +89,88 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
                                    const ImageFeatures& features2,
                                    const TwoViewMatchingOptions& options) {
   THROW_CHECK(options.Check());
+  return MatchTwoView(camera1,
+                      features1,
+                      camera2,
+                      features2,
+                      options,
+                      MatchUnguided(features1, features2, options.matching));
+}
+
+TwoViewMatchingResult MatchTwoView(const Camera& camera1,
+                                   const ImageFeatures& features1,
+                                   const Camera& camera2,
+                                   const ImageFeatures& features2,
+                                   const TwoViewMatchingOptions& options,
+                                   std::vector<FeatureMatch> initial_matches) {
+  THROW_CHECK(options.Check());
   camera1.CheckSupported();
   camera2.CheckSupported();
 
   TwoViewMatchingResult result;
 
-  // 1. Unguided round: the disparity window of options.matching.
-  result.matches = MatchCorners(
-      features1.image, features1.corners, features2.image, features2.corners, options.matching);
+  // Each round: estimate from its matches, then check the refined pose against RANSAC's pose of
+  // the same matches (pose_support.h). A pose that explains clearly fewer matches than RANSAC's
+  // lies in a second basin: it is not trusted, and its covariance (small, since it fits its own
+  // inliers well) must not narrow the band of the next round.
+  const auto estimate = [&](const std::vector<FeatureMatch>& matches,
+                            const RelativePoseOptions& pose_options,
+                            PoseSupportCheck* check) {
+    std::vector<Eigen::Vector2d> points1_px;
+    std::vector<Eigen::Vector2d> points2_px;
+    MatchedPoints(features1.corners, features2.corners, matches, &points1_px, &points2_px);
+    RelativePoseResult pose =
+        EstimateRelativePose(camera1, camera2, points1_px, points2_px, pose_options);
+    const bool refined = pose.status == RelativePoseStatus::kSuccess;
+    *check = CheckPoseSupport(camera1,
+                              camera2,
+                              points1_px,
+                              points2_px,
+                              refined ? &pose.cam2_from_cam1 : nullptr,
+                              pose_options.ransac);
+    if (refined && check->LostSupport()) {
+      std::ostringstream message;
+      message << "the refined pose explains " << check->refined_support << " of " << matches.size()
+              << " matches within " << pose_options.ransac.max_error_px << " px, RANSAC's pose "
+              << check->ransac_support << ": a second minimum, not trusted";
+      pose.status = RelativePoseStatus::kNoConvergence;
+      pose.message = message.str();
+    }
+    return pose;
+  };
+
+  // 1. Unguided round: the given matches (by default those of the disparity window).
+  result.matches = std::move(initial_matches);
   result.num_initial_matches = static_cast<int>(result.matches.size());
-  result.pose = EstimateFromMatches(
-      camera1, features1, camera2, features2, result.matches, options.relative_pose);
+  PoseSupportCheck check;
+  result.pose = estimate(result.matches, options.relative_pose, &check);
   result.num_rounds = 1;
   result.rounds.push_back(SummarizeRound(/*guided=*/false, result.matches, result.pose));
   result.rounds.back().accepted = true;
   VLOG(2) << "unguided round: " << result.matches.size() << " matches, "
           << RelativePoseStatusToString(result.pose.status) << ", " << result.pose.num_inliers
-          << " inliers";
-  if (result.pose.status != RelativePoseStatus::kSuccess) return result;
+          << " inliers; support " << check.refined_support << ", RANSAC's " << check.ransac_support;
 
-  // 2. Guided rounds: the band of the current pose and covariance replaces the window. The
-  //    matcher's other settings (measure, patch, cuts, candidate lists) stay as they are.
-  CorrelationMatchingOptions guided_matching = options.matching;
-  guided_matching.max_disparity_x_px = 0.0;
-  guided_matching.max_disparity_y_px = 0.0;
-  guided_matching.disparity_offset_x_px = 0.0;
-  guided_matching.disparity_offset_y_px = 0.0;
+  // The band of the first guided round: the refined pose and its covariance, or, when the
+  // refinement lost RANSAC's support, RANSAC's pose with pixel noise only, provided it explains
+  // min_num_inliers matches (the guided round's own estimate and check then decide). Any other
+  // failure ends here: a degenerate pair (plane, pure rotation) has no pose to guide with, and
+  // after too few inliers RANSAC's pose is no safer a guide (opencv-doc left03 with the demo's
+  // cameras: its band collected 65 matches consistent with a pose 11 deg off in azimuth).
+  Rigid3d band_pose = result.pose.cam2_from_cam1;
+  std::optional<Matrix6d> band_covariance = BandCovariance(result.pose);
+  bool previous_refined = result.pose.status == RelativePoseStatus::kSuccess;
+  if (!previous_refined) {
+    if (!check.LostSupport() || check.ransac_support < options.relative_pose.min_num_inliers) {
+      return result;
+    }
+    band_pose = *check.ransac_cam2_from_cam1;
+    band_covariance = std::nullopt;
+  }
+
+  // 2. Guided rounds: the band replaces the window. The matcher's other settings (measure, patch,
+  //    cuts, candidate lists) stay as they are.
+  const CorrelationMatchingOptions guided_matching = WithoutDisparityWindow(options.matching);
   EpipolarBandOptions band_options;
   band_options.sigma_y_px = options.relative_pose.trivedi.sigma_px;
   band_options.sigma_x_px =
@@ -108,8 +178,7 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
   band_options.probability = options.band_probability;
 
   for (int round = 0; round < options.num_guided_rounds; ++round) {
-    const EpipolarBand band(
-        camera1, camera2, result.pose.cam2_from_cam1, result.pose.covariance, band_options);
+    const EpipolarBand band(camera1, camera2, band_pose, band_covariance, band_options);
     std::vector<FeatureMatch> matches = MatchCorners(features1.image,
                                                      features1.corners,
                                                      features2.image,
@@ -121,15 +190,18 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
       break;
     }
     RelativePoseOptions pose_options = options.relative_pose;
-    if (options.guided_start_from_previous_pose) {
-      pose_options.prior_cam2_from_cam1 = result.pose.cam2_from_cam1;
+    // A start from RANSAC's pose goes through RANSAC again (its inliers, not a prior's first fit
+    // on all points).
+    if (options.guided_start_from_previous_pose && previous_refined) {
+      pose_options.prior_cam2_from_cam1 = band_pose;
     }
-    RelativePoseResult pose =
-        EstimateFromMatches(camera1, features1, camera2, features2, matches, pose_options);
+    RelativePoseResult pose = estimate(matches, pose_options, &check);
     ++result.num_rounds;
     result.rounds.push_back(SummarizeRound(/*guided=*/true, matches, pose));
     VLOG(2) << "guided round " << round + 1 << ": " << matches.size() << " matches, "
-            << RelativePoseStatusToString(pose.status) << ", " << pose.num_inliers << " inliers";
+            << RelativePoseStatusToString(pose.status) << ", " << pose.num_inliers
+            << " inliers; support " << check.refined_support << ", RANSAC's "
+            << check.ransac_support;
     if (pose.status != RelativePoseStatus::kSuccess) {
       // Keep the previous round's matches and pose; a later round would start from the same pose
       // and give the same matches again.
@@ -138,6 +210,9 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
     result.rounds.back().accepted = true;
     result.matches = std::move(matches);
     result.pose = std::move(pose);
+    band_pose = result.pose.cam2_from_cam1;
+    band_covariance = BandCovariance(result.pose);
+    previous_refined = true;
   }
   return result;
 }

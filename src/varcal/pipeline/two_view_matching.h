@@ -43,6 +43,10 @@ struct TwoViewMatchingOptions {
   // Stop the guided rounds early when a round returns the same matches as the one before (the
   // estimate would not change either).
   bool stop_when_matches_repeat = true;
+  // For a sequence of stereo pairs in time order (varcal match --Matching.temporal 1): the
+  // unguided matches of each pair are filtered by temporal loop consistency
+  // (pipeline/stereo_sequence.h) before the first estimate. MatchTwoView itself ignores it.
+  bool temporal = false;
 
   bool Check() const;
 };
@@ -53,6 +57,10 @@ struct ImageFeatures {
   GrayImage image;
   std::vector<Corner> corners;
 };
+
+// The options without their disparity window (the whole image): for guided rounds, whose band
+// replaces the window, and for the motion pairs of a stereo sequence.
+CorrelationMatchingOptions WithoutDisparityWindow(const CorrelationMatchingOptions& options);
 
 // Detects the corners of one image (done once per image, then reused for every pair).
 // Throws std::invalid_argument when options.Check() fails.
@@ -85,14 +93,20 @@ struct TwoViewMatchingResult {
 
 // Matches the corners of two images and estimates their relative pose cam2_from_cam1:
 //   1. MatchCorners in the disparity window of options.matching; EstimateRelativePose on the
-//      matches. If that estimate fails, the result is returned as it is (pose.status and
-//      pose.message say why).
+//      matches. Every estimate is checked against RANSAC's pose of the same matches
+//      (CheckPoseSupport, pose_support.h): a refined pose that explains clearly fewer matches
+//      fails with kNoConvergence ("a second minimum"). If the estimate fails otherwise, or
+//      RANSAC's pose explains fewer than min_num_inliers matches, the result is returned as it is
+//      (pose.status and pose.message say why).
 //   2. Up to options.num_guided_rounds times: build the EpipolarBand of the current pose and its
 //      covariance (pixel noise sx = aspect_ratio * sigma_px, sy = sigma_px of
-//      relative_pose.trivedi, probability band_probability), MatchCorners inside it over the whole
-//      image, EstimateRelativePose again. A round whose estimate fails is discarded and ends the
-//      guided rounds: the previous round's matches and pose are returned. A second guided round
-//      adds under 1 % of inliers on the test pairs, hence the default of one.
+//      relative_pose.trivedi, probability band_probability; the covariance never below a priori)
+//      -- after a first estimate in a second minimum, RANSAC's pose with pixel noise only --,
+//      MatchCorners inside it over the whole image,
+//      EstimateRelativePose again. A round whose estimate fails is discarded and ends the guided
+//      rounds: the previous round's matches and pose are returned (a failure if the first
+//      estimate failed). A second guided round adds under 1 % of inliers on the test pairs,
+//      hence the default of one.
 // Corners are in the pixels of the cameras (COLMAP's convention). Throws std::invalid_argument on
 // invalid options, InputError for a camera model varcal does not support.
 TwoViewMatchingResult MatchTwoView(const Camera& camera1,
@@ -100,5 +114,19 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
                                    const Camera& camera2,
                                    const ImageFeatures& features2,
                                    const TwoViewMatchingOptions& options);
+
+// The matches of step 1 of MatchTwoView (MatchCorners in the disparity window of options.matching).
+std::vector<FeatureMatch> MatchUnguided(const ImageFeatures& features1,
+                                        const ImageFeatures& features2,
+                                        const CorrelationMatchingOptions& options);
+
+// As MatchTwoView, with the matches of the unguided round given (e.g. MatchUnguided's, filtered by
+// temporal loop consistency) instead of matched here.
+TwoViewMatchingResult MatchTwoView(const Camera& camera1,
+                                   const ImageFeatures& features1,
+                                   const Camera& camera2,
+                                   const ImageFeatures& features2,
+                                   const TwoViewMatchingOptions& options,
+                                   std::vector<FeatureMatch> initial_matches);
 
 }  // namespace varcal

@@ -454,6 +454,50 @@ TEST(MatchTwoView, SinglePlaneIsReportedAsDegenerate) {
   EXPECT_GE(num_right, 0.98 * result.num_initial_matches);
 }
 
+// Regression (opencv-doc chessboard rig, its own stereo calibration as the truth): on left02's 47
+// unguided matches the refinement keeps 27 inliers with a variance factor of 0.13 and a pose 20
+// deg off in azimuth; the a-posteriori covariance then narrowed the guided band onto that pose,
+// and the pair came out "ok" 29 deg off with a standard deviation of 0.08 deg. The band is now
+// never narrower than the a-priori covariance. Every pair must come out right or fail.
+TEST(MatchTwoView, ChessboardRigPairsComeOutRightOrFail) {
+  const auto opencv = OpenCVSampleDataDir();
+  if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
+  const auto board = me::CalibrateOpenCVChessboardRig(*opencv);
+  ASSERT_TRUE(board);
+  TwoViewMatchingOptions options;
+  options.harris.num_threads = 2;
+  options.relative_pose.trivedi.sigma_px = 0.5;
+  int num_ok = 0;
+  for (const size_t k : {size_t{0}, size_t{1}, size_t{2}, size_t{6}}) {
+    const auto& [left, right] = board->pairs[k];
+    const ImageFeatures features1 = ExtractImageFeatures(ReadGrayImage(left), options.harris);
+    const ImageFeatures features2 = ExtractImageFeatures(ReadGrayImage(right), options.harris);
+    const TwoViewMatchingResult result =
+        MatchTwoView(board->rig.camera1, features1, board->rig.camera2, features2, options);
+    if (result.pose.status != RelativePoseStatus::kSuccess) {
+      std::cout << left << ": " << RelativePoseStatusToString(result.pose.status) << "\n";
+      continue;
+    }
+    ++num_ok;
+    const double rotation_error_deg =
+        kRadToDeg * RotationAngleBetween(result.pose.cam2_from_cam1.rotation,
+                                         board->rig.cam2_from_cam1.rotation);
+    const double translation_error_deg =
+        kRadToDeg * std::acos(std::clamp(result.pose.cam2_from_cam1.translation.dot(
+                                             board->rig.cam2_from_cam1.translation.normalized()),
+                                         -1.0,
+                                         1.0));
+    std::cout << left << ": " << result.pose.num_inliers << " inliers, rotation error "
+              << rotation_error_deg << " deg, translation error " << translation_error_deg
+              << " deg\n";
+    // Measured: rotation 0.2 to 0.4 deg, translation under 1.2 deg (left02 before: 2.9 and 29).
+    EXPECT_LT(rotation_error_deg, 0.8) << left;
+    EXPECT_LT(translation_error_deg, 3.0) << left;
+  }
+  // left01, left02 and left07 come out right (left03 fails: too few inliers).
+  EXPECT_GE(num_ok, 3);
+}
+
 TEST(MatchTwoView, TooFewCornersFailsWithStatus) {
   TwoViewMatchingOptions options;
   const ImageFeatures features1 = ExtractImageFeatures(GrayImage(64, 48, 100.0f), options.harris);

@@ -1,0 +1,58 @@
+#include "varcal/pipeline/stereo_sequence.h"
+
+#include "varcal/matching/temporal_consistency.h"
+#include "varcal/util/logging.h"
+
+namespace varcal {
+namespace {
+
+// The same matches seen from the other image (idx1 <-> idx2).
+std::vector<FeatureMatch> Swapped(const std::vector<FeatureMatch>& matches) {
+  std::vector<FeatureMatch> swapped;
+  swapped.reserve(matches.size());
+  for (const FeatureMatch& match : matches) {
+    swapped.push_back(FeatureMatch{match.point2D_idx2, match.point2D_idx1});
+  }
+  return swapped;
+}
+
+}  // namespace
+
+std::vector<std::vector<FeatureMatch>> TemporallyConsistentStereoMatches(
+    const StereoSequenceMatches& matches) {
+  const size_t num_times = matches.stereo.size();
+  const size_t num_steps = num_times > 0 ? num_times - 1 : 0;
+  THROW_CHECK_EQ(matches.left_motion.size(), num_steps);
+  THROW_CHECK_EQ(matches.right_motion.size(), num_steps);
+  std::vector<std::vector<FeatureMatch>> consistent(num_times);
+  for (size_t t = 0; t < num_times; ++t) {
+    std::vector<char> keep(matches.stereo[t].size(), 0);
+    const auto mark = [&](const std::vector<FeatureMatch>& closing) {
+      // TemporalLoopConsistency returns a subsequence of stereo[t]: walk both in order.
+      size_t k = 0;
+      for (const FeatureMatch& match : closing) {
+        while (k < keep.size() && !(matches.stereo[t][k] == match)) ++k;
+        THROW_CHECK_LT(k, keep.size());
+        keep[k++] = 1;
+      }
+    };
+    if (t + 1 < num_times) {
+      mark(TemporalLoopConsistency(matches.stereo[t],
+                                   matches.left_motion[t],
+                                   matches.right_motion[t],
+                                   matches.stereo[t + 1]));
+    }
+    if (t > 0) {
+      mark(TemporalLoopConsistency(matches.stereo[t],
+                                   Swapped(matches.left_motion[t - 1]),
+                                   Swapped(matches.right_motion[t - 1]),
+                                   matches.stereo[t - 1]));
+    }
+    for (size_t k = 0; k < keep.size(); ++k) {
+      if (keep[k]) consistent[t].push_back(matches.stereo[t][k]);
+    }
+  }
+  return consistent;
+}
+
+}  // namespace varcal
