@@ -118,4 +118,77 @@ std::vector<Rigid3d> WriteSyntheticSceneDatabase(const std::string& path,
   return cam_from_world;
 }
 
+std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
+    const std::string& path,
+    const std::vector<Rigid3d>& cam2_from_cam1,
+    const SyntheticRigOptions& options,
+    std::mt19937_64* rng) {
+  Camera camera;
+  camera.model_id = CameraModelId::kPinhole;
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {800, 800, 320, 240};
+  camera.has_prior_focal_length = true;
+  auto inside = [&](const Eigen::Vector2d& px) {
+    return px.x() >= 0 && px.x() <= camera.width && px.y() >= 0 && px.y() <= camera.height;
+  };
+  std::uniform_real_distribution<double> pixel_x(0, camera.width), pixel_y(0, camera.height);
+  std::uniform_real_distribution<double> depth(options.min_depth, options.max_depth);
+  std::normal_distribution<double> noise(0, options.noise_px);
+  std::bernoulli_distribution is_outlier(options.outlier_ratio);
+
+  Database database(path, Database::OpenMode::kCreate);
+  Database::Transaction transaction(&database);
+  const camera_t left_camera = database.WriteCamera(camera);
+  const camera_t right_camera = database.WriteCamera(camera);
+  std::vector<SyntheticPairTruth> truths;
+  for (size_t k = 0; k < cam2_from_cam1.size(); ++k) {
+    SyntheticPairTruth truth;
+    truth.name1 = "left/frame" + std::to_string(k) + ".png";
+    truth.name2 = "right/frame" + std::to_string(k) + ".png";
+    SyntheticTwoView& view = truth.pair;
+    view.camera1 = view.camera2 = camera;
+    view.cam2_from_cam1 = cam2_from_cam1[k];
+    while (static_cast<int>(view.points1_px.size()) < options.num_points) {
+      const Eigen::Vector2d point1(pixel_x(*rng), pixel_y(*rng));
+      const Eigen::Vector3d point3D = depth(*rng) * camera.CamFromImg(point1).homogeneous();
+      const Eigen::Vector3d in_cam2 = view.cam2_from_cam1 * point3D;
+      if (in_cam2.z() <= 0) continue;
+      const Eigen::Vector2d point2 = camera.ImgFromCam(in_cam2.hnormalized());
+      if (!inside(point2)) continue;
+      const bool outlier = is_outlier(*rng);
+      view.points1_px.push_back(point1 + Eigen::Vector2d(noise(*rng), noise(*rng)));
+      view.points2_px.push_back(outlier ? Eigen::Vector2d(pixel_x(*rng), pixel_y(*rng))
+                                        : point2 + Eigen::Vector2d(noise(*rng), noise(*rng)));
+      view.points3D_in_cam1.push_back(point3D);
+      view.is_inlier.push_back(!outlier);
+    }
+    auto add_image = [&](camera_t camera_id,
+                         const std::string& name,
+                         const std::vector<Eigen::Vector2d>& points) {
+      Image image;
+      image.name = name;
+      image.camera_id = camera_id;
+      const image_t image_id = database.WriteImage(image);
+      database.WriteKeypoints(image_id, points);
+      return image_id;
+    };
+    if (k % 3 == 2) {
+      truth.image_id2 = add_image(right_camera, truth.name2, view.points2_px);
+      truth.image_id1 = add_image(left_camera, truth.name1, view.points1_px);
+    } else {
+      truth.image_id1 = add_image(left_camera, truth.name1, view.points1_px);
+      truth.image_id2 = add_image(right_camera, truth.name2, view.points2_px);
+    }
+    std::vector<FeatureMatch> matches(view.points1_px.size());
+    for (size_t i = 0; i < matches.size(); ++i) {
+      matches[i] = {static_cast<point2D_t>(i), static_cast<point2D_t>(i)};
+    }
+    database.WriteMatches(truth.image_id1, truth.image_id2, matches);
+    truths.push_back(std::move(truth));
+  }
+  transaction.Commit();
+  return truths;
+}
+
 }  // namespace varcal

@@ -44,4 +44,22 @@ std::vector<Rigid3d> WriteSyntheticSceneDatabase(const std::string& path,
                                                  const SyntheticSceneOptions& options,
                                                  std::mt19937_64* rng);
 
+// A stereo rig: pair k has the relative pose cam2_from_cam1[k] (|t| = 1) and a new random scene
+// (points at depths in [min_depth, max_depth] baselines in front of camera 1, seen by both). Two
+// PINHOLE cameras (f = 800 px, 640 x 480) shared by all pairs: camera 1 for the left images
+// "left/frame<k>.png", camera 2 for the right images "right/frame<k>.png". Every third pair
+// registers its right image first, so that its canonical order is (right, left). Matches i <-> i.
+struct SyntheticRigOptions {
+  int num_points = 120;
+  double noise_px = 0.5;
+  double outlier_ratio = 0.05;
+  double min_depth = 4;
+  double max_depth = 30;
+};
+std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
+    const std::string& path,
+    const std::vector<Rigid3d>& cam2_from_cam1,
+    const SyntheticRigOptions& options,
+    std::mt19937_64* rng);
+
 }  // namespace varcal

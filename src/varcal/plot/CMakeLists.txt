@@ -4,3 +4,5 @@ varcal_add_library(NAME varcal_plot
   SRCS plot.h plot.cc
   PUBLIC_LINK_LIBS varcal_util
   PRIVATE_LINK_LIBS opencv_core opencv_imgproc opencv_imgcodecs)
+varcal_add_test(NAME plot_test SRCS plot_test.cc
+  LINK_LIBS varcal_plot varcal_testing opencv_core opencv_imgcodecs)

@@ -36,11 +36,32 @@ struct PlotPanel {
 };
 
 // Writes the panels stacked vertically, each panel_width x panel_height pixels, to a PNG file.
-// Axis ranges cover all data, bands and reference lines with a margin. Throws InputError when the
-// file cannot be written.
+// Axis ranges cover all data, bands and reference lines with a margin. Non-finite values are
+// skipped (a line is broken there). Throws InputError when the file cannot be written,
+// std::invalid_argument for a series whose x, y and band sizes disagree or a panel smaller than
+// 200 x 120 pixels.
 void WritePlot(const std::string& path,
                const std::vector<PlotPanel>& panels,
                int panel_width = 900,
                int panel_height = 320);
 
+namespace internal {
+
+// Where a panel's data land in its image (exposed for tests): the plot area in pixels (relative
+// to the panel's top-left corner) and the axis ranges it spans; x_min maps to column `left`,
+// y_max to row `top`.
+struct PanelLayout {
+  int left = 0;
+  int top = 0;
+  int width = 0;
+  int height = 0;
+  double x_min = 0, x_max = 1;
+  double y_min = 0, y_max = 1;
+
+  double Column(double x) const { return left + (x - x_min) / (x_max - x_min) * width; }
+  double Row(double y) const { return top + (y_max - y) / (y_max - y_min) * height; }
+};
+PanelLayout ComputePanelLayout(const PlotPanel& panel, int panel_width, int panel_height);
+
+}  // namespace internal
 }  // namespace varcal

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# The calibration of a real stereo rig fused from 95 of its pairs: EuRoC V1_01 (../shared/data,
+# skipped when absent), OPENCV cameras from sensor.yaml, against the reference extrinsic from the
+# two T_BS (Kalibr). varcal import -> varcal match -> varcal rig: the information sum of the 95
+# pairs, and the same estimate with a systematic error added to its reported covariance.
+#
+# Why the systematic error: the platform hardly moves, so the 95 pairs see one scene, and that
+# scene is close to the degenerate case (COLMAP's own verification calls every pair
+# planar-or-panoramic): a vertical offset of camera 2 and a rotation about x almost cancel for
+# points about 2 m away. The lens model of sensor.yaml leaves systematic epipolar residuals in the
+# image corners (at the reference pose: mean -0.22 px, rms 0.76 px beyond a radius of 320 px,
+# against rms 0.18 px within 150 px), and they push every pair along that weak direction alike.
+# The per-pair estimates then move with the corner population: over 8 detector set-ups (Harris
+# scales, corner counts, border margins, COLMAP's SIFT keypoints, the central 250 px only) the
+# medians spread by 0.12 deg (rotation about x), 0.09 deg (about y) and 2.3 deg (direction), which
+# no number of pairs of the same scene averages out. That spread, rounded up (0.12 deg per
+# rotation component, 2.5 deg on the direction), is the systematic error stated here.
+#
+# Usage: examples/euroc_rig.sh [output folder (default out/euroc_rig)]; VARCAL=path/to/varcal to
+# use another build than build/varcal.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+data=${VARCAL_SHARED_DATA:-$(pwd)/../shared/data}/euroc_v1_01_stereo
+out=${1:-out/euroc_rig}
+varcal=${VARCAL:-build/varcal}
+
+if [ ! -d "$data" ]; then
+  echo "euroc_rig: $data is absent; skipping"
+  exit 0
+fi
+if [ ! -x "$varcal" ]; then
+  echo "euroc_rig: $varcal not found; build first (examples/demo.sh or tests/run.sh)" >&2
+  exit 1
+fi
+
+rm -rf "$out"
+mkdir -p "$out"
+"$varcal" import --format euroc --input_path "$data" --database_path "$out/database.db" \
+  --pairs_path "$out/pairs.txt" --reference_path "$out/reference.json"
+# The first round searches a disparity window symmetric in y (camera 2 to the right: x2 - x1 in
+# [-125, 15] px); the guided round then searches the epipolar band of the first estimate.
+"$varcal" match --database_path "$out/database.db" --image_path "$data" \
+  --pairs_path "$out/pairs.txt" --Matching.max_disparity_x_px 70 \
+  --Matching.disparity_offset_x_px -55 --Matching.max_disparity_y_px 20 --Trivedi.sigma_px 0.3 \
+  --report_path "$out/match_report.csv"
+
+# The reference cam1_from_cam0 and the baseline length from reference.json.
+reference=$(tr -d ' \n' < "$out/reference.json")
+field() { echo "$reference" | grep -o "\"$1\":[^]}]*" | head -1 | sed 's/^[^:]*:\[*//'; }
+qvec=$(field qvec)
+tvec=$(field tvec)
+baseline=$(field baseline_m)
+
+rig() {
+  "$varcal" rig --database_path "$out/database.db" --pairs_path "$out/pairs.txt" \
+    --output_path "$1" --baseline_m "$baseline" --reference_qvec "$qvec" --reference_tvec "$tvec" \
+    "${@:2}" 2> "$1.log"
+}
+mkdir -p "$out/rig_statistical" "$out/rig"
+echo
+echo "== information sum of the 95 pairs, statistical covariance only"
+rig "$out/rig_statistical"
+echo
+echo "== the same with the systematic error (0.12 deg per rotation component, 2.5 deg direction)"
+rig "$out/rig" --Rig.systematic_rotation_std_deg 0.12 --Rig.systematic_direction_std_deg 2.5
+echo
+echo "euroc_rig: results in $out/rig (calibration.json, trajectory.csv, trajectory.png, rig_config.json)"
