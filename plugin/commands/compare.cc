@@ -1,11 +1,363 @@
-// varcal compare (placeholder until implemented)
+// varcal compare --database_path DB --model_path MODEL --output_path DIR: varcal's two-view
+// estimates (pose and covariance) against the relative poses of a COLMAP sparse model (after
+// bundle adjustment), pair by pair, with the Mahalanobis distance under varcal's covariance.
 
 #include "plugin/commands.h"
+#include "plugin/option_manager.h"
+#include "varcal/colmap_io/database.h"
+#include "varcal/colmap_io/sparse_model.h"
+#include "varcal/plot/plot.h"
+#include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
 
-namespace varcal {
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <set>
 
-int RunCompare(int, char**) { throw InputError("varcal compare is not implemented yet"); }
-void AddCompareDefaultOptions(OptionManager*) {}
+#include <Eigen/Cholesky>
+#include <nlohmann/json.hpp>
+
+namespace varcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double kDegrees = 180.0 / M_PI;
+constexpr int kDof = 5;             // SO(3) x S^2
+constexpr double kGate = 0.95;      // probability of the gate on the squared distance
+constexpr double kInterval = 0.95;  // probability of the interval of the mean squared distance
+
+struct CompareOptions {
+  std::string database_path;
+  std::string model_path;
+  std::string output_path;
+};
+
+void AddCompareOptions(OptionManager* manager, CompareOptions* options) {
+  manager->AddRequiredOption(
+      "database_path", &options->database_path, "COLMAP database with varcal's estimates");
+  manager->AddRequiredOption(
+      "model_path", &options->model_path, "COLMAP sparse model (e.g. sparse/0), binary or text");
+  manager->AddRequiredOption("output_path",
+                             &options->output_path,
+                             "Folder for pairs.csv, summary.json and the plots (created)");
+}
+
+struct PairComparison {
+  Image image1;
+  Image image2;
+  int num_inliers = 0;
+  double rotation_diff_deg = 0;
+  double translation_diff_deg = 0;
+  // Root of the trace of the rotation and translation blocks of the covariance: the expected
+  // size of the differences if the covariance is right.
+  double rotation_std_deg = 0;
+  double translation_std_deg = 0;
+  double distance2 = 0;  // squared Mahalanobis distance, chi-square(5) if the covariance is right
+};
+
+// The model's pose against varcal's estimate (R, t) with covariance C of [dtheta; dt]
+// (docs/conventions.md): the model's pose is Exp([dtheta]x) R and (t + dt) / |t + dt|, so
+// dtheta = Log(R_model R^T) and dt is the tangent vector at t towards t_model whose length is the
+// angle between them. The squared distance is taken in the 5-dimensional tangent space
+// [dtheta; B^T dt], B an orthonormal basis of the plane orthogonal to t, where C is of full rank.
+// Returns false when the covariance is not positive definite there.
+bool ComparePose(const Rigid3d& estimate,
+                 const Matrix6d& covariance,
+                 const Rigid3d& model,
+                 PairComparison* comparison) {
+  const Eigen::AngleAxisd rotation_error(model.rotation * estimate.rotation.inverse());
+  const Eigen::Vector3d t = estimate.translation.normalized();
+  const Eigen::Vector3d t_model = model.translation.normalized();
+  const double angle = AngleBetween(t, t_model);
+  const Eigen::Vector3d perpendicular = t_model - t * t.dot(t_model);
+  Vector6d error;
+  error.head<3>() = rotation_error.angle() * rotation_error.axis();
+  error.tail<3>() = perpendicular.norm() > 0 ? Eigen::Vector3d(perpendicular.normalized() * angle)
+                                             : Eigen::Vector3d::Zero();
+
+  Eigen::Matrix<double, 3, 2> basis;
+  basis.col(0) = t.unitOrthogonal();
+  basis.col(1) = t.cross(basis.col(0));
+  Eigen::Matrix<double, 5, 6> projection = Eigen::Matrix<double, 5, 6>::Zero();
+  projection.topLeftCorner<3, 3>().setIdentity();
+  projection.bottomRightCorner<2, 3>() = basis.transpose();
+  const Matrix5d covariance5 = projection * covariance * projection.transpose();
+  const Eigen::LLT<Matrix5d> llt(covariance5);
+  if (llt.info() != Eigen::Success) return false;
+  const Vector5d error5 = projection * error;
+  comparison->distance2 = error5.dot(llt.solve(error5));
+  comparison->rotation_diff_deg = rotation_error.angle() * kDegrees;
+  comparison->translation_diff_deg = angle * kDegrees;
+  comparison->rotation_std_deg = std::sqrt(covariance.topLeftCorner<3, 3>().trace()) * kDegrees;
+  comparison->translation_std_deg =
+      std::sqrt(covariance.bottomRightCorner<3, 3>().trace()) * kDegrees;
+  return true;
+}
+
+double Quantile(std::vector<double> values, double probability) {
+  if (values.empty()) return std::nan("");
+  std::sort(values.begin(), values.end());
+  const double position = probability * (values.size() - 1);
+  const size_t below = static_cast<size_t>(std::floor(position));
+  const size_t above = std::min(below + 1, values.size() - 1);
+  return values[below] + (position - below) * (values[above] - values[below]);
+}
+
+double ChiSquareDensity(double x, double dof) {
+  if (x <= 0) return 0;
+  return std::exp((dof / 2 - 1) * std::log(x) - x / 2 - dof / 2 * std::log(2.0) -
+                  std::lgamma(dof / 2));
+}
+
+std::string CsvField(const std::string& text) {
+  if (text.find_first_of(",\"\n") == std::string::npos) return text;
+  std::string quoted = "\"";
+  for (char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return quoted + "\"";
+}
+
+void WriteText(const std::string& path, const std::string& text) {
+  std::ofstream stream(path);
+  if (!stream) throw InputError("cannot write " + path + " (check --output_path)");
+  stream << text;
+  stream.close();
+  if (!stream) throw InputError("writing " + path + " failed");
+}
+
+std::string PairsCsv(const std::vector<PairComparison>& pairs, double gate) {
+  std::ostringstream stream;
+  stream << std::setprecision(10);
+  stream << "image_id1,image_id2,name1,name2,num_inliers,rotation_diff_deg,translation_diff_deg,"
+            "rotation_std_deg,translation_std_deg,distance2,inside_gate\n";
+  for (const auto& pair : pairs) {
+    stream << pair.image1.image_id << "," << pair.image2.image_id << ","
+           << CsvField(pair.image1.name) << "," << CsvField(pair.image2.name) << ","
+           << pair.num_inliers << "," << pair.rotation_diff_deg << "," << pair.translation_diff_deg
+           << "," << pair.rotation_std_deg << "," << pair.translation_std_deg << ","
+           << pair.distance2 << "," << (pair.distance2 <= gate ? 1 : 0) << "\n";
+  }
+  return stream.str();
+}
+
+// The histogram of the squared distances as a density, against the chi-square(5) density; and the
+// differences against the number of inliers.
+void WritePlots(const std::vector<PairComparison>& pairs, const std::string& output_path) {
+  std::vector<double> distance2, inliers, rotation, translation;
+  for (const auto& pair : pairs) {
+    distance2.push_back(pair.distance2);
+    inliers.push_back(pair.num_inliers);
+    rotation.push_back(pair.rotation_diff_deg);
+    translation.push_back(pair.translation_diff_deg);
+  }
+  // Up to the 99.9 % point of chi-square(5) (further, to 40, when most of the data lie beyond);
+  // the rest is counted in the last bin.
+  const double x_max =
+      std::max(ChiSquareQuantile(0.999, kDof), std::min(1.2 * Quantile(distance2, 0.9), 40.0));
+  const int num_bins = std::clamp(
+      static_cast<int>(std::ceil(2 * std::sqrt(static_cast<double>(pairs.size())))), 10, 40);
+  const double width = x_max / num_bins;
+  PlotSeries histogram;
+  histogram.style = PlotSeries::Style::kBars;
+  histogram.label = "varcal pairs";
+  histogram.color = {70, 130, 180};
+  for (int k = 0; k < num_bins; ++k) {
+    histogram.x.push_back((k + 0.5) * width);
+    histogram.y.push_back(0);
+  }
+  for (double value : distance2) {
+    const int bin = std::min(num_bins - 1, static_cast<int>(value / width));
+    histogram.y[bin] += 1.0 / (pairs.size() * width);
+  }
+  PlotSeries density;
+  density.label = "chi-square, 5 dof";
+  density.color = {200, 60, 40};
+  for (int k = 0; k <= 200; ++k) {
+    density.x.push_back(x_max * k / 200);
+    density.y.push_back(ChiSquareDensity(density.x.back(), kDof));
+  }
+  PlotPanel distribution;
+  distribution.title = "Squared Mahalanobis distance of the model's pose under varcal's covariance";
+  distribution.x_label = "distance^2 (last bin: all beyond)";
+  distribution.y_label = "density";
+  distribution.series = {histogram, density};
+  WritePlot((fs::path(output_path) / "distance_distribution.png").string(), {distribution});
+
+  const auto scatter = [&](const std::string& title,
+                           const std::string& y_label,
+                           const std::vector<double>& y,
+                           std::vector<double> reference) {
+    PlotPanel panel;
+    panel.title = title;
+    panel.x_label = "number of inliers";
+    panel.y_label = y_label;
+    PlotSeries points;
+    points.style = PlotSeries::Style::kPoints;
+    points.color = {40, 90, 160};
+    points.x = inliers;
+    points.y = y;
+    panel.series = {points};
+    panel.reference_lines_y = std::move(reference);
+    return panel;
+  };
+  WritePlot((fs::path(output_path) / "differences_vs_inliers.png").string(),
+            {scatter("Rotation difference, model vs varcal", "degrees", rotation, {}),
+             scatter("Translation direction difference", "degrees", translation, {}),
+             scatter("Squared distance (dashed: 95 % gate)",
+                     "distance^2",
+                     distance2,
+                     {ChiSquareQuantile(kGate, kDof)})});
+}
+
+nlohmann::ordered_json Statistics(const std::vector<double>& values) {
+  return {{"median", Quantile(values, 0.5)}, {"p90", Quantile(values, 0.9)}};
+}
+
+int RunCompareImpl(const CompareOptions& options) {
+  const Database database(options.database_path, Database::OpenMode::kReadOnly);
+  const SparseModel model = ReadSparseModel(options.model_path);
+  std::map<std::string, const ModelImage*> model_images;
+  for (const auto& [id, image] : model.images) model_images[image.name] = &image;
+  std::map<image_t, Image> images;
+  for (const auto& image : database.ReadAllImages()) images[image.image_id] = image;
+
+  std::vector<PairComparison> pairs;
+  int num_estimated = 0, num_unregistered = 0, num_degenerate_covariance = 0;
+  if (database.HasCovarianceTable()) {
+    for (const auto& [id1, id2] : database.ReadTwoViewGeometryPairs()) {
+      const std::optional<TwoViewGeometry> geometry = database.ReadTwoViewGeometry(id1, id2);
+      if (!geometry || !geometry->cam2_from_cam1) continue;
+      const std::optional<TwoViewCovariance> covariance = database.ReadTwoViewCovariance(id1, id2);
+      if (!covariance) continue;
+      ++num_estimated;
+      PairComparison comparison;
+      comparison.image1 = images.at(id1);
+      comparison.image2 = images.at(id2);
+      comparison.num_inliers = static_cast<int>(geometry->inlier_matches.size());
+      const auto model1 = model_images.find(comparison.image1.name);
+      const auto model2 = model_images.find(comparison.image2.name);
+      if (model1 == model_images.end() || model2 == model_images.end()) {
+        ++num_unregistered;
+        continue;
+      }
+      const Rigid3d model_pose = RelativePoseInModel(*model1->second, *model2->second);
+      if (!ComparePose(
+              *geometry->cam2_from_cam1, covariance->covariance, model_pose, &comparison)) {
+        ++num_degenerate_covariance;
+        continue;
+      }
+      pairs.push_back(comparison);
+    }
+  }
+  if (pairs.empty()) {
+    throw InputError("no pair to compare: " + std::to_string(num_estimated) + " pairs of " +
+                     options.database_path + " have a varcal pose and covariance, " +
+                     std::to_string(num_unregistered) +
+                     " of them with an image not registered in " + options.model_path +
+                     " (run varcal match or refine, then colmap mapper, on this database)");
+  }
+
+  const size_t n = pairs.size();
+  const double gate = ChiSquareQuantile(kGate, kDof);
+  std::vector<double> rotation, translation, distance2;
+  double sum = 0;
+  size_t inside = 0;
+  for (const auto& pair : pairs) {
+    rotation.push_back(pair.rotation_diff_deg);
+    translation.push_back(pair.translation_diff_deg);
+    distance2.push_back(pair.distance2);
+    sum += pair.distance2;
+    inside += pair.distance2 <= gate;
+  }
+  const double mean = sum / n;
+  // m * mean ~ chi-square(5 m) for m independent pairs when the covariance is right. The pairs of
+  // N images are not independent (they share images, and the mapper used their matches): at
+  // least N - 1 of them are, so the verdict uses the wider interval of m = N - 1; the interval of
+  // m = n (all pairs independent) is reported beside it.
+  std::set<image_t> pair_images;
+  for (const auto& pair : pairs) {
+    pair_images.insert(pair.image1.image_id);
+    pair_images.insert(pair.image2.image_id);
+  }
+  const size_t m = std::min(n, pair_images.size() - 1);
+  const auto interval = [&](size_t count) {
+    return std::pair{ChiSquareQuantile((1 - kInterval) / 2, kDof * count) / count,
+                     ChiSquareQuantile((1 + kInterval) / 2, kDof * count) / count};
+  };
+  const auto [low, high] = interval(m);
+  const auto [low_all, high_all] = interval(n);
+  const bool consistent = mean >= low && mean <= high;
+  const double fraction = static_cast<double>(inside) / n;
+
+  fs::create_directories(options.output_path);
+  WriteText((fs::path(options.output_path) / "pairs.csv").string(), PairsCsv(pairs, gate));
+  nlohmann::ordered_json summary;
+  summary["database_path"] = options.database_path;
+  summary["model_path"] = options.model_path;
+  summary["num_pairs_estimated"] = num_estimated;
+  summary["num_pairs_not_registered"] = num_unregistered;
+  summary["num_pairs_degenerate_covariance"] = num_degenerate_covariance;
+  summary["num_pairs"] = n;
+  summary["rotation_diff_deg"] = Statistics(rotation);
+  summary["translation_diff_deg"] = Statistics(translation);
+  summary["distance2"] = Statistics(distance2);
+  summary["gate_95"] = gate;
+  summary["fraction_inside_gate_95"] = fraction;
+  summary["mean_distance2"] = mean;
+  summary["expected_mean_distance2"] = kDof;
+  summary["num_independent_pairs"] = m;
+  summary["mean_distance2_interval_95"] = {low, high};
+  summary["mean_distance2_interval_95_all_independent"] = {low_all, high_all};
+  summary["consistent"] = consistent;
+  WriteText((fs::path(options.output_path) / "summary.json").string(), summary.dump(2) + "\n");
+  WritePlots(pairs, options.output_path);
+
+  std::cout << std::setprecision(3) << "compared " << n << " pairs (" << num_estimated
+            << " estimated, " << num_unregistered << " with an image not in the model";
+  if (num_degenerate_covariance > 0) {
+    std::cout << ", " << num_degenerate_covariance << " with a degenerate covariance";
+  }
+  std::cout << "): rotation difference median " << Quantile(rotation, 0.5)
+            << " deg (90 %: " << Quantile(rotation, 0.9) << "), translation direction median "
+            << Quantile(translation, 0.5) << " deg (90 %: " << Quantile(translation, 0.9)
+            << "); squared distance mean " << mean << " (expected 5; 95 % interval [" << low << ", "
+            << high << "] for the " << m << " independent pairs of " << pair_images.size()
+            << " images, [" << low_all << ", " << high_all << "] if all " << n
+            << " were independent), " << 100 * fraction << " % inside the 95 % gate\n";
+  if (consistent) {
+    std::cout << "consistent: the model's poses differ from varcal's as much as varcal's "
+                 "covariance says\n";
+  } else if (mean > high) {
+    std::cout << "DISAGREE: the model's poses differ from varcal's by more than varcal's "
+                 "covariance allows (mean squared distance "
+              << mean << " > " << high << "): the covariance is too small or a pose is wrong\n";
+  } else {
+    std::cout << "DISAGREE: the model's poses are closer to varcal's than varcal's covariance "
+                 "says (mean squared distance "
+              << mean << " < " << low << "): the covariance is too large\n";
+  }
+  std::cout << "wrote " << (fs::path(options.output_path) / "summary.json").string()
+            << ", pairs.csv, distance_distribution.png, differences_vs_inliers.png\n";
+  return 0;
+}
+
+}  // namespace
+
+void AddCompareDefaultOptions(OptionManager* manager) {
+  AddCompareOptions(manager, manager->MakeOwned<CompareOptions>());
+}
+
+int RunCompare(int argc, char** argv) {
+  CompareOptions options;
+  OptionManager manager("compare", "Compare two-view estimates with a COLMAP sparse model");
+  AddCompareOptions(&manager, &options);
+  if (const int status = manager.Parse(argc, argv); status >= 0) return status;
+  return RunCompareImpl(options);
+}
 
 }  // namespace varcal

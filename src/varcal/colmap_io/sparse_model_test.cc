@@ -1,0 +1,261 @@
+// Sparse model reader and writer: binary and text round trips, the relative pose of two images,
+// and corrupt files reported as one-line InputErrors. (Round trips through the real colmap binary
+// are in tests/compare_test.cc.)
+
+#include "varcal/colmap_io/sparse_model.h"
+
+#include "varcal/testing/test_utils.h"
+#include "varcal/util/logging.h"
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace varcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+SparseModel MakeModel() {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> normal;
+  SparseModel model;
+  Camera pinhole;
+  pinhole.camera_id = 1;
+  pinhole.model_id = CameraModelId::kPinhole;
+  pinhole.width = 640;
+  pinhole.height = 480;
+  pinhole.params = {500.125, 501.5, 320.25, 240.75};
+  pinhole.has_prior_focal_length = true;
+  Camera opencv = pinhole;
+  opencv.camera_id = 7;
+  opencv.model_id = CameraModelId::kOpenCV;
+  opencv.params = {458.654, 457.296, 367.715, 248.875, -0.2834, 0.07396, 1.9e-4, 1.76e-5};
+  model.cameras = {{1, pinhole}, {7, opencv}};
+  for (image_t id : {2u, 5u, 9u}) {
+    ModelImage image;
+    image.image_id = id;
+    image.camera_id = id == 5 ? 7 : 1;
+    image.name = "sub dir/img" + std::to_string(id) + ".png";  // names may hold spaces in .bin
+    image.cam_from_world =
+        Rigid3d(Eigen::Quaterniond(1, 0.1 * normal(rng), 0.1 * normal(rng), 0.1 * normal(rng)),
+                Eigen::Vector3d(normal(rng), normal(rng), normal(rng)));
+    for (int k = 0; k < 4; ++k) {
+      image.points2D.emplace_back(100 * normal(rng) + 320, 100 * normal(rng) + 240);
+      image.point3D_ids.push_back(k < 2 ? k + 10 : kInvalidPoint3DId);
+    }
+    model.images[id] = image;
+  }
+  model.images[9].points2D.clear();  // an image without observations: an empty POINTS2D line
+  model.images[9].point3D_ids.clear();
+  for (uint64_t id : {10u, 11u}) {
+    ModelPoint3D point;
+    point.point3D_id = id;
+    point.xyz = Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
+    point.rgb = {static_cast<uint8_t>(id), 128, 255};
+    point.error = 0.25 * id;
+    point.track = {{2, static_cast<uint32_t>(id - 10)}, {5, static_cast<uint32_t>(id - 10)}};
+    model.points3D[id] = point;
+  }
+  return model;
+}
+
+void ExpectEqualModels(const SparseModel& a, const SparseModel& b, double tolerance) {
+  ASSERT_EQ(a.cameras.size(), b.cameras.size());
+  for (const auto& [id, camera] : a.cameras) {
+    const Camera& other = b.cameras.at(id);
+    EXPECT_EQ(camera.model_id, other.model_id);
+    EXPECT_EQ(camera.width, other.width);
+    EXPECT_EQ(camera.height, other.height);
+    ASSERT_EQ(camera.params.size(), other.params.size());
+    for (size_t k = 0; k < camera.params.size(); ++k) {
+      EXPECT_NEAR(camera.params[k], other.params[k], tolerance);
+    }
+  }
+  ASSERT_EQ(a.images.size(), b.images.size());
+  for (const auto& [id, image] : a.images) {
+    const ModelImage& other = b.images.at(id);
+    EXPECT_EQ(image.name, other.name);
+    EXPECT_EQ(image.camera_id, other.camera_id);
+    EXPECT_NEAR(
+        image.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 0, tolerance);
+    EXPECT_NEAR(
+        (image.cam_from_world.translation - other.cam_from_world.translation).norm(), 0, tolerance);
+    ASSERT_EQ(image.points2D.size(), other.points2D.size());
+    for (size_t k = 0; k < image.points2D.size(); ++k) {
+      EXPECT_NEAR((image.points2D[k] - other.points2D[k]).norm(), 0, tolerance);
+    }
+    EXPECT_EQ(image.point3D_ids, other.point3D_ids);
+  }
+  ASSERT_EQ(a.points3D.size(), b.points3D.size());
+  for (const auto& [id, point] : a.points3D) {
+    const ModelPoint3D& other = b.points3D.at(id);
+    EXPECT_NEAR((point.xyz - other.xyz).norm(), 0, tolerance);
+    EXPECT_EQ(point.rgb, other.rgb);
+    EXPECT_NEAR(point.error, other.error, tolerance);
+    EXPECT_EQ(point.track, other.track);
+  }
+}
+
+// The message of the InputError that reading `path` throws ("" if none).
+std::string ReadError(const std::string& path) {
+  try {
+    ReadSparseModel(path);
+  } catch (const InputError& error) {
+    return error.what();
+  }
+  return "";
+}
+
+void ExpectReadError(const std::string& path, const std::string& expected_words) {
+  const std::string message = ReadError(path);
+  EXPECT_NE(message.find(expected_words), std::string::npos)
+      << "expected '" << expected_words << "' in: '" << message << "'";
+  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream file(path, std::ios::binary);
+  std::ostringstream stream;
+  stream << file.rdbuf();
+  return stream.str();
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+TEST(SparseModel, BinaryRoundTripIsExact) {
+  const std::string dir = CreateTestDir();
+  const SparseModel model = MakeModel();
+  WriteSparseModelBinary(model, dir);
+  ExpectEqualModels(model, ReadSparseModel(dir), /*tolerance=*/0);
+  // Re-writing what was read gives the same bytes.
+  WriteSparseModelBinary(ReadSparseModel(dir), dir + "/again");
+  for (const char* file : {"cameras.bin", "images.bin", "points3D.bin"}) {
+    EXPECT_EQ(ReadBytes(dir + "/" + file), ReadBytes(dir + "/again/" + file)) << file;
+  }
+}
+
+TEST(SparseModel, TextRoundTripKeepsEveryDigit) {
+  const std::string dir = CreateTestDir();
+  SparseModel model = MakeModel();
+  for (auto& [id, image] : model.images) {
+    image.name = "img" + std::to_string(id) + ".png";  // text names have no spaces
+  }
+  WriteSparseModelText(model, dir);
+  EXPECT_FALSE(fs::exists(dir + "/cameras.bin"));
+  // 17 significant digits: doubles survive the text exactly.
+  ExpectEqualModels(model, ReadSparseModel(dir), /*tolerance=*/0);
+  // The empty POINTS2D line of image 9 is kept, and comments are skipped.
+  const std::string images = ReadBytes(dir + "/images.txt");
+  EXPECT_NE(images.find("img9.png\n\n"), std::string::npos);
+}
+
+TEST(SparseModel, RelativePoseInModelIsCam2FromCam1WithUnitTranslation) {
+  ModelImage image1, image2;
+  image1.cam_from_world =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY())),
+              Eigen::Vector3d(1, 2, 3));
+  image2.cam_from_world =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(-0.2, Eigen::Vector3d::UnitX())),
+              Eigen::Vector3d(-1, 0.5, 2));
+  const Rigid3d relative = RelativePoseInModel(image1, image2);
+  EXPECT_NEAR(relative.translation.norm(), 1, 1e-15);
+  // A world point seen from both cameras: x2 = R x1 + s t for some scale s > 0.
+  const Eigen::Vector3d x_world(0.3, -0.7, 5);
+  const Eigen::Vector3d x1 = image1.cam_from_world * x_world;
+  const Eigen::Vector3d x2 = image2.cam_from_world * x_world;
+  const Eigen::Vector3d offset = x2 - relative.rotation * x1;
+  EXPECT_NEAR(offset.normalized().dot(relative.translation), 1, 1e-12);
+  const Rigid3d unscaled = image2.cam_from_world * image1.cam_from_world.Inverse();
+  EXPECT_NEAR((offset - unscaled.translation).norm(), 0, 1e-12);
+}
+
+TEST(SparseModel, CorruptBinaryFilesGiveOneLineErrors) {
+  const std::string dir = CreateTestDir();
+  WriteSparseModelBinary(MakeModel(), dir);
+  const std::string cameras = ReadBytes(dir + "/cameras.bin");
+  const std::string images = ReadBytes(dir + "/images.bin");
+  const std::string points = ReadBytes(dir + "/points3D.bin");
+
+  WriteBytes(dir + "/images.bin", images.substr(0, images.size() - 5));
+  ExpectReadError(dir, "images.bin: truncated at byte");
+  WriteBytes(dir + "/images.bin", images + "x");
+  ExpectReadError(dir, "images.bin: 1 bytes after the last of the images");
+  WriteBytes(dir + "/images.bin", images);
+
+  std::string bad = cameras;
+  const int32_t unknown_model = 42;  // the first camera's model_id follows count and camera_id
+  std::memcpy(&bad[12], &unknown_model, 4);
+  WriteBytes(dir + "/cameras.bin", bad);
+  ExpectReadError(dir, "camera model id 42 is unknown");
+  bad = cameras;
+  const uint64_t huge = 1ull << 40;
+  std::memcpy(&bad[0], &huge, 8);
+  WriteBytes(dir + "/cameras.bin", bad);
+  ExpectReadError(dir, "num_cameras = 1099511627776 does not fit in the file");
+  // One camera fewer than the images need: the second record is dropped with a count of 1.
+  bad = cameras.substr(0, 8 + 24 + 4 * 8);
+  const uint64_t one = 1;
+  std::memcpy(&bad[0], &one, 8);
+  WriteBytes(dir + "/cameras.bin", bad);
+  ExpectReadError(dir, "refers to camera 7, which is not in the model");
+  WriteBytes(dir + "/cameras.bin", cameras);
+
+  bad = points;
+  const uint32_t unknown_image = 3;  // the first track element's image_id
+  std::memcpy(&bad[8 + 8 + 24 + 3 + 8 + 8], &unknown_image, 4);
+  WriteBytes(dir + "/points3D.bin", bad);
+  ExpectReadError(dir, "point3D 10 observes point2D 0 of image 3, which is not in the model");
+  fs::remove(dir + "/points3D.bin");
+  ExpectReadError(dir, "points3D.bin not found");
+  ExpectReadError(dir + "/none", "sparse model folder not found");
+}
+
+TEST(SparseModel, CorruptTextFilesNameTheLine) {
+  const std::string dir = CreateTestDir();
+  SparseModel model = MakeModel();
+  for (auto& [id, image] : model.images) image.name = "img" + std::to_string(id) + ".png";
+  WriteSparseModelText(model, dir);
+  const std::string cameras = ReadBytes(dir + "/cameras.txt");
+  const std::string images = ReadBytes(dir + "/images.txt");
+
+  const std::vector<std::pair<std::string, std::string>> bad_cameras = {
+      {"1 PINHOLE 640 480 500 500 320\n", "cameras.txt line 1: PINHOLE takes 4 parameters, 3"},
+      {"1 FISHEYE_X 640 480 1 2 3\n", "cameras.txt line 1: camera model 'FISHEYE_X' is unknown"},
+      {"# c\n1 PINHOLE 640 480 500 abc 320 240\n", "cameras.txt line 2: 'abc' is not a number"},
+      {"1 PINHOLE 0 480 500 500 320 240\n", "camera size 0x480"},
+      {"1 PINHOLE 640 480 500 500 320 240\n1 PINHOLE 640 480 500 500 320 240\n",
+       "camera 1 appears twice"},
+  };
+  for (const auto& [text, words] : bad_cameras) {
+    WriteBytes(dir + "/cameras.txt", text);
+    ExpectReadError(dir, words);
+  }
+  WriteBytes(dir + "/cameras.txt", cameras);
+
+  // Image 2's POINTS2D line loses one value; the file loses image 9's POINTS2D line.
+  const size_t first_points = images.find('\n', images.find("img2.png")) + 1;
+  std::string bad = images;
+  bad.insert(images.find('\n', first_points), " 5");
+  WriteBytes(dir + "/images.txt", bad);
+  ExpectReadError(dir, "POINTS2D must be triples X Y POINT3D_ID (13 values)");
+  WriteBytes(dir + "/images.txt", images.substr(0, images.size() - 1));
+  ExpectReadError(dir, "image 9 has no POINTS2D line (truncated file)");
+  WriteBytes(dir + "/images.txt", "2 1 0 0 0 1 2 3 1\n\n");
+  ExpectReadError(dir, "images.txt line 1: expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME");
+  WriteBytes(dir + "/images.txt", images);
+
+  WriteBytes(dir + "/points3D.txt", "10 0 0 1 255 0 300 0.5 2 0\n");
+  ExpectReadError(dir, "points3D.txt line 1: '300' is not an integer in [0, 255]");
+  WriteBytes(dir + "/points3D.txt", "10 0 0 1 255 0 0 0.5 2\n");
+  ExpectReadError(dir, "points3D.txt line 1: expected POINT3D_ID X Y Z R G B ERROR");
+}
+
+}  // namespace
+}  // namespace varcal

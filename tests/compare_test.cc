@@ -1,0 +1,308 @@
+// varcal compare: the arithmetic on a known perturbation, consistency against exact ground truth on
+// a simulated scene, and with the real colmap binary on real images: colmap mapper registers every
+// image from varcal's output, colmap reads and writes the sparse models that varcal's reader and
+// writer do, and the model's poses agree with varcal's within its covariance.
+
+#include "tests/e2e_utils.h"
+#include "tests/synthetic_database.h"
+#include "varcal/colmap_io/database.h"
+#include "varcal/colmap_io/sparse_model.h"
+#include "varcal/testing/test_utils.h"
+#include "varcal/util/chi_square.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace varcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json ReadSummary(const std::string& output_path) {
+  return nlohmann::json::parse(ReadFileBytes(output_path + "/summary.json"));
+}
+
+// pairs.csv as rows of named fields.
+std::vector<std::map<std::string, std::string>> ReadPairsCsv(const std::string& path) {
+  std::ifstream file(path);
+  std::string line;
+  std::getline(file, line);
+  std::vector<std::string> header;
+  std::stringstream header_stream(line);
+  for (std::string field; std::getline(header_stream, field, ',');) header.push_back(field);
+  std::vector<std::map<std::string, std::string>> rows;
+  while (std::getline(file, line)) {
+    std::stringstream stream(line);
+    std::map<std::string, std::string> row;
+    for (size_t k = 0; k < header.size() && std::getline(stream, row[header[k]], ','); ++k) {
+    }
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// Three images; pairs (1, 2) and (1, 3) estimated with diagonal covariances, image 3 absent from
+// the model. The model's relative pose of (1, 2) is the estimate perturbed by a known rotation and
+// a known turn of the translation direction, so the squared distance is known in closed form.
+TEST(Compare, DistanceOfAKnownPerturbation) {
+  const std::string dir = CreateTestDir();
+  const std::string database_path = dir + "/db.db";
+  const double sigma_rotation = 0.002, sigma_translation = 0.01;  // radians
+  const Eigen::Vector3d dtheta(0.003, -0.001, 0.002);             // radians
+  const double turn = 0.015;                                      // radians, about y
+  const Rigid3d estimate(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitY())),
+                         Eigen::Vector3d(-1, 0, 0));
+  {
+    Database database(database_path, Database::OpenMode::kCreate);
+    Database::Transaction transaction(&database);
+    Camera camera = CameraFromFocalLength(CameraModelId::kPinhole, 500, 640, 480);
+    camera.has_prior_focal_length = true;
+    const camera_t camera_id = database.WriteCamera(camera);
+    for (int k = 1; k <= 3; ++k) {
+      database.WriteImage({0, "im" + std::to_string(k) + ".png", camera_id});
+    }
+    TwoViewGeometry geometry;
+    geometry.config = TwoViewConfig::kCalibrated;
+    for (uint32_t i = 0; i < 40; ++i) geometry.inlier_matches.push_back({i, i});
+    geometry.cam2_from_cam1 = estimate;
+    TwoViewCovariance covariance;
+    covariance.covariance.topLeftCorner<3, 3>() =
+        Eigen::Matrix3d::Identity() * sigma_rotation * sigma_rotation;
+    // Isotropic in the plane orthogonal to t = (-1, 0, 0); zero along t (rank 5).
+    covariance.covariance(4, 4) = covariance.covariance(5, 5) =
+        sigma_translation * sigma_translation;
+    covariance.num_inliers = 40;
+    covariance.scaling = "a_priori";
+    covariance.method = "test";
+    for (image_t other : {2u, 3u}) {
+      database.WriteTwoViewGeometry(1, other, geometry);
+      database.WriteTwoViewCovariance(1, other, estimate, covariance);
+    }
+    transaction.Commit();
+  }
+  // Model: image 1 at the origin, image 2 at the perturbed pose (any scale of the translation).
+  const Eigen::Vector3d t_model =
+      Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitY()) * estimate.translation * 2.5;
+  SparseModel model;
+  Camera camera = CameraFromFocalLength(CameraModelId::kPinhole, 500, 640, 480);
+  camera.camera_id = 1;
+  model.cameras[1] = camera;
+  model.images[1].image_id = 1;
+  model.images[1].camera_id = 1;
+  model.images[1].name = "im1.png";
+  model.images[2] = model.images[1];
+  model.images[2].image_id = 2;
+  model.images[2].name = "im2.png";
+  model.images[2].cam_from_world = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(dtheta.norm(), dtheta.normalized())) * estimate.rotation,
+      t_model);
+  WriteSparseModelText(model, dir + "/model");
+
+  const CommandResult result =
+      RunVarcal("compare --database_path " + database_path + " --model_path " + dir +
+                "/model --output_path " + dir + "/out");
+  ASSERT_EQ(result.status, 0) << result.err;
+  const auto rows = ReadPairsCsv(dir + "/out/pairs.csv");
+  ASSERT_EQ(rows.size(), 1u);
+  const double expected = dtheta.squaredNorm() / (sigma_rotation * sigma_rotation) +
+                          turn * turn / (sigma_translation * sigma_translation);
+  EXPECT_NEAR(std::stod(rows[0].at("distance2")), expected, 1e-6 * expected);
+  EXPECT_NEAR(std::stod(rows[0].at("rotation_diff_deg")), dtheta.norm() * 180 / M_PI, 1e-8);
+  EXPECT_NEAR(std::stod(rows[0].at("translation_diff_deg")), turn * 180 / M_PI, 1e-8);
+  EXPECT_EQ(rows[0].at("num_inliers"), "40");
+  const auto summary = ReadSummary(dir + "/out");
+  EXPECT_EQ(summary["num_pairs_estimated"], 2);
+  EXPECT_EQ(summary["num_pairs_not_registered"], 1);
+  EXPECT_EQ(summary["num_pairs"], 1);
+  EXPECT_EQ(summary["fraction_inside_gate_95"].get<double>(), expected <= 11.0705 ? 1.0 : 0.0);
+  EXPECT_TRUE(fs::exists(dir + "/out/distance_distribution.png"));
+  EXPECT_TRUE(fs::exists(dir + "/out/differences_vs_inliers.png"));
+}
+
+// varcal refine on a simulated scene, compared with the exact ground-truth poses as a model: the
+// squared distances are chi-square(5) when varcal's covariance is right.
+TEST(Compare, ConsistentWithExactGroundTruth) {
+  const std::string dir = CreateTestDir();
+  const std::string database_path = dir + "/db.db";
+  std::mt19937_64 rng(11);
+  SyntheticSceneOptions options;
+  options.num_views = 8;
+  const std::vector<Rigid3d> truth = WriteSyntheticSceneDatabase(database_path, options, &rng);
+  const CommandResult refine = RunVarcal("refine --database_path " + database_path +
+                                         " --Trivedi.sigma_px 0.5 --num_threads 2");
+  ASSERT_EQ(refine.status, 0) << refine.err;
+
+  SparseModel model;
+  {
+    const Database database(database_path, Database::OpenMode::kReadOnly);
+    for (Camera camera : database.ReadAllCameras()) model.cameras[camera.camera_id] = camera;
+    const std::vector<Image> images = database.ReadAllImages();
+    ASSERT_EQ(images.size(), truth.size());
+    for (size_t k = 0; k < images.size(); ++k) {
+      ModelImage& image = model.images[images[k].image_id];
+      image.image_id = images[k].image_id;
+      image.camera_id = images[k].camera_id;
+      image.name = images[k].name;
+      image.cam_from_world = truth[k];
+    }
+  }
+  WriteSparseModelBinary(model, dir + "/model");
+  const CommandResult result =
+      RunVarcal("compare --database_path " + database_path + " --model_path " + dir +
+                "/model --output_path " + dir + "/out");
+  ASSERT_EQ(result.status, 0) << result.err;
+  const auto summary = ReadSummary(dir + "/out");
+  EXPECT_EQ(summary["num_pairs"], 28) << result.out;  // 8 * 7 / 2
+  const double mean = summary["mean_distance2"];
+  EXPECT_GE(mean, summary["mean_distance2_interval_95"][0].get<double>()) << result.out;
+  EXPECT_LE(mean, summary["mean_distance2_interval_95"][1].get<double>()) << result.out;
+  EXPECT_TRUE(summary["consistent"].get<bool>());
+  EXPECT_NE(result.out.find("consistent:"), std::string::npos) << result.out;
+  EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.8);
+}
+
+class CompareReal : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
+    const auto data = SharedDataDir();
+    if (!data || !fs::is_directory(*data + "/euroc_v1_01_stereo")) {
+      GTEST_SKIP() << "../shared/data/euroc_v1_01_stereo is absent";
+    }
+    euroc_ = *data + "/euroc_v1_01_stereo";
+  }
+  std::string euroc_;
+};
+
+// Ten real images (five EuRoC stereo frames, a second apart): varcal import, varcal match, colmap
+// mapper registers all ten, the model reads the same in colmap's binary and text formats and
+// through varcal's writer, and varcal compare finds the model's poses within varcal's covariance.
+TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
+  const std::string dir = CreateTestDir();
+  const CommandResult all =
+      RunVarcal("import --format euroc --input_path " + euroc_ + " --database_path " + dir +
+                "/all.db --pairs_path " + dir + "/all_pairs.txt");
+  ASSERT_EQ(all.status, 0) << all.err;
+  std::ifstream all_pairs(dir + "/all_pairs.txt");
+  std::ofstream list(dir + "/list.txt");
+  // The cameras of cam0/sensor.yaml and cam1/sensor.yaml (principal points + 0.5).
+  list << "camera c0 OPENCV 752 480 458.654 457.296 367.715 248.875 -0.28340811 0.07395907 "
+          "0.00019359 1.76187114e-05\n"
+          "camera c1 OPENCV 752 480 457.587 456.134 380.499 255.738 -0.28368365 0.07451284 "
+          "-0.00010473 -3.55590700e-05\n";
+  int index = 0;
+  for (std::string name0, name1; all_pairs >> name0 >> name1; ++index) {
+    if (index % 20 == 0) list << "image " << name0 << " c0\nimage " << name1 << " c1\n";
+  }
+  list.close();
+  const std::string database_path = dir + "/db.db";
+  ASSERT_EQ(RunVarcal("import --format list --input_path " + dir + "/list.txt --image_path " +
+                      euroc_ + " --database_path " + database_path)
+                .status,
+            0);
+  const CommandResult match = RunVarcal("match --database_path " + database_path +
+                                        " --image_path " + euroc_ + " --num_threads 2");
+  ASSERT_EQ(match.status, 0) << match.err;
+
+  const std::string sparse = dir + "/sparse";
+  fs::create_directories(sparse);
+  const CommandResult mapper =
+      RunShell("timeout 600 colmap mapper --database_path " + database_path + " --image_path " +
+               euroc_ + " --output_path " + sparse +
+               " --Mapper.num_threads 2 --random_seed 0 --Mapper.ba_refine_focal_length 0"
+               " --Mapper.ba_refine_extra_params 0");
+  ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
+      mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
+  const SparseModel model = ReadSparseModel(sparse + "/0");
+  EXPECT_EQ(model.images.size(), 10u);
+  EXPECT_GT(model.points3D.size(), 100u);
+
+  // colmap's text of its own binary model reads the same, to the last digit.
+  fs::create_directories(dir + "/txt");
+  ASSERT_EQ(RunShell("colmap model_converter --input_path " + sparse + "/0 --output_path " + dir +
+                     "/txt --output_type TXT")
+                .status,
+            0);
+  const SparseModel text_model = ReadSparseModelText(dir + "/txt");
+  // varcal's binary of the text model, converted back to text by colmap, reads the same again.
+  WriteSparseModelBinary(text_model, dir + "/ours");
+  fs::create_directories(dir + "/ours_txt");
+  ASSERT_EQ(RunShell("colmap model_converter --input_path " + dir + "/ours --output_path " + dir +
+                     "/ours_txt --output_type TXT")
+                .status,
+            0);
+  const SparseModel round_trip = ReadSparseModelText(dir + "/ours_txt");
+  for (const SparseModel* other : {&text_model, &round_trip}) {
+    ASSERT_EQ(other->images.size(), model.images.size());
+    ASSERT_EQ(other->points3D.size(), model.points3D.size());
+    for (const auto& [id, image] : model.images) {
+      const ModelImage& image2 = other->images.at(id);
+      EXPECT_EQ(image2.name, image.name);
+      EXPECT_EQ(image2.cam_from_world.rotation.coeffs(), image.cam_from_world.rotation.coeffs());
+      EXPECT_EQ(image2.cam_from_world.translation, image.cam_from_world.translation);
+      EXPECT_EQ(image2.points2D, image.points2D);
+      EXPECT_EQ(image2.point3D_ids, image.point3D_ids);
+    }
+    for (const auto& [id, point] : model.points3D) {
+      EXPECT_EQ(other->points3D.at(id).xyz, point.xyz);
+      EXPECT_EQ(other->points3D.at(id).track, point.track);
+    }
+    for (const auto& [id, camera] : model.cameras) {
+      EXPECT_EQ(other->cameras.at(id).params, camera.params);
+    }
+  }
+
+  const CommandResult compare =
+      RunVarcal("compare --database_path " + database_path + " --model_path " + sparse +
+                "/0 --output_path " + dir + "/out");
+  ASSERT_EQ(compare.status, 0) << compare.err;
+  const auto summary = ReadSummary(dir + "/out");
+  EXPECT_GE(summary["num_pairs"].get<int>(), 20) << compare.out;
+  EXPECT_TRUE(summary["consistent"].get<bool>()) << compare.out;
+  EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.85) << compare.out;
+  EXPECT_LT(summary["rotation_diff_deg"]["median"].get<double>(), 0.1) << compare.out;
+  EXPECT_LT(summary["translation_diff_deg"]["median"].get<double>(), 2.0) << compare.out;
+}
+
+// examples/colmap_project.sh on opencv-doc's stereo images: the whole route runs, and compare says
+// plainly that one rigid model cannot fit pairs that see the moving chessboard.
+TEST(CompareExample, ColmapProjectScriptRuns) {
+  if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
+  if (!OpenCVSampleDataDir()) GTEST_SKIP() << "opencv-doc sample images are not installed";
+  const std::string dir = CreateTestDir();
+  const CommandResult result = RunShell("VARCAL=" + std::string(VARCAL_BINARY) + " " + SourceDir() +
+                                        "/examples/colmap_project.sh " + dir + "/out");
+  ASSERT_EQ(result.status, 0) << result.err.substr(
+      result.err.size() > 3000 ? result.err.size() - 3000 : 0);
+  const auto summary = ReadSummary(dir + "/out/compare");
+  EXPECT_GE(summary["num_pairs"].get<int>(), 10) << result.out;
+  EXPECT_FALSE(summary["consistent"].get<bool>()) << result.out;
+  EXPECT_NE(result.out.find("DISAGREE"), std::string::npos) << result.out;
+}
+
+TEST(Compare, BadInputs) {
+  const std::string dir = CreateTestDir();
+  std::mt19937_64 rng(3);
+  SyntheticTwoViewOptions options;
+  options.num_points = 60;
+  WriteSyntheticPairsDatabase(dir + "/db.db", options, 1, &rng);
+  CommandResult result = RunVarcal("compare --database_path " + dir + "/db.db --model_path " + dir +
+                                   "/none --output_path " + dir + "/out");
+  EXPECT_EQ(result.status, 2);
+  EXPECT_NE(result.err.find("sparse model folder not found"), std::string::npos) << result.err;
+  // A model but no varcal estimates in the database.
+  SparseModel model;
+  WriteSparseModelText(model, dir + "/empty");
+  result = RunVarcal("compare --database_path " + dir + "/db.db --model_path " + dir +
+                     "/empty --output_path " + dir + "/out");
+  EXPECT_EQ(result.status, 2);
+  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+  EXPECT_NE(result.err.find("no pair to compare"), std::string::npos) << result.err;
+}
+
+}  // namespace
+}  // namespace varcal
