@@ -13,12 +13,30 @@ varcal_add_test(NAME refine_export_test SRCS refine_export_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
 varcal_add_test(NAME colmap_real_test SRCS colmap_real_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json SQLite::SQLite3)
-foreach(test cli_test bad_input_test refine_export_test colmap_real_test)
+varcal_add_test(NAME import_test SRCS import_test.cc
+  LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
+varcal_add_test(NAME compare_test SRCS compare_test.cc
+  LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
+if(TARGET e2e_compare_test)  # examples/colmap_project.sh runs this binary
+  target_compile_definitions(e2e_compare_test PRIVATE VARCAL_BINARY="$<TARGET_FILE:varcal>")
+endif()
+foreach(test cli_test bad_input_test refine_export_test colmap_real_test import_test compare_test)
   if(TARGET e2e_${test})
     add_dependencies(e2e_${test} varcal)
   endif()
 endforeach()
+varcal_add_test(NAME rig_test SRCS rig_test.cc
+  LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
+if(TARGET e2e_rig_test)
+  add_dependencies(e2e_rig_test varcal)
+endif()
+varcal_add_test(NAME match_sequence_test SRCS match_sequence_test.cc
+  LINK_LIBS varcal_e2e_support varcal_matching_evaluation varcal_estimation)
+if(TARGET e2e_match_sequence_test)
+  add_dependencies(e2e_match_sequence_test varcal)
+endif()
 set_tests_properties(e2e/colmap_real_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
+set_tests_properties(e2e/compare_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
 
 varcal_add_benchmark(NAME refine_bench SRCS refine_bench.cc
   LINK_LIBS varcal_e2e_support ${OpenCV_LIBS})
