@@ -133,6 +133,10 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
   AddDefaultOption("Matching.ambiguity_margin",
                    &ambiguity_margin_,
                    "delta: reject if another candidate is within this of the best (-1: default)");
+  AddDefaultOption("Matching.ambiguity_below_min_correlation",
+                   &matching.ambiguity_below_min_correlation,
+                   "Count candidates below rho (down to rho - delta) as rivals in the ambiguity "
+                   "cut: fewer, more precise matches, 0 or 1");
   AddDefaultOption("Matching.max_disparity_x_px",
                    &matching.max_disparity_x_px,
                    "Search window half-width in x for the first round, pixels (0: whole image)");

@@ -216,8 +216,11 @@ TEST(MatchSequence, ChessboardPairsComeOutRightOrFail) {
   for (size_t k = 0; k < rotations.size(); ++k) {
     if (!rotations[k]) continue;
     std::cout << board->pairs[k].first << ": rotation " << rotations[k]->transpose() << " deg\n";
-    // The spread of the right pairs is about 0.2 deg; the wrong ones were 3 to 5 deg off.
-    EXPECT_LT(std::abs(rotations[k]->y() - median_y), 1.0) << board->pairs[k].first;
+    // The wrong ones were 2.5 and 4.3 deg from the median. The right ones spread by up to 1.5 deg
+    // here: these cameras (the left camera's intrinsics for both, as examples/demo.sh sets them)
+    // are wrong for the right camera, a systematic error the covariance does not know of; with the
+    // stricter --Matching.ambiguity_below_min_correlation 1 the spread is 0.9 deg.
+    EXPECT_LT(std::abs(rotations[k]->y() - median_y), 2.0) << board->pairs[k].first;
   }
   // The inlier matches of the verified pairs (guided), those the mapper uses.
   const me::MatchJudgement judgement = JudgeDatabase(database_path, board->rig, true);

@@ -74,10 +74,13 @@ struct CorrelationMatchingOptions {
   // another candidate with M > M12 - delta. Unset: DefaultAmbiguityMargin(measure).
   std::optional<double> ambiguity_margin;
   // Whether candidates below rho (down to rho - delta, those that can matter) count as rivals in
-  // the ambiguity cut. The paper's lists hold only candidates that passed the cuts (false); true
-  // rejects a pair just above rho whose runner-up lies just below it. On the opencv-doc chessboard
-  // rig most wrong unguided matches are such pairs (matching_benchmark, table 1).
-  bool ambiguity_below_min_correlation = true;
+  // the ambiguity cut. The paper's lists hold only candidates that passed the cuts (false, the
+  // default); true rejects a pair just above rho whose runner-up lies just below it. On the
+  // opencv-doc chessboard rig most wrong unguided matches are such pairs (matching_benchmark,
+  // table 1: 84 % -> 91 % precision), but the cut also costs right matches: on the 6 opencv-doc
+  // images of e2e/colmap_real_test (left/right01-03) it left too few for colmap mapper to build a
+  // model, against 6/6 registered with the paper's rule.
+  bool ambiguity_below_min_correlation = false;
   // Disparity window: corner j of image 2 is a candidate for corner i of image 1 only if
   // |x2 - x1 - disparity_offset_x| <= max_disparity_x_px and likewise in y; 0 means no limit on
   // that axis (the whole image). For a side-by-side stereo pair with camera 2 to the right, the

@@ -251,20 +251,20 @@ TEST(MatchCorrelationMatrix, AbsoluteCutAndRunnerUpsBelowIt) {
   // Both below rho: nothing.
   EXPECT_TRUE(
       internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), TinyOptions(0.9, 0.05)).empty());
-  // The runner-up is below rho but within delta of the best: ambiguous by default.
-  EXPECT_TRUE(
-      internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), TinyOptions(0.845, 0.05)).empty());
-  // The paper's lists hold only candidates that passed the cuts: then the runner-up below rho
-  // cannot make the pair ambiguous.
-  CorrelationMatchingOptions paper = TinyOptions(0.845, 0.05);
-  paper.ambiguity_below_min_correlation = false;
-  const auto matches = internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), paper);
+  // The runner-up is below rho but within delta of the best: ambiguous when runner-ups below rho
+  // count.
+  CorrelationMatchingOptions strict = TinyOptions(0.845, 0.05);
+  strict.ambiguity_below_min_correlation = true;
+  EXPECT_TRUE(internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), strict).empty());
+  // The paper's lists (the default) hold only candidates that passed the cuts: then the runner-up
+  // below rho cannot make the pair ambiguous.
+  const auto matches =
+      internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), TinyOptions(0.845, 0.05));
   ASSERT_EQ(matches.size(), 1u);
   EXPECT_EQ(matches[0], (FeatureMatch{0, 0}));
   // A runner-up further below than delta does not matter either way.
   m << 0.85f, 0.79f;
-  EXPECT_EQ(internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), TinyOptions(0.845, 0.05)).size(),
-            1u);
+  EXPECT_EQ(internal::MatchCorrelationMatrix(m, Ones(1), Ones(2), strict).size(), 1u);
 }
 
 TEST(MatchCorrelationMatrix, StrengthAsymmetryCut) {
