@@ -10,6 +10,7 @@
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/chi_square.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -108,8 +109,10 @@ TEST(Compare, DistanceOfAKnownPerturbation) {
   ASSERT_EQ(result.status, 0) << result.err;
   const auto rows = ReadPairsCsv(dir + "/out/pairs.csv");
   ASSERT_EQ(rows.size(), 1u);
+  // The convention's dt is orthogonal to t with (t + dt) / |t + dt| the model's direction: its
+  // length is tan(turn).
   const double expected = dtheta.squaredNorm() / (sigma_rotation * sigma_rotation) +
-                          turn * turn / (sigma_translation * sigma_translation);
+                          std::pow(std::tan(turn) / sigma_translation, 2);
   EXPECT_NEAR(std::stod(rows[0].at("distance2")), expected, 1e-6 * expected);
   EXPECT_NEAR(std::stod(rows[0].at("rotation_diff_deg")), dtheta.norm() * 180 / M_PI, 1e-8);
   EXPECT_NEAR(std::stod(rows[0].at("translation_diff_deg")), turn * 180 / M_PI, 1e-8);

@@ -6,6 +6,7 @@
 #include "plugin/option_manager.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/colmap_io/sparse_model.h"
+#include "varcal/estimation/pose_manifold.h"
 #include "varcal/plot/plot.h"
 #include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
@@ -62,38 +63,23 @@ struct PairComparison {
 };
 
 // The model's pose against varcal's estimate (R, t) with covariance C of [dtheta; dt]
-// (docs/conventions.md): the model's pose is Exp([dtheta]x) R and (t + dt) / |t + dt|, so
-// dtheta = Log(R_model R^T) and dt is the tangent vector at t towards t_model whose length is the
-// angle between them. The squared distance is taken in the 5-dimensional tangent space
-// [dtheta; B^T dt], B an orthonormal basis of the plane orthogonal to t, where C is of full rank.
-// Returns false when the covariance is not positive definite there.
+// (docs/conventions.md): the difference is the model's pose in the tangent coordinates of the
+// estimate (RelativePoseMinus), and the squared distance is taken in that 5-dimensional space,
+// where C is of full rank. Returns false when the covariance is not positive definite there.
 bool ComparePose(const Rigid3d& estimate,
                  const Matrix6d& covariance,
                  const Rigid3d& model,
                  PairComparison* comparison) {
-  const Eigen::AngleAxisd rotation_error(model.rotation * estimate.rotation.inverse());
-  const Eigen::Vector3d t = estimate.translation.normalized();
-  const Eigen::Vector3d t_model = model.translation.normalized();
-  const double angle = AngleBetween(t, t_model);
-  const Eigen::Vector3d perpendicular = t_model - t * t.dot(t_model);
-  Vector6d error;
-  error.head<3>() = rotation_error.angle() * rotation_error.axis();
-  error.tail<3>() = perpendicular.norm() > 0 ? Eigen::Vector3d(perpendicular.normalized() * angle)
-                                             : Eigen::Vector3d::Zero();
-
-  Eigen::Matrix<double, 3, 2> basis;
-  basis.col(0) = t.unitOrthogonal();
-  basis.col(1) = t.cross(basis.col(0));
-  Eigen::Matrix<double, 5, 6> projection = Eigen::Matrix<double, 5, 6>::Zero();
-  projection.topLeftCorner<3, 3>().setIdentity();
-  projection.bottomRightCorner<2, 3>() = basis.transpose();
-  const Matrix5d covariance5 = projection * covariance * projection.transpose();
-  const Eigen::LLT<Matrix5d> llt(covariance5);
+  const Rigid3d unit_estimate(estimate.rotation, estimate.translation.normalized());
+  const Rigid3d unit_model(model.rotation, model.translation.normalized());
+  const Eigen::LLT<Matrix5d> llt(ProjectTangentCovariance(covariance, unit_estimate.translation));
   if (llt.info() != Eigen::Success) return false;
-  const Vector5d error5 = projection * error;
-  comparison->distance2 = error5.dot(llt.solve(error5));
-  comparison->rotation_diff_deg = rotation_error.angle() * kDegrees;
-  comparison->translation_diff_deg = angle * kDegrees;
+  const Vector5d error = RelativePoseMinus(unit_model, unit_estimate);
+  comparison->distance2 = error.dot(llt.solve(error));
+  comparison->rotation_diff_deg =
+      RotationAngleBetween(unit_model.rotation, unit_estimate.rotation) * kDegrees;
+  comparison->translation_diff_deg =
+      AngleBetween(unit_estimate.translation, unit_model.translation) * kDegrees;
   comparison->rotation_std_deg = std::sqrt(covariance.topLeftCorner<3, 3>().trace()) * kDegrees;
   comparison->translation_std_deg =
       std::sqrt(covariance.bottomRightCorner<3, 3>().trace()) * kDegrees;

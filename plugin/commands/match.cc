@@ -9,6 +9,7 @@
 #include "plugin/parallel.h"
 #include "plugin/two_view_results.h"
 #include "varcal/colmap_io/database.h"
+#include "varcal/colmap_io/dataset_import.h"
 #include "varcal/features/image.h"
 #include "varcal/pipeline/debug_image.h"
 #include "varcal/pipeline/stereo_sequence.h"
@@ -20,32 +21,11 @@
 #include <map>
 #include <optional>
 #include <set>
-#include <sstream>
 
 namespace varcal {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Image files below a folder, as names relative to it with '/' separators, sorted.
-std::vector<std::string> ListImages(const std::string& image_path) {
-  if (!fs::is_directory(image_path)) {
-    throw InputError("image folder not found: " + image_path + " (check --image_path)");
-  }
-  static const std::set<std::string> kExtensions = {
-      ".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".pgm", ".ppm", ".pnm"};
-  std::vector<std::string> names;
-  for (const auto& entry : fs::recursive_directory_iterator(image_path)) {
-    if (!entry.is_regular_file()) continue;
-    std::string extension = entry.path().extension().string();
-    std::transform(extension.begin(), extension.end(), extension.begin(), ::tolower);
-    if (kExtensions.count(extension) == 0) continue;
-    names.push_back(fs::relative(entry.path(), image_path).generic_string());
-  }
-  std::sort(names.begin(), names.end());
-  if (names.empty()) throw InputError("no images in " + image_path + " (check --image_path)");
-  return names;
-}
 
 // The camera colmap feature_extractor would make for an image of this size.
 Camera MakeCamera(const MatchOptions& options, int width, int height) {
@@ -54,26 +34,15 @@ Camera MakeCamera(const MatchOptions& options, int width, int height) {
     throw InputError("--ImageReader.camera_model " + options.camera_model +
                      ": not a COLMAP camera model (e.g. PINHOLE, OPENCV, SIMPLE_RADIAL)");
   }
+  if (!options.camera_params.empty()) {
+    try {
+      return CameraFromParamsText(options.camera_model, options.camera_params, width, height);
+    } catch (const InputError& error) {
+      throw InputError(std::string("--ImageReader.camera_params: ") + error.what());
+    }
+  }
   // Without parameters, colmap's guess: focal length 1.2 max(width, height), image centre.
   Camera camera = CameraFromFocalLength(model_id, 1.2 * std::max(width, height), width, height);
-  if (!options.camera_params.empty()) {
-    camera.params.clear();
-    std::stringstream stream(options.camera_params);
-    for (std::string value; std::getline(stream, value, ',');) {
-      try {
-        camera.params.push_back(std::stod(value));
-      } catch (const std::exception&) {
-        throw InputError("--ImageReader.camera_params: '" + value + "' is not a number");
-      }
-    }
-    const int num_params = CameraModelNumParams(model_id);
-    if (static_cast<int>(camera.params.size()) != num_params) {
-      throw InputError("--ImageReader.camera_params: " + options.camera_model + " takes " +
-                       std::to_string(num_params) + " parameters, " +
-                       std::to_string(camera.params.size()) + " given");
-    }
-    camera.has_prior_focal_length = true;
-  }
   camera.CheckSupported();
   return camera;
 }
@@ -159,7 +128,7 @@ int RunMatchImpl(const MatchOptions& options) {
   const bool register_images = stored_images.empty();
   if (register_images) {
     image_t next_id = 1;
-    for (const auto& name : ListImages(options.image_path)) {
+    for (const auto& name : ListImageFiles(options.image_path)) {
       ImageEntry entry;
       entry.image.image_id = next_id++;
       entry.image.name = name;
