@@ -78,7 +78,8 @@ int RunMatch(int argc, char** argv);
 // Returns the number of pairs that failed.
 int RunMatchImpl(const MatchOptions& options);
 
-// varcal rig: the fused calibration of a stereo rig from its pairs' estimates (plugin/commands/rig.cc).
+// varcal rig: the fused calibration of a stereo rig from its pairs' estimates
+// (plugin/commands/rig.cc).
 int RunRig(int argc, char** argv);
 void AddRigDefaultOptions(OptionManager* manager);
 

@@ -774,6 +774,9 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     }
     return true;
   };
+  // RANSAC's support of its start pose, the reference of the support check in 4b (none for a
+  // prior).
+  int ransac_support = -1;
   if (options.prior_cam2_from_cam1) {
     pose = Rigid3d(options.prior_cam2_from_cam1->rotation,
                    options.prior_cam2_from_cam1->translation.normalized());
@@ -789,6 +792,7 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
     if (!ransac_start(options.ransac, &pose, &inlier_mask, &message)) {
       return fail(RelativePoseStatus::kTooFewInliers, message);
     }
+    ransac_support = CountRansacSupport(x1, x2, pixel_scales, pose, options.ransac.max_error_px);
   }
 
   // 3-4. Trivedi refinement with iterative rogue-point removal. Each round fits the current inlier
@@ -824,10 +828,28 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   //    lead there) from an independent sample sequence, and refined the same way. A result that is
   //    still inconsistent is not reported as a pose: its covariance would describe the wrong basin.
   //    The extra RANSAC costs time only on the rare pairs that need it.
-  if (outcome.status == RelativePoseStatus::kSuccess && !outcome.CheiralityConsistent()) {
+  //    Support: likewise when the refined pose explains clearly fewer matches within RANSAC's
+  //    threshold than RANSAC's own start (more than max(3, 10 %) fewer): the rogue rounds walked
+  //    into another minimum that fits a subset well, with a small chi-square and a covariance that
+  //    claims precision. Seen on few matches of weak geometry: opencv-doc left02/right02, 47
+  //    matches, 43 within 2 px for RANSAC's pose, 27 inliers 20 degrees off in azimuth after the
+  //    rounds.
+  const auto support = [&](const Rigid3d& refined) {
+    return CountRansacSupport(x1, x2, pixel_scales, refined, options.ransac.max_error_px);
+  };
+  const auto lost_support = [&](const RogueRemovalOutcome& refined) {
+    return ransac_support >= 0 &&
+           ransac_support - support(refined.pose) > std::max(3.0, 0.1 * ransac_support);
+  };
+  const bool first_lost_support =
+      outcome.status == RelativePoseStatus::kSuccess && lost_support(outcome);
+  if (outcome.status == RelativePoseStatus::kSuccess &&
+      (!outcome.CheiralityConsistent() || first_lost_support)) {
     VLOG(2) << outcome.num_behind << " points fit the epipolar geometry behind a camera, "
-            << outcome.indices.size() << " inliers: restarting from LO-RANSAC";
+            << outcome.indices.size() << " inliers, support " << support(outcome.pose)
+            << " against RANSAC's " << ransac_support << ": restarting from LO-RANSAC";
     const int first_num_behind = outcome.num_behind;
+    const int first_support = support(outcome.pose);
     const size_t first_num_inliers = outcome.indices.size();
     RansacOptions retry = options.ransac;
     retry.local_optimization = true;
@@ -844,10 +866,18 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
                                                           refinement,
                                                           trivedi,
                                                           options.min_num_inliers);
-      if (second.status == RelativePoseStatus::kSuccess && second.CheiralityConsistent()) {
+      if (second.status == RelativePoseStatus::kSuccess && second.CheiralityConsistent() &&
+          !lost_support(second)) {
         outcome = std::move(second);
         retry_consistent = true;
       }
+    }
+    if (!retry_consistent && first_lost_support) {
+      std::ostringstream message;
+      message << "the refined pose explains " << first_support << " of " << valid_indices.size()
+              << " matches within " << options.ransac.max_error_px << " px, RANSAC's pose "
+              << ransac_support << ": a second minimum, also after a restart from LO-RANSAC";
+      return fail(RelativePoseStatus::kNoConvergence, message);
     }
     if (!retry_consistent) {
       // A plane is the usual cause: its two E solutions both fit, and the wrong one puts points

@@ -55,8 +55,10 @@ struct RelativePoseOptions {
   // The robust start. Its local optimisation is off by default here: the Trivedi refinement with
   // rogue-point removal that follows does the same job, better, and LO-RANSAC would double the
   // time of a pair (relative_pose_bench); set ransac.local_optimization to re-enable it. A pair
-  // whose refined pose puts many epipolar inliers behind a camera (a start in a wrong basin) is
-  // restarted once from LO-RANSAC regardless, and fails with kNoConvergence if it stays so.
+  // whose refined pose puts many epipolar inliers behind a camera (a start in a wrong basin), or
+  // explains clearly fewer matches within ransac.max_error_px than RANSAC's start did (a second
+  // minimum), is restarted once from LO-RANSAC regardless, and fails with kNoConvergence if it
+  // stays so.
   RansacOptions ransac;
   TrivediOptions trivedi;
   // Fewer matches than this: kTooFewMatches (8 is the least for a unique, checkable solution).

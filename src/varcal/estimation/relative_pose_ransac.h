@@ -48,6 +48,14 @@ int PoseFromEssentialMatrix(const Eigen::Matrix3d& E,
                             const std::vector<Eigen::Vector3d>& x2,
                             Rigid3d* cam2_from_cam1);
 
+// RANSAC's support of a pose: the number of correspondences whose Sampson distance, in pixels
+// through pixel_scales, is below max_error_px.
+int CountRansacSupport(const std::vector<Eigen::Vector3d>& x1,
+                       const std::vector<Eigen::Vector3d>& x2,
+                       const std::vector<double>& pixel_scales,
+                       const Rigid3d& cam2_from_cam1,
+                       double max_error_px);
+
 // x1, x2: normalized points (z = 1). pixel_scales: per correspondence, the factor that turns a
 // Sampson distance in normalized units into pixels (e.g. the mean focal length for a pinhole pair).
 RansacReport EstimateRelativePoseRansac(const std::vector<Eigen::Vector3d>& x1,

@@ -388,6 +388,28 @@ TEST(EstimateRelativePoseRansac, Deterministic) {
   EXPECT_LE(std::abs(a.num_inliers - c.num_inliers), kMaxInlierCountDifference);
 }
 
+// The support of the true pose counts the inliers (noise 0.5 px, threshold 2 px: all but a few
+// hundredths of a percent) and the outliers that fall inside the band by chance; a pose 2 degrees
+// off explains far fewer.
+TEST(CountRansacSupport, CountsPointsWithinTheThreshold) {
+  std::mt19937_64 rng(11);
+  const Rigid3d pose = RandomPose(Motion::RANDOM, /*max_rotation_deg=*/20.0, &rng);
+  const TwoViewProblem problem =
+      MakeProblem(pose, /*num_points=*/200, /*noise_px=*/0.5, /*outlier_ratio=*/0.2, &rng);
+  const int num_inliers = static_cast<int>(
+      std::count(problem.is_inlier.begin(), problem.is_inlier.end(), static_cast<char>(1)));
+  const int support = CountRansacSupport(problem.x1, problem.x2, problem.pixel_scales, pose, 2.0);
+  EXPECT_GE(support, num_inliers - 1);
+  EXPECT_LE(support, num_inliers + 4);
+  // Threshold 0: nothing.
+  EXPECT_EQ(CountRansacSupport(problem.x1, problem.x2, problem.pixel_scales, pose, 0.0), 0);
+  const Rigid3d off(Eigen::Quaterniond(Eigen::AngleAxisd(2 * kDegToRad, Eigen::Vector3d::UnitX())) *
+                        pose.rotation,
+                    pose.translation);
+  EXPECT_LT(CountRansacSupport(problem.x1, problem.x2, problem.pixel_scales, off, 2.0),
+            num_inliers / 2);
+}
+
 TEST(EstimateRelativePoseRansac, FailsWithFewerThanFivePoints) {
   std::mt19937_64 rng(3);
   const Rigid3d pose = RandomPose(Motion::RANDOM, /*max_rotation_deg=*/20.0, &rng);

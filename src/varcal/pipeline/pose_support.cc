@@ -38,17 +38,8 @@ NormalizedMatches Normalize(const Camera& camera1,
 int CountSupport(const NormalizedMatches& matches,
                  const Rigid3d& cam2_from_cam1,
                  double max_error_px) {
-  const Eigen::Matrix3d E = EssentialMatrixFromPose(cam2_from_cam1);
-  int support = 0;
-  for (size_t i = 0; i < matches.x1.size(); ++i) {
-    const Eigen::Vector3d line2 = E * matches.x1[i];
-    const Eigen::Vector3d line1 = E.transpose() * matches.x2[i];
-    const double f = matches.x2[i].dot(line2);
-    const double norm2 = line2.head<2>().squaredNorm() + line1.head<2>().squaredNorm();
-    if (!(norm2 > 0)) continue;
-    support += std::abs(f) / std::sqrt(norm2) * matches.pixel_scales[i] < max_error_px;
-  }
-  return support;
+  return CountRansacSupport(
+      matches.x1, matches.x2, matches.pixel_scales, cam2_from_cam1, max_error_px);
 }
 
 }  // namespace
