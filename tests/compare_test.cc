@@ -287,6 +287,43 @@ TEST(CompareExample, ColmapProjectScriptRuns) {
   EXPECT_NE(result.out.find("DISAGREE"), std::string::npos) << result.out;
 }
 
+// A rotation error statistic ("median" or "90 %") printed by examples/temple.sh on the line that
+// starts with `label`.
+double TempleRotationError(const std::string& out,
+                           const std::string& label,
+                           const std::string& statistic) {
+  const size_t line = out.find(label);
+  const size_t rotation = out.find("rotation error ", line);
+  const size_t value = out.find(statistic + " ", rotation);
+  if (line == std::string::npos || rotation == std::string::npos || value == std::string::npos) {
+    return std::nan("");
+  }
+  return std::stod(out.substr(value + statistic.size() + 1));
+}
+
+// examples/temple.sh on the Middlebury temple ring (../shared/data): varcal's two-view rotations
+// against the ground truth, on the pairs both have, against COLMAP's two-view estimates (measured:
+// medians 0.62 against 0.86 to 1.9 deg, 90th percentiles 0.83 against 2.9 to 6.5 deg; colmap's
+// SIFT is not deterministic), and compare judges varcal's covariances against the truth.
+TEST(CompareExample, TempleScriptRuns) {
+  if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
+  const auto shared = SharedDataDir();
+  if (!shared || !std::filesystem::exists(*shared + "/middlebury_temple_sparse_ring")) {
+    GTEST_SKIP() << "no ../shared/data/middlebury_temple_sparse_ring";
+  }
+  const std::string dir = CreateTestDir();
+  const CommandResult result = RunShell("VARCAL=" + std::string(VARCAL_BINARY) + " " + SourceDir() +
+                                        "/examples/temple.sh " + dir + "/out");
+  ASSERT_EQ(result.status, 0) << result.err.substr(
+      result.err.size() > 3000 ? result.err.size() - 3000 : 0);
+  EXPECT_LT(TempleRotationError(result.out, "varcal, common pairs", "median"), 1.0) << result.out;
+  EXPECT_LT(TempleRotationError(result.out, "varcal, common pairs", "90 %"),
+            TempleRotationError(result.out, "COLMAP, common pairs", "90 %"))
+      << result.out;
+  const auto summary = ReadSummary(dir + "/out/compare");
+  EXPECT_GE(summary["num_pairs"].get<int>(), 10) << result.out;
+}
+
 TEST(Compare, BadInputs) {
   const std::string dir = CreateTestDir();
   std::mt19937_64 rng(3);
