@@ -2,6 +2,7 @@
 
 #include "plugin/commands.h"
 #include "plugin/option_manager.h"
+#include "plugin/pose_json.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/util/logging.h"
 
@@ -65,14 +66,6 @@ json NullableArray(bool present, const std::vector<double>& values) {
   return present ? json(values) : json(nullptr);
 }
 
-std::vector<double> Qvec(const Rigid3d& pose) {
-  const auto& q = pose.rotation;
-  return {q.w(), q.x(), q.y(), q.z()};
-}
-std::vector<double> Tvec(const Rigid3d& pose) {
-  return {pose.translation.x(), pose.translation.y(), pose.translation.z()};
-}
-
 void WriteJson(const std::vector<Camera>& cameras,
                const std::map<image_t, Image>& images,
                const std::map<image_t, int>& num_keypoints,
@@ -111,28 +104,13 @@ void WriteJson(const std::vector<Camera>& cameras,
                   {"tvec", NullableArray(pose, pose ? Tvec(*pose) : std::vector<double>{})}};
     if (pair.covariance) {
       const TwoViewCovariance& c = *pair.covariance;
-      json matrix = json::array();
-      for (int r = 0; r < 6; ++r) {
-        json row = json::array();
-        for (int k = 0; k < 6; ++k) row.push_back(c.covariance(r, k));
-        matrix.push_back(row);
-      }
-      const PoseAngles& a = *pair.angles;
-      entry["covariance"] = matrix;
+      entry["covariance"] = CovarianceJson(c.covariance);
       entry["scaling"] = c.scaling;
       entry["method"] = c.method;
       entry["chi2"] = c.chi2;
       entry["variance_factor"] = c.variance_factor;
       entry["sigma_px"] = c.sigma_px;
-      entry["rotation_angle_deg"] = a.rotation_angle_deg;
-      entry["rotation_angle_std_deg"] = a.rotation_angle_std_deg;
-      entry["rotation_deg"] = {a.rotation_deg.x(), a.rotation_deg.y(), a.rotation_deg.z()};
-      entry["rotation_std_deg"] = {
-          a.rotation_std_deg.x(), a.rotation_std_deg.y(), a.rotation_std_deg.z()};
-      entry["azimuth_deg"] = a.azimuth_deg;
-      entry["azimuth_std_deg"] = a.azimuth_std_deg;
-      entry["elevation_deg"] = a.elevation_deg;
-      entry["elevation_std_deg"] = a.elevation_std_deg;
+      AddPoseAnglesJson(*pair.angles, &entry);
     }
     root["pairs"].push_back(std::move(entry));
   }

@@ -5,6 +5,7 @@
 #include "plugin/commands.h"
 #include "plugin/option_manager.h"
 #include "plugin/pairs_file.h"
+#include "plugin/pose_json.h"
 #include "plugin/progress.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/estimation/pose_manifold.h"
@@ -200,14 +201,6 @@ double VergenceStdDeg(const Rigid3d& pose, const Matrix6d& covariance) {
   return std::sqrt(std::max(0.0, (jacobian * covariance5 * jacobian.transpose())(0, 0)));
 }
 
-std::vector<double> Qvec(const Rigid3d& pose) {
-  const auto& q = pose.rotation;
-  return {q.w(), q.x(), q.y(), q.z()};
-}
-std::vector<double> Tvec(const Rigid3d& pose) {
-  return {pose.translation.x(), pose.translation.y(), pose.translation.z()};
-}
-
 // atan2 azimuths jump by 360 degrees near +-180 (a side-by-side rig has t close to -x): the value
 // moved by whole turns to lie within 180 degrees of the reference.
 double Unwrap(double angle_deg, double reference_deg) {
@@ -217,26 +210,11 @@ double Unwrap(double angle_deg, double reference_deg) {
 // A pose with its covariance and derived angles, as calibration.json writes it.
 json PoseJson(const Rigid3d& pose, const Matrix6d& covariance) {
   const PoseAngles angles = ComputePoseAngles(pose, covariance);
-  json covariance_rows = json::array();
-  for (int r = 0; r < 6; ++r) {
-    std::vector<double> row(6);
-    for (int c = 0; c < 6; ++c) row[c] = covariance(r, c);
-    covariance_rows.push_back(row);
-  }
   json out;
   out["qvec"] = Qvec(pose);
   out["tvec"] = Tvec(pose);
-  out["covariance"] = covariance_rows;
-  out["rotation_deg"] =
-      std::vector<double>(angles.rotation_deg.data(), angles.rotation_deg.data() + 3);
-  out["rotation_std_deg"] =
-      std::vector<double>(angles.rotation_std_deg.data(), angles.rotation_std_deg.data() + 3);
-  out["rotation_angle_deg"] = angles.rotation_angle_deg;
-  out["rotation_angle_std_deg"] = angles.rotation_angle_std_deg;
-  out["azimuth_deg"] = angles.azimuth_deg;
-  out["azimuth_std_deg"] = angles.azimuth_std_deg;
-  out["elevation_deg"] = angles.elevation_deg;
-  out["elevation_std_deg"] = angles.elevation_std_deg;
+  out["covariance"] = CovarianceJson(covariance);
+  AddPoseAnglesJson(angles, &out);
   out["vergence_deg"] = VergenceDeg(pose);
   out["vergence_std_deg"] = VergenceStdDeg(pose, covariance);
   return out;
