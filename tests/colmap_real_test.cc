@@ -31,12 +31,7 @@ uint64_t NumRegisteredImages(const std::string& model_path) {
 uint64_t RunMapper(const std::string& database_path,
                    const std::string& image_path,
                    const std::string& output_path) {
-  fs::create_directories(output_path);
-  const CommandResult mapper =
-      RunShell("timeout 600 colmap mapper --database_path " + database_path + " --image_path " +
-               image_path + " --output_path " + output_path +
-               " --Mapper.num_threads 2 --random_seed 0 --Mapper.ba_refine_focal_length 0"
-               " --Mapper.ba_refine_extra_params 0");
+  const CommandResult mapper = RunColmapMapper(database_path, image_path, output_path);
   EXPECT_EQ(mapper.status, 0) << mapper.err.substr(
       mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
   uint64_t best = 0;

@@ -212,12 +212,7 @@ TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
   ASSERT_EQ(match.status, 0) << match.err;
 
   const std::string sparse = dir + "/sparse";
-  fs::create_directories(sparse);
-  const CommandResult mapper =
-      RunShell("timeout 600 colmap mapper --database_path " + database_path + " --image_path " +
-               euroc_ + " --output_path " + sparse +
-               " --Mapper.num_threads 2 --random_seed 0 --Mapper.ba_refine_focal_length 0"
-               " --Mapper.ba_refine_extra_params 0");
+  const CommandResult mapper = RunColmapMapper(database_path, euroc_, sparse);
   ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
       mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
   const SparseModel model = ReadSparseModel(sparse + "/0");

@@ -40,6 +40,16 @@ CommandResult RunVarcal(const std::string& arguments) {
 
 bool ColmapAvailable() { return RunShell("command -v colmap").status == 0; }
 
+CommandResult RunColmapMapper(const std::string& database_path,
+                              const std::string& image_path,
+                              const std::string& output_path) {
+  std::filesystem::create_directories(output_path);
+  return RunShell("timeout 600 colmap mapper --database_path " + database_path + " --image_path " +
+                  image_path + " --output_path " + output_path +
+                  " --Mapper.num_threads 2 --random_seed 0 --Mapper.ba_refine_focal_length 0"
+                  " --Mapper.ba_refine_extra_params 0");
+}
+
 std::string SourceDir() { return VARCAL_SOURCE_DIR; }
 
 }  // namespace varcal

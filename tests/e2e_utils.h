@@ -17,6 +17,11 @@ CommandResult RunShell(const std::string& command_line);
 // Runs build/varcal with the given arguments (already shell-quoted where needed).
 CommandResult RunVarcal(const std::string& arguments);
 bool ColmapAvailable();
+// colmap mapper on a database into output_path (created), deterministic as far as colmap allows
+// (2 threads, seed 0) and with the intrinsics held fixed; at most 10 minutes.
+CommandResult RunColmapMapper(const std::string& database_path,
+                              const std::string& image_path,
+                              const std::string& output_path);
 // Contents of a file ("" if missing).
 std::string ReadFileBytes(const std::string& path);
 std::string SourceDir();

@@ -5,6 +5,18 @@
 #include <cmath>
 
 namespace varcal {
+namespace {
+
+// Matches i <-> i of two images whose keypoints are the same points in the same order.
+std::vector<FeatureMatch> IdentityMatches(size_t num_points) {
+  std::vector<FeatureMatch> matches(num_points);
+  for (size_t i = 0; i < num_points; ++i) {
+    matches[i] = {static_cast<point2D_t>(i), static_cast<point2D_t>(i)};
+  }
+  return matches;
+}
+
+}  // namespace
 
 std::vector<SyntheticPairTruth> WriteSyntheticPairsDatabase(const std::string& path,
                                                             const SyntheticTwoViewOptions& options,
@@ -39,11 +51,8 @@ std::vector<SyntheticPairTruth> WriteSyntheticPairsDatabase(const std::string& p
       truth.image_id1 = add_image(truth.pair.camera1, truth.name1, truth.pair.points1_px);
       truth.image_id2 = add_image(truth.pair.camera2, truth.name2, truth.pair.points2_px);
     }
-    std::vector<FeatureMatch> matches(truth.pair.points1_px.size());
-    for (size_t i = 0; i < matches.size(); ++i) {
-      matches[i] = {static_cast<point2D_t>(i), static_cast<point2D_t>(i)};
-    }
-    database.WriteMatches(truth.image_id1, truth.image_id2, matches);
+    database.WriteMatches(
+        truth.image_id1, truth.image_id2, IdentityMatches(truth.pair.points1_px.size()));
     truths.push_back(std::move(truth));
   }
   transaction.Commit();
@@ -180,11 +189,8 @@ std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
       truth.image_id1 = add_image(left_camera, truth.name1, view.points1_px);
       truth.image_id2 = add_image(right_camera, truth.name2, view.points2_px);
     }
-    std::vector<FeatureMatch> matches(view.points1_px.size());
-    for (size_t i = 0; i < matches.size(); ++i) {
-      matches[i] = {static_cast<point2D_t>(i), static_cast<point2D_t>(i)};
-    }
-    database.WriteMatches(truth.image_id1, truth.image_id2, matches);
+    database.WriteMatches(
+        truth.image_id1, truth.image_id2, IdentityMatches(view.points1_px.size()));
     truths.push_back(std::move(truth));
   }
   transaction.Commit();
