@@ -14,14 +14,20 @@
 // (cv::setNumThreads and HarrisOptions::num_threads).
 //
 // Accuracy: printed before the timings, for sigma_w in {1.5, 2, 2.5, 3} and 3x3 or 5x5 fits.
+//
+// Summary: printed after the timings, cv::cornerHarris (blockSize 3, ksize 3), the response and
+// the full detection timed in alternation in this run, with the ratio detection / cornerHarris.
 
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
 #include "varcal/features/synthetic_image.h"
 #include "varcal/testing/test_utils.h"
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <random>
 #include <string>
 #include <thread>
@@ -231,6 +237,76 @@ void PrintAccuracyReport() {
   std::fflush(stdout);
 }
 
+// Median over rounds of the wall-clock seconds per call of each function, the functions timed in
+// turn within every round, so that a change of the machine's load (shared cores) hits all alike.
+// Each function's block of calls starts with an untimed one: the first call after another library
+// pays for the pages and caches that one left (first touches of fresh memory are slow on this
+// kind of virtual machine), which repeated use does not.
+std::vector<double> MedianSecondsPerCall(const std::vector<std::function<void()>>& functions) {
+  constexpr int kRounds = 7;
+  constexpr double kMinSecondsPerRound = 0.02;
+  using Clock = std::chrono::steady_clock;
+  std::vector<int> calls_per_round;
+  for (const std::function<void()>& function : functions) {
+    const Clock::time_point start = Clock::now();
+    function();  // warm-up, and the number of calls that fill a round
+    const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    calls_per_round.push_back(std::max(1, static_cast<int>(kMinSecondsPerRound / seconds)));
+  }
+  std::vector<std::vector<double>> rounds(functions.size());
+  for (int round = 0; round < kRounds; ++round) {
+    for (size_t i = 0; i < functions.size(); ++i) {
+      functions[i]();
+      const Clock::time_point start = Clock::now();
+      for (int call = 0; call < calls_per_round[i]; ++call) functions[i]();
+      rounds[i].push_back(std::chrono::duration<double>(Clock::now() - start).count() /
+                          calls_per_round[i]);
+    }
+  }
+  std::vector<double> medians;
+  for (std::vector<double>& seconds : rounds) {
+    std::nth_element(seconds.begin(), seconds.begin() + kRounds / 2, seconds.end());
+    medians.push_back(seconds[kRounds / 2]);
+  }
+  return medians;
+}
+
+void PrintThroughputSummary() {
+  std::printf(
+      "\nThroughput in Mpixel/s, timed in alternation (median of 7 rounds); threads 0 = all\n");
+  std::printf("%10s %8s %13s %13s %13s %17s\n",
+              "image",
+              "threads",
+              "cornerHarris",
+              "varcal_resp",
+              "varcal_detect",
+              "detect/cornerH");
+  for (const int image_index : {0, 1}) {
+    const GrayImage& image = BenchmarkImage(image_index);
+    const cv::Mat src = AsMat(image);
+    for (const int threads : {1, 0}) {
+      cv::setNumThreads(Threads(threads));
+      HarrisOptions options;
+      options.num_threads = Threads(threads);
+      cv::Mat cv_response;
+      const std::vector<double> seconds = MedianSecondsPerCall({
+          [&] { cv::cornerHarris(src, cv_response, /*blockSize=*/3, /*ksize=*/3, /*k=*/0.04); },
+          [&] { benchmark::DoNotOptimize(internal::ComputeHarrisResponse(image, options)); },
+          [&] { benchmark::DoNotOptimize(DetectHarrisCorners(image, options)); },
+      });
+      const double megapixels = 1e-6 * image.width * image.height;
+      std::printf("%10s %8d %13.1f %13.1f %13.1f %17.2f\n",
+                  (std::to_string(image.width) + "x" + std::to_string(image.height)).c_str(),
+                  threads,
+                  megapixels / seconds[0],
+                  megapixels / seconds[1],
+                  megapixels / seconds[2],
+                  seconds[0] / seconds[2]);
+    }
+  }
+  std::fflush(stdout);
+}
+
 }  // namespace
 }  // namespace varcal
 
@@ -239,6 +315,7 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   varcal::PrintAccuracyReport();
   benchmark::RunSpecifiedBenchmarks();
+  varcal::PrintThroughputSummary();
   benchmark::Shutdown();
   return 0;
 }

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <thread>
@@ -16,6 +18,9 @@ constexpr double kKernelTruncation = 3.0;
 // A thread's band of rows recomputes 2 (r_d + r_w) halo rows; bands shorter than this are not
 // worth a thread.
 constexpr int kMinRowsPerThread = 64;
+// The maxima scan takes well under 1 ns a pixel; starting (and on a busy machine, waiting for) a
+// thread costs about as much as this many pixels.
+constexpr int64_t kMinPixelsPerScanThread = 1 << 20;
 // The ANMS grid has about this many corners per cell.
 constexpr double kAnmsCornersPerCell = 4.0;
 constexpr int kAnmsMaxCellsPerAxis = 1024;
@@ -104,6 +109,7 @@ struct RowKernels {
   void (*correlate_columns)(const float* const*, int, const HalfKernel&, bool, float*);
   void (*gradient_products)(const float*, const float*, int, float*, float*, float*);
   float (*harris_row)(const float*, const float*, const float*, int, float, float*);
+  void (*mark_local_maxima)(const float*, const float*, const float*, int, float, uint8_t*);
 };
 
 // The AVX2 copy where the processor has it (checked once), else the baseline (SSE2 on x86-64).
@@ -111,14 +117,18 @@ const RowKernels& SelectRowKernels() {
   static const RowKernels kernels = [] {
 #if VARCAL_HARRIS_HAS_AVX2
     if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
-      return RowKernels{
-          avx2::CorrelateRow, avx2::CorrelateColumns, avx2::GradientProducts, avx2::HarrisRow};
+      return RowKernels{avx2::CorrelateRow,
+                        avx2::CorrelateColumns,
+                        avx2::GradientProducts,
+                        avx2::HarrisRow,
+                        avx2::MarkLocalMaxima3x3};
     }
 #endif
     return RowKernels{baseline::CorrelateRow,
                       baseline::CorrelateColumns,
                       baseline::GradientProducts,
-                      baseline::HarrisRow};
+                      baseline::HarrisRow,
+                      baseline::MarkLocalMaxima3x3};
   }();
   return kernels;
 }
@@ -235,6 +245,21 @@ int NumThreads(int num_threads) {
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
 
+// Runs fn(band, y_begin, y_end) for the num_bands bands of the rows [0, height), band 0 on the
+// calling thread and every other band on a thread of its own.
+template <typename Fn>
+void ForEachBand(int height, int num_bands, const Fn& fn) {
+  auto run_band = [&](int band) {
+    const int y_begin = static_cast<int>(static_cast<int64_t>(height) * band / num_bands);
+    const int y_end = static_cast<int>(static_cast<int64_t>(height) * (band + 1) / num_bands);
+    fn(band, y_begin, y_end);
+  };
+  std::vector<std::thread> threads;
+  for (int band = 1; band < num_bands; ++band) threads.emplace_back(run_band, band);
+  run_band(0);
+  for (std::thread& thread : threads) thread.join();
+}
+
 // Whether C(x, y) is a maximum over the (2 r + 1)^2 window. Ties: the pixel must be strictly
 // larger than the neighbours before it in raster order and at least as large as those after it,
 // so that a plateau yields one maximum.
@@ -300,19 +325,59 @@ GrayImage ComputeHarrisResponse(const GrayImage& image,
   const int num_bands =
       std::max(1, std::min(NumThreads(options.num_threads), image.height / kMinRowsPerThread));
   std::vector<float> band_max(num_bands);
-  auto run_band = [&](int band) {
-    const int y_begin = static_cast<int>(static_cast<int64_t>(image.height) * band / num_bands);
-    const int y_end = static_cast<int>(static_cast<int64_t>(image.height) * (band + 1) / num_bands);
+  ForEachBand(image.height, num_bands, [&](int band, int y_begin, int y_end) {
     band_max[band] =
         ComputeResponseBand(image, kernels, SelectRowKernels(), k, y_begin, y_end, &response);
-  };
-  std::vector<std::thread> threads;
-  for (int band = 1; band < num_bands; ++band) threads.emplace_back(run_band, band);
-  run_band(0);
-  for (std::thread& thread : threads) thread.join();
+  });
 
   if (max_response != nullptr) *max_response = *std::max_element(band_max.begin(), band_max.end());
   return response;
+}
+
+std::vector<Eigen::Vector2i> FindLocalMaxima(
+    const GrayImage& response, float threshold, int radius, int margin, int num_threads) {
+  THROW_CHECK_GE(radius, 1);
+  THROW_CHECK_GE(margin, radius);
+  THROW_CHECK_EQ(response.data.size(), static_cast<size_t>(response.width) * response.height);
+  const int width = response.width;
+  const int height = response.height;
+  const int num_columns = width - 2 * margin;
+  if (num_columns <= 0 || height <= 2 * margin) return {};
+
+  const RowKernels& loops = SelectRowKernels();
+  const int num_bands = static_cast<int>(std::max<int64_t>(
+      1,
+      std::min<int64_t>(NumThreads(num_threads),
+                        static_cast<int64_t>(width) * height / kMinPixelsPerScanThread)));
+  std::vector<std::vector<Eigen::Vector2i>> band_maxima(num_bands);
+  ForEachBand(height, num_bands, [&](int band, int y_begin, int y_end) {
+    std::vector<uint8_t> mask(num_columns);
+    std::vector<Eigen::Vector2i>& maxima = band_maxima[band];
+    for (int y = std::max(y_begin, margin); y < std::min(y_end, height - margin); ++y) {
+      const float* row = response.Row(y) + margin;
+      loops.mark_local_maxima(row - width, row, row + width, num_columns, threshold, mask.data());
+      // Maxima are rare (about 1 pixel in 100 to 1000): skip 8 unmarked pixels at a time.
+      int i = 0;
+      while (i < num_columns) {
+        uint64_t eight = 1;
+        if (i + 8 <= num_columns) std::memcpy(&eight, mask.data() + i, sizeof(eight));
+        if (eight == 0) {
+          i += 8;
+          continue;
+        }
+        const int x = margin + i;
+        if (mask[i] != 0 && (radius == 1 || IsLocalMaximum(response, x, y, radius))) {
+          maxima.emplace_back(x, y);
+        }
+        ++i;
+      }
+    }
+  });
+  std::vector<Eigen::Vector2i> maxima = std::move(band_maxima[0]);
+  for (int band = 1; band < num_bands; ++band) {
+    maxima.insert(maxima.end(), band_maxima[band].begin(), band_maxima[band].end());
+  }
+  return maxima;
 }
 
 bool FitQuadraticMaximum(
@@ -489,34 +554,23 @@ std::vector<Corner> DetectHarrisCorners(const GrayImage& image, const HarrisOpti
   const int margin =
       std::max({options.border_margin_px, options.nms_radius, options.subpixel_radius, 1});
   const double max_offset_squared = options.max_subpixel_offset_px * options.max_subpixel_offset_px;
+  const std::vector<Eigen::Vector2i> maxima = internal::FindLocalMaxima(
+      response, threshold, options.nms_radius, margin, options.num_threads);
   std::vector<Corner> corners;
-  for (int y = margin; y < image.height - margin; ++y) {
-    const float* row = response.Row(y);
-    for (int x = margin; x < image.width - margin; ++x) {
-      const float value = row[x];
-      if (!(value > threshold)) continue;
-      // 3x3 maximum, written out (the common rejection), with the tie rule of IsLocalMaximum.
-      const float* above = row - response.width;
-      const float* below = row + response.width;
-      if (!(value > row[x - 1] && value >= row[x + 1] && value > above[x] && value >= below[x] &&
-            value > above[x - 1] && value > above[x + 1] && value >= below[x - 1] &&
-            value >= below[x + 1])) {
-        continue;
-      }
-      if (options.nms_radius > 1 && !IsLocalMaximum(response, x, y, options.nms_radius)) continue;
-      Eigen::Vector2d offset;
-      double peak_value = 0.0;
-      if (!internal::FitQuadraticMaximum(
-              response, x, y, options.subpixel_radius, &offset, &peak_value)) {
-        continue;
-      }
-      if (offset.squaredNorm() > max_offset_squared) continue;
-      Corner corner;
-      // Pixel (x, y) has its centre at (x + 0.5, y + 0.5) in COLMAP's convention.
-      corner.xy_px = Eigen::Vector2d(x + 0.5, y + 0.5) + offset;
-      corner.strength = peak_value;
-      corners.push_back(corner);
+  corners.reserve(maxima.size());
+  for (const Eigen::Vector2i& pixel : maxima) {
+    Eigen::Vector2d offset;
+    double peak_value = 0.0;
+    if (!internal::FitQuadraticMaximum(
+            response, pixel.x(), pixel.y(), options.subpixel_radius, &offset, &peak_value)) {
+      continue;
     }
+    if (offset.squaredNorm() > max_offset_squared) continue;
+    Corner corner;
+    // Pixel (x, y) has its centre at (x + 0.5, y + 0.5) in COLMAP's convention.
+    corner.xy_px = Eigen::Vector2d(pixel.x() + 0.5, pixel.y() + 0.5) + offset;
+    corner.strength = peak_value;
+    corners.push_back(corner);
   }
   std::sort(corners.begin(), corners.end(), StrongerCorner);
 

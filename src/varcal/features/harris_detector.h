@@ -56,7 +56,8 @@ struct HarrisOptions {
   int subpixel_radius = 1;
   // A sub-pixel position more than this far from its pixel centre rejects the corner.
   double max_subpixel_offset_px = 1.0;
-  // Threads for the response; <= 0 uses all hardware threads. Results do not depend on it.
+  // Threads for the response and the maxima scan; <= 0 uses all hardware threads. Results do not
+  // depend on it.
   int num_threads = -1;
 
   bool Check() const;
@@ -82,6 +83,13 @@ namespace internal {
 GrayImage ComputeHarrisResponse(const GrayImage& image,
                                 const HarrisOptions& options,
                                 float* max_response = nullptr);
+
+// The pixels (x, y) of the response, in raster order, with C(x, y) > threshold that are maxima of
+// their (2 radius + 1)^2 window: strictly larger than the neighbours before them in raster order
+// and at least as large as those after them, so that a plateau yields one maximum. Only pixels at
+// least margin (>= radius) from the border are considered. Results do not depend on num_threads.
+std::vector<Eigen::Vector2i> FindLocalMaxima(
+    const GrayImage& response, float threshold, int radius, int margin, int num_threads);
 
 // Adaptive non-maximal suppression: from corners sorted by decreasing strength, the
 // num_to_keep corners with the largest suppression radius (ties by strength), in the input order.

@@ -218,6 +218,57 @@ TEST(ComputeHarrisResponse, IndependentOfNumberOfThreads) {
   }
 }
 
+// The vectorised maxima scan against the definition, pixel by pixel: on random images of few grey
+// levels (plateaus and ties everywhere), widths that are and are not multiples of the vector and
+// skip widths, several radii, margins, thresholds and thread counts (the 1500x1500 image is large
+// enough to be scanned in bands by several threads).
+TEST(FindLocalMaxima, MatchesDefinitionOnImagesWithTies) {
+  std::mt19937_64 random(21);
+  for (const int width : {3, 9, 64, 203, 1500}) {
+    for (const int num_levels : {3, 50, 100000}) {
+      std::uniform_int_distribution<int> level(0, num_levels - 1);
+      GrayImage response(width, width == 1500 ? 1500 : 211);
+      for (float& value : response.data) value = static_cast<float>(level(random));
+      // A plateau above everything else: its first pixel in raster order is its one maximum.
+      for (int y = 100; y < 103; ++y) {
+        for (int x = width / 4; x <= width / 2; ++x) response.At(x, y) = num_levels;
+      }
+      for (const int radius : {1, 2, 3}) {
+        const int margin = radius + static_cast<int>(random() % 3);
+        const float threshold = 0.3f * static_cast<float>(num_levels) * (radius - 1) - 0.5f;
+        std::vector<Eigen::Vector2i> expected;
+        for (int y = margin; y < response.height - margin; ++y) {
+          for (int x = margin; x < width - margin; ++x) {
+            const float value = response.At(x, y);
+            bool is_maximum = value > threshold;
+            for (int dy = -radius; dy <= radius; ++dy) {
+              for (int dx = -radius; dx <= radius; ++dx) {
+                if (dx == 0 && dy == 0) continue;
+                const float neighbour = response.At(x + dx, y + dy);
+                const bool before = dy < 0 || (dy == 0 && dx < 0);
+                is_maximum &= before ? value > neighbour : value >= neighbour;
+              }
+            }
+            if (is_maximum) expected.emplace_back(x, y);
+          }
+        }
+        // Not a vacuous comparison: with 3 levels a strict 7x7 maximum is all but impossible, and
+        // only the plateau's remains.
+        if (width >= 64) {
+          EXPECT_GE(expected.size(), num_levels == 3 && radius == 3 ? 1u : 10u)
+              << "width " << width << ", " << num_levels << " levels, radius " << radius;
+        }
+        for (const int num_threads : {1, 3}) {
+          EXPECT_EQ(internal::FindLocalMaxima(response, threshold, radius, margin, num_threads),
+                    expected)
+              << "width " << width << ", " << num_levels << " levels, radius " << radius << ", "
+              << num_threads << " threads";
+        }
+      }
+    }
+  }
+}
+
 TEST(DetectHarrisCorners, PixelConventionOfAnExactJunction) {
   // Four quadrants meeting exactly between pixel columns 99/100 and rows 79/80: in COLMAP's
   // corner-origin convention the junction is at (100, 80), not at (99.5, 79.5).

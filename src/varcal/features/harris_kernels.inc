@@ -1,7 +1,7 @@
 // The inner loops of the Harris response, included twice by harris_detector.cc: once compiled for
 // the baseline instruction set and once for AVX2 (the loops are written so that the compiler
 // vectorises them for whichever it targets). Deliberately without #pragma once; not a public
-// header. Needs HalfKernel, <algorithm> and <limits> from the including file.
+// header. Needs HalfKernel, <algorithm>, <cstdint> and <limits> from the including file.
 
 // ---- 1-D correlations. The loops over x are the innermost and contiguous so that they vectorise;
 // the fixed-radius versions keep the sum in registers. ----
@@ -205,4 +205,25 @@ float HarrisRow(const float* __restrict a,
     out[x] = a[x] * c[x] - b[x] * b[x] - k * trace * trace;
   }
   return RowMaximum(out, n);
+}
+
+// mask[x] = 1 where row[x] > threshold and row[x] is a maximum of its 3x3 neighbourhood with the
+// tie rule of IsLocalMaximum (strictly larger than the neighbours before it in raster order, at
+// least as large as those after it), else 0, for x in [0, n); the rows must be readable on
+// [-1, n]. Without branches (& rather than &&) so that it vectorises: most pixels of a textured
+// image pass the threshold, and a branch per comparison mispredicts. NaN is never marked.
+void MarkLocalMaxima3x3(const float* __restrict above,
+                        const float* __restrict row,
+                        const float* __restrict below,
+                        int n,
+                        float threshold,
+                        uint8_t* __restrict mask) {
+  for (int x = 0; x < n; ++x) {
+    const float value = row[x];
+    const bool before =
+        (value > above[x - 1]) & (value > above[x]) & (value > above[x + 1]) & (value > row[x - 1]);
+    const bool after = (value >= row[x + 1]) & (value >= below[x - 1]) & (value >= below[x]) &
+                       (value >= below[x + 1]);
+    mask[x] = static_cast<uint8_t>((value > threshold) & before & after);
+  }
 }
