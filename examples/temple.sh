@@ -41,8 +41,12 @@ awk 'NR > 1 && NF >= 22 {
 echo "== varcal: import, match (exhaustive), colmap mapper"
 "$varcal" import --format list --input_path "$out/list.txt" --image_path "$data" \
   --database_path "$out/varcal.db" --pairs_path "$out/pairs.txt"
+# Some views of the ring are upside down and correlation patches do not turn with the image: each
+# pair is also matched with the second image's patches turned by 180 degrees, and the turn with
+# more matches is kept (column image2_rotation_deg of the report).
 "$varcal" match --database_path "$out/varcal.db" --image_path "$data" \
-  --pairs_path "$out/pairs.txt" --report_path "$out/varcal_pairs.csv"
+  --pairs_path "$out/pairs.txt" --report_path "$out/varcal_pairs.csv" \
+  --Matching.image_rotations 0,180
 colmap mapper --database_path "$out/varcal.db" --image_path "$data" \
   --output_path "$out/varcal_sparse" > "$out/varcal_mapper.log" 2>&1 || true
 

@@ -149,6 +149,12 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
   AddDefaultOption("Matching.disparity_offset_y_px",
                    &matching.disparity_offset_y_px,
                    "Centre of the window in y2 - y1, pixels");
+  AddDefaultOption("Matching.image_rotations",
+                   &options->image_rotations_deg,
+                   "In-plane turns of the second image tried for each pair, degrees (0, 90, 180, "
+                   "270), e.g. 0,180 for upside-down views: the turn with the most matches is "
+                   "kept; the disparity window turns with it")
+      ->delimiter(',');
   AddDefaultOption("Matching.num_guided_rounds",
                    &options->num_guided_rounds,
                    "Rounds of matching inside the epipolar band of the estimate");

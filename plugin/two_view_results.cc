@@ -65,17 +65,25 @@ void WriteTwoViewResult(image_t image_id1,
   database->WriteTwoViewCovariance(image_id1, image_id2, result.cam2_from_cam1, covariance);
 }
 
-void WriteTwoViewReport(const std::string& path, const std::vector<TwoViewReportRow>& rows) {
+void WriteTwoViewReport(const std::string& path,
+                        const std::vector<TwoViewReportRow>& rows,
+                        const std::vector<int>& image2_rotations_deg) {
+  const bool with_rotation = !image2_rotations_deg.empty();
+  if (with_rotation) THROW_CHECK_EQ(image2_rotations_deg.size(), rows.size());
   std::ofstream stream(path);
   if (!stream) throw InputError("cannot write --report_path " + path);
-  stream << "name1,name2,status,num_matches,num_inliers,chi2,variance_factor,epipolar_rms_px,"
+  stream << "name1,name2,status,num_matches," << (with_rotation ? "image2_rotation_deg," : "")
+         << "num_inliers,chi2,variance_factor,epipolar_rms_px,"
             "rotation_angle_deg,rotation_angle_std_deg,rotation_x_deg,rotation_y_deg,"
             "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,message\n";
-  for (const auto& row : rows) {
+  for (size_t k = 0; k < rows.size(); ++k) {
+    const TwoViewReportRow& row = rows[k];
     const RelativePoseResult& r = *row.result;
     stream << row.name1 << "," << row.name2 << "," << RelativePoseStatusToString(r.status) << ","
-           << row.num_matches << "," << r.num_inliers << "," << r.chi2 << "," << r.variance_factor
-           << "," << r.epipolar_rms_px;
+           << row.num_matches << ",";
+    if (with_rotation) stream << image2_rotations_deg[k] << ",";
+    stream << r.num_inliers << "," << r.chi2 << "," << r.variance_factor << ","
+           << r.epipolar_rms_px;
     if (r.status == RelativePoseStatus::kSuccess) {
       const PoseAngles a = ComputePoseAngles(r.cam2_from_cam1, r.covariance);
       stream << "," << a.rotation_angle_deg << "," << a.rotation_angle_std_deg << ","

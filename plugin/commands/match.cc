@@ -317,6 +317,7 @@ int RunMatchImpl(const MatchOptions& options) {
 
   std::vector<TwoViewReportRow> rows;
   std::vector<const RelativePoseResult*> results;
+  std::vector<int> image2_rotations_deg;
   size_t num_corners = 0;
   for (const auto& entry : entries) num_corners += entry.features.corners.size();
   for (const auto& task : tasks) {
@@ -324,12 +325,29 @@ int RunMatchImpl(const MatchOptions& options) {
                     entries[task.index2].image.name,
                     static_cast<int>(task.result.matches.size()),
                     &task.result.pose});
+    image2_rotations_deg.push_back(task.result.image2_rotation_deg);
     results.push_back(&task.result.pose);
   }
-  if (!options.report_path.empty()) WriteTwoViewReport(options.report_path, rows);
+  if (!options.report_path.empty()) {
+    WriteTwoViewReport(options.report_path, rows, image2_rotations_deg);
+  }
   std::cout << entries.size() << " images, " << num_corners / std::max<size_t>(1, entries.size())
             << " corners per image on average; " << SummarizeTwoViewResults("matched", results)
             << "\n";
+  if (options.matching.image_rotations_deg.size() > 1) {
+    std::map<int, int> num_pairs_by_rotation;
+    for (const int rotation_deg : options.matching.image_rotations_deg) {
+      num_pairs_by_rotation[rotation_deg] = 0;
+    }
+    for (const auto& task : tasks) ++num_pairs_by_rotation[task.result.image2_rotation_deg];
+    std::cout << "matched with image 2 turned by";
+    const char* separator = " ";
+    for (const auto& [rotation_deg, count] : num_pairs_by_rotation) {
+      std::cout << separator << rotation_deg << " deg: " << count << " pairs";
+      separator = ", ";
+    }
+    std::cout << "\n";
+  }
   if (options.matching.temporal) {
     size_t num_consistent = 0;
     for (const auto& task : tasks) num_consistent += task.result.num_initial_matches;

@@ -60,6 +60,33 @@ double CandidateFloor(const CorrelationMatchingOptions& options) {
              : options.MinCorrelation();
 }
 
+// R u for a quarter turn R by rotation_deg (see image2_rotation_deg): exact, also for integers.
+template <typename T>
+Eigen::Matrix<T, 2, 1> Turn(const Eigen::Matrix<T, 2, 1>& u, int rotation_deg) {
+  switch (rotation_deg) {
+    case 90:
+      return {-u.y(), u.x()};
+    case 180:
+      return -u;
+    case 270:
+      return {u.y(), -u.x()};
+    default:
+      return u;
+  }
+}
+
+// Where the disparity window sees corner x2_px of image 2: turned back, c1 + R^T (x2 - c2) with
+// the image centres c; x2 itself without a turn (the same when the images have the same size).
+Eigen::Vector2d WindowPosition(const GrayImage& image1,
+                               const GrayImage& image2,
+                               const Eigen::Vector2d& x2_px,
+                               int rotation_deg) {
+  if (rotation_deg == 0) return x2_px;
+  const Eigen::Vector2d centre1(0.5 * image1.width, 0.5 * image1.height);
+  const Eigen::Vector2d centre2(0.5 * image2.width, 0.5 * image2.height);
+  return centre1 + Turn<double>(x2_px - centre2, (360 - rotation_deg) % 360);
+}
+
 // |C1 - C2| / (C1 + C2), 0 when both strengths are zero.
 double StrengthAsymmetry(double strength1, double strength2) {
   const double sum = strength1 + strength2;
@@ -87,6 +114,10 @@ bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* m
                         measure);
 }
 
+bool IsQuarterTurn(int degrees) {
+  return degrees == 0 || degrees == 90 || degrees == 180 || degrees == 270;
+}
+
 double DefaultMinCorrelation(CorrelationMeasure measure) {
   return measure == CorrelationMeasure::kGaussianWeighted ? kGaussianMinCorrelation
                                                           : kZnccMinCorrelation;
@@ -111,6 +142,7 @@ bool CorrelationMatchingOptions::Check() const {
   CHECK_OPTION_GE(max_disparity_y_px, 0.0);
   CHECK_OPTION(std::isfinite(disparity_offset_x_px));
   CHECK_OPTION(std::isfinite(disparity_offset_y_px));
+  CHECK_OPTION(IsQuarterTurn(image2_rotation_deg));
   CHECK_OPTION_GE(max_num_candidates, 2);
   CHECK_OPTION_GE(block_size, 1);
   return true;
@@ -128,8 +160,10 @@ namespace internal {
 
 PatchMatrix ComputePatchVectors(const GrayImage& image,
                                 const std::vector<Corner>& corners,
-                                const CorrelationMatchingOptions& options) {
+                                const CorrelationMatchingOptions& options,
+                                int rotation_deg) {
   THROW_CHECK(options.Check());
+  THROW_CHECK(IsQuarterTurn(rotation_deg));
   THROW_CHECK(!image.IsEmpty());
   const int r = options.patch_radius;
   const int side = 2 * r + 1;
@@ -151,7 +185,9 @@ PatchMatrix ComputePatchVectors(const GrayImage& image,
     const Eigen::Vector2d& xy = corners[k].xy_px;
     for (int dv = -r; dv <= r; ++dv) {
       for (int du = -r; du <= r; ++du) {
-        patch((dv + r) * side + (du + r)) = SampleBilinear(image, xy.x() + du, xy.y() + dv);
+        const Eigen::Vector2i offset = Turn<int>(Eigen::Vector2i(du, dv), rotation_deg);
+        patch((dv + r) * side + (du + r)) =
+            SampleBilinear(image, xy.x() + offset.x(), xy.y() + offset.y());
       }
     }
     if (options.measure == CorrelationMeasure::kZeroMeanNCC) {
@@ -277,7 +313,15 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
 
   // Unit patch vectors: M12 = V1 V2^T.
   const internal::PatchMatrix vectors1 = internal::ComputePatchVectors(image1, corners1, options);
-  const internal::PatchMatrix vectors2 = internal::ComputePatchVectors(image2, corners2, options);
+  const internal::PatchMatrix vectors2 =
+      internal::ComputePatchVectors(image2, corners2, options, options.image2_rotation_deg);
+  // Where the disparity window sees image 2's corners (turned back for a turned image 2).
+  std::vector<Eigen::Vector2d> window_points2;
+  window_points2.reserve(n2);
+  for (const Corner& corner : corners2) {
+    window_points2.push_back(
+        WindowPosition(image1, image2, corner.xy_px, options.image2_rotation_deg));
+  }
 
   // Normalized points and their covariances for the band, prepared once per corner.
   std::vector<EpipolarBand::Point> band_points1;
@@ -312,7 +356,7 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
         // Cheapest tests first: the absolute cut rejects almost every entry.
         const float m = column[j];
         if (!(m > candidate_floor)) continue;
-        const Eigen::Vector2d& x2 = corners2[j].xy_px;
+        const Eigen::Vector2d& x2 = window_points2[j];
         if (max_dx > 0.0 && std::abs(x2.x() - x1.x() - options.disparity_offset_x_px) > max_dx) {
           continue;
         }

@@ -21,6 +21,13 @@
 // and it passes the ambiguity cut: no other candidate in either list has M > M12 - delta. By
 // default the lists for this cut also hold the runner-ups below rho (down to rho - delta): a pair
 // just above rho with a rival just below it is as ambiguous as one with a rival above it.
+//
+// Correlation patches are not invariant to a rotation in the image plane. For a pair whose second
+// image is turned by a quarter turn (a camera rolled by 90, 180 or 270 degrees, as some views of
+// the Middlebury temple ring), image 2's patches can be sampled on a turned window
+// (image2_rotation_deg): the window's offsets are integers and the weight is radial, so a turned
+// patch is the same samples in another order (for 180 degrees the reversed vector) and costs
+// nothing more.
 
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
@@ -45,6 +52,9 @@ enum class CorrelationMeasure {
 // "gaussian_weighted" / "zncc"; the parser returns false for an unknown name.
 std::string CorrelationMeasureToString(CorrelationMeasure measure);
 bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* measure);
+
+// Whether degrees is one of the turns the matcher supports: 0, 90, 180 or 270.
+bool IsQuarterTurn(int degrees);
 
 // Defaults of the absolute cut rho and the ambiguity margin delta for each measure, chosen from the
 // measurements of matching_benchmark (see the comments in correlation_matcher.cc and the report
@@ -89,6 +99,14 @@ struct CorrelationMatchingOptions {
   double max_disparity_y_px = 0.0;
   double disparity_offset_x_px = 0.0;
   double disparity_offset_y_px = 0.0;
+  // In-plane turn of image 2 against image 1, degrees (0, 90, 180 or 270). In pixel coordinates
+  // (x right, y down) the offset u from a corner of image 1 is compared with the offset R u from a
+  // corner of image 2, R = [cos -sin; sin cos] (90 turns the x axis onto the y axis: clockwise as
+  // displayed; a camera rolled by +90 deg about its optical axis, z forward). The disparity window
+  // bounds x2' - x1 instead of x2 - x1, where x2' = c1 + R^T (x2 - c2) is image 2's corner turned
+  // back onto image 1 about the image centres c = (width / 2, height / 2): the window of the
+  // upright pair. The epipolar band needs no turn (it is geometry, not appearance).
+  int image2_rotation_deg = 0;
   // Length of each corner's candidate list (the best candidates by M12). The mutual best and the
   // ambiguity cut need at least 2.
   int max_num_candidates = 8;
@@ -103,7 +121,8 @@ struct CorrelationMatchingOptions {
 };
 
 // Matches the corners of two images (see the top of this file). When band is given, a candidate
-// must also be compatible with it (the corners are given in the pixels of band's cameras).
+// must also be compatible with it (the corners are given in the pixels of band's cameras). Image
+// 2's patches and the disparity window are turned by options.image2_rotation_deg.
 // Returns the matches (point2D_idx1 indexes corners1, point2D_idx2 corners2), ordered by
 // point2D_idx1. Throws std::invalid_argument when options.Check() fails or an image is empty.
 std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
@@ -128,10 +147,12 @@ namespace internal {
 using PatchMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // The unit patch vectors v (one row per corner, (2r + 1)^2 columns; a flat patch gives v = 0), so
-// that M12 = v1 . v2 for the chosen measure.
+// that M12 = v1 . v2 for the chosen measure. With rotation_deg (a quarter turn), entry u of each
+// vector holds the image at the corner + R u (see image2_rotation_deg).
 PatchMatrix ComputePatchVectors(const GrayImage& image,
                                 const std::vector<Corner>& corners,
-                                const CorrelationMatchingOptions& options);
+                                const CorrelationMatchingOptions& options,
+                                int rotation_deg = 0);
 
 struct MatchCandidate {
   int index = -1;           // index of the corner in the other image

@@ -57,6 +57,47 @@ std::vector<Corner> Detect(const GrayImage& image) {
   return DetectHarrisCorners(image, matching_evaluation::EvaluationHarrisOptions(1000));
 }
 
+// The image turned by rotation_deg in its plane (pixels moved exactly; 90 and 270 swap width and
+// height): the point x of image appears at c' + R (x - c), c and c' the centres of the two images,
+// R as in CorrelationMatchingOptions::image2_rotation_deg (90: clockwise as displayed).
+GrayImage TurnImage(const GrayImage& image, int rotation_deg) {
+  const bool swap = rotation_deg == 90 || rotation_deg == 270;
+  GrayImage turned(swap ? image.height : image.width, swap ? image.width : image.height);
+  for (int y = 0; y < image.height; ++y) {
+    for (int x = 0; x < image.width; ++x) {
+      switch (rotation_deg) {
+        case 90:
+          turned.At(image.height - 1 - y, x) = image.At(x, y);
+          break;
+        case 180:
+          turned.At(image.width - 1 - x, image.height - 1 - y) = image.At(x, y);
+          break;
+        case 270:
+          turned.At(y, image.width - 1 - x) = image.At(x, y);
+          break;
+        default:
+          turned.At(x, y) = image.At(x, y);
+      }
+    }
+  }
+  return turned;
+}
+
+// The homography of TurnImage (COLMAP's pixel convention).
+Eigen::Matrix3d TurnHomography(const GrayImage& image, int rotation_deg) {
+  const double a = rotation_deg * 3.14159265358979323846 / 180.0;
+  const bool swap = rotation_deg == 90 || rotation_deg == 270;
+  const Eigen::Vector2d centre(0.5 * image.width, 0.5 * image.height);
+  const Eigen::Vector2d turned_centre = swap ? Eigen::Vector2d(centre.y(), centre.x()) : centre;
+  Eigen::Matrix2d rotation;
+  rotation << std::round(std::cos(a)), -std::round(std::sin(a)), std::round(std::sin(a)),
+      std::round(std::cos(a));
+  Eigen::Matrix3d h = Eigen::Matrix3d::Identity();
+  h.topLeftCorner<2, 2>() = rotation;
+  h.topRightCorner<2, 1>() = turned_centre - rotation * centre;
+  return h;
+}
+
 TEST(CorrelationMatchingOptions, DefaultsAreValidAndCheckRejectsBadValues) {
   CorrelationMatchingOptions options;
   EXPECT_TRUE(options.Check());
@@ -76,6 +117,11 @@ TEST(CorrelationMatchingOptions, DefaultsAreValidAndCheckRejectsBadValues) {
   EXPECT_FALSE(bad.Check());
   bad = CorrelationMatchingOptions();
   bad.max_disparity_x_px = -1;
+  EXPECT_FALSE(bad.Check());
+  bad = CorrelationMatchingOptions();
+  bad.image2_rotation_deg = 45;
+  EXPECT_FALSE(bad.Check());
+  bad.image2_rotation_deg = 360;
   EXPECT_FALSE(bad.Check());
   EXPECT_THROW(MatchCorners(GrayImage(8, 8), {}, GrayImage(8, 8), {}, bad), std::invalid_argument);
 }
@@ -170,6 +216,36 @@ TEST(ComputePatchVectors, Invariances) {
   EXPECT_LT(m(gain_offset, gaussian), 0.999);
   EXPECT_NEAR(m(gain, zncc), 1.0, /*tol=*/1e-5);
   EXPECT_NEAR(m(gain_offset, zncc), 1.0, /*tol=*/1e-5);
+}
+
+// A turned patch of the turned image is the patch of the upright image (the same samples), and
+// for 180 degrees it is the reversed vector of the unturned patch of the same image.
+TEST(ComputePatchVectors, TurnedPatchesOfATurnedImageAreTheUprightPatches) {
+  const GrayImage image = matching_evaluation::RenderPolygonTexture(96, 64, /*seed=*/5);
+  // Inside the image by more than the patch radius (no border repeat), off the pixel centres.
+  const std::vector<Corner> corners = {{Eigen::Vector2d(20.3, 30.8), 1.0},
+                                       {Eigen::Vector2d(61.7, 25.2), 1.0}};
+  for (const CorrelationMeasure measure :
+       {CorrelationMeasure::kGaussianWeighted, CorrelationMeasure::kZeroMeanNCC}) {
+    CorrelationMatchingOptions options;
+    options.measure = measure;
+    const internal::PatchMatrix upright = internal::ComputePatchVectors(image, corners, options);
+    for (const int rotation_deg : {90, 180, 270}) {
+      const GrayImage turned = TurnImage(image, rotation_deg);
+      const Eigen::Matrix3d h = TurnHomography(image, rotation_deg);
+      std::vector<Corner> turned_corners;
+      for (const Corner& corner : corners) {
+        turned_corners.push_back({(h * corner.xy_px.homogeneous()).hnormalized(), 1.0});
+      }
+      const internal::PatchMatrix vectors =
+          internal::ComputePatchVectors(turned, turned_corners, options, rotation_deg);
+      EXPECT_LT((vectors - upright).cwiseAbs().maxCoeff(), /*tol=*/1e-5)
+          << CorrelationMeasureToString(measure) << ", " << rotation_deg << " deg";
+    }
+    const internal::PatchMatrix half_turned =
+        internal::ComputePatchVectors(image, corners, options, /*rotation_deg=*/180);
+    EXPECT_LT((half_turned.rowwise().reverse() - upright).cwiseAbs().maxCoeff(), /*tol=*/1e-5);
+  }
 }
 
 TEST(CandidateLists, KeepsTheBestOrderedAndCapped) {
@@ -382,6 +458,74 @@ TEST(MatchCorners, DisparityWindow) {
   for (const FeatureMatch& match : centred) {
     const Eigen::Vector2d d =
         corners2[match.point2D_idx2].xy_px - corners1[match.point2D_idx1].xy_px;
+    EXPECT_LE(std::abs(d.x() - 40), 10.0);
+    EXPECT_LE(std::abs(d.y() - 5), 10.0);
+  }
+}
+
+// The second image of the homography pair turned by 90, 180 and 270 degrees in its plane (a camera
+// rolled about its optical axis; 90 and 270 also swap width and height). Without the turn the
+// matcher finds (almost) nothing true; with it, as many matches as on the upright pair at the same
+// precision. The disparity window turns too: a shifted pair, turned, is matched inside the window
+// of the upright pair.
+TEST(MatchCorners, TurnedSecondImage) {
+  const Eigen::Matrix3d h = MildHomography(/*angle_deg=*/4.0, /*scale=*/1.04, 2e-5);
+  const GrayImage texture = matching_evaluation::RenderPolygonTexture(640, 480, /*seed=*/11);
+  const GrayImage image1 = matching_evaluation::AddNoise(texture, 2.0, /*seed=*/12);
+  const GrayImage upright = matching_evaluation::WarpImage(texture, h, 1.0, 0.0, 2.0, 13);
+  const std::vector<Corner> corners1 = Detect(image1);
+  const std::vector<Corner> upright_corners = Detect(upright);
+  const CorrelationMatchingOptions options;
+  const MatchJudgement reference =
+      JudgeMatches(corners1,
+                   upright_corners,
+                   MatchCorners(image1, corners1, upright, upright_corners, options),
+                   HomographyJudge(h, /*max_error_px=*/2.0));
+  ASSERT_GE(reference.num_matches, 120);
+  for (const int rotation_deg : {90, 180, 270}) {
+    const GrayImage image2 = TurnImage(upright, rotation_deg);
+    const std::vector<Corner> corners2 = Detect(image2);
+    const auto judge =
+        HomographyJudge(TurnHomography(upright, rotation_deg) * h, /*max_error_px=*/2.0);
+    const MatchJudgement unturned = JudgeMatches(
+        corners1, corners2, MatchCorners(image1, corners1, image2, corners2, options), judge);
+    CorrelationMatchingOptions turned_options = options;
+    turned_options.image2_rotation_deg = rotation_deg;
+    const MatchJudgement turned =
+        JudgeMatches(corners1,
+                     corners2,
+                     MatchCorners(image1, corners1, image2, corners2, turned_options),
+                     judge);
+    RecordProperty("unturned_correct_" + std::to_string(rotation_deg), unturned.num_correct);
+    RecordProperty("turned_matches_" + std::to_string(rotation_deg), turned.num_matches);
+    EXPECT_LE(unturned.num_correct, reference.num_correct / 20) << rotation_deg << " deg";
+    EXPECT_GE(turned.num_matches, 0.9 * reference.num_matches) << rotation_deg << " deg";
+    EXPECT_GE(turned.Precision(), std::min(0.98, reference.Precision()))
+        << rotation_deg << " deg: " << turned.num_correct << " / " << turned.num_matches;
+  }
+
+  // A shift of (40, 5) px, then a half turn: the window of the upright pair (+-10 px about the
+  // shift) finds the matches, and every match lies in it once image 2 is turned back.
+  Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
+  shift(0, 2) = 40.0;
+  shift(1, 2) = 5.0;
+  const GrayImage shifted =
+      TurnImage(matching_evaluation::WarpImage(texture, shift, 1.0, 0.0, 2.0, 14), 180);
+  const std::vector<Corner> corners2 = Detect(shifted);
+  CorrelationMatchingOptions window = options;
+  window.max_disparity_x_px = window.max_disparity_y_px = 10;
+  window.disparity_offset_x_px = 40;
+  window.disparity_offset_y_px = 5;
+  window.image2_rotation_deg = 180;
+  const auto matches = MatchCorners(image1, corners1, shifted, corners2, window);
+  const MatchJudgement judgement = JudgeMatches(
+      corners1, corners2, matches, HomographyJudge(TurnHomography(texture, 180) * shift, 2.0));
+  EXPECT_GE(judgement.num_matches, 150);
+  EXPECT_GE(judgement.Precision(), 0.98);
+  for (const FeatureMatch& match : matches) {
+    const Eigen::Vector2d x2 = corners2[match.point2D_idx2].xy_px;
+    const Eigen::Vector2d d =
+        Eigen::Vector2d(640 - x2.x(), 480 - x2.y()) - corners1[match.point2D_idx1].xy_px;
     EXPECT_LE(std::abs(d.x() - 40), 10.0);
     EXPECT_LE(std::abs(d.y() - 5), 10.0);
   }

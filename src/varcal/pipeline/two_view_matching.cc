@@ -5,6 +5,7 @@
 #include "varcal/util/logging.h"
 
 #include <optional>
+#include <set>
 #include <sstream>
 #include <utility>
 
@@ -48,6 +49,15 @@ Matrix6d BandCovariance(const RelativePoseResult& pose) {
   return std::max(1.0, pose.variance_factor) * pose.covariance_a_priori;
 }
 
+// At least one turn, each of 0, 90, 180 and 270 at most once.
+bool AreDistinctQuarterTurns(const std::vector<int>& degrees) {
+  std::set<int> seen;
+  for (const int d : degrees) {
+    if (!IsQuarterTurn(d) || !seen.insert(d).second) return false;
+  }
+  return !degrees.empty();
+}
+
 }  // namespace
 
 bool TwoViewMatchingOptions::Check() const {
@@ -57,6 +67,9 @@ bool TwoViewMatchingOptions::Check() const {
   CHECK_OPTION_GE(num_guided_rounds, 0);
   CHECK_OPTION_GT(band_probability, 0.0);
   CHECK_OPTION_LT(band_probability, 1.0);
+  CHECK_OPTION(AreDistinctQuarterTurns(image_rotations_deg));
+  const bool upright_only = image_rotations_deg == std::vector<int>{0};
+  CHECK_OPTION(!temporal || upright_only);
   return true;
 }
 
@@ -89,12 +102,22 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
                                    const ImageFeatures& features2,
                                    const TwoViewMatchingOptions& options) {
   THROW_CHECK(options.Check());
-  return MatchTwoView(camera1,
-                      features1,
-                      camera2,
-                      features2,
-                      options,
-                      MatchUnguided(features1, features2, options.matching));
+  // The unguided round for every turn; the most matches win, the first listed among equals.
+  TwoViewMatchingOptions turned = options;
+  std::vector<FeatureMatch> best_matches;
+  for (const int rotation_deg : options.image_rotations_deg) {
+    CorrelationMatchingOptions matching = options.matching;
+    matching.image2_rotation_deg = rotation_deg;
+    std::vector<FeatureMatch> matches = MatchUnguided(features1, features2, matching);
+    VLOG(2) << "unguided round, image 2 turned by " << rotation_deg << " deg: " << matches.size()
+            << " matches";
+    if (rotation_deg == options.image_rotations_deg.front() ||
+        matches.size() > best_matches.size()) {
+      best_matches = std::move(matches);
+      turned.matching.image2_rotation_deg = rotation_deg;
+    }
+  }
+  return MatchTwoView(camera1, features1, camera2, features2, turned, std::move(best_matches));
 }
 
 TwoViewMatchingResult MatchTwoView(const Camera& camera1,
@@ -142,6 +165,7 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
   // 1. Unguided round: the given matches (by default those of the disparity window).
   result.matches = std::move(initial_matches);
   result.num_initial_matches = static_cast<int>(result.matches.size());
+  result.image2_rotation_deg = options.matching.image2_rotation_deg;
   PoseSupportCheck check;
   result.pose = estimate(result.matches, options.relative_pose, &check);
   result.num_rounds = 1;

@@ -25,8 +25,19 @@ struct TwoViewMatchingOptions {
   HarrisOptions harris;
   // Correlation matching. The first, unguided round searches the disparity window of these
   // options; guided rounds use the same cuts and patches but search the epipolar band instead of
-  // the window (the window's fields are ignored there).
+  // the window (the window's fields are ignored there). matching.image2_rotation_deg is set by
+  // MatchTwoView from image_rotations_deg (it is used as given only with given initial matches).
   CorrelationMatchingOptions matching;
+  // In-plane turns of image 2 that the unguided round tries, degrees (each 0, 90, 180 or 270, no
+  // repeats): it matches once per turn (image 2's patches and the disparity window turned, see
+  // CorrelationMatchingOptions::image2_rotation_deg) and keeps the turn with the most matches, the
+  // first listed among equals; the guided rounds match with that turn. {0}, the default, assumes
+  // upright pairs; {0, 180} suits a set with upside-down views (the Middlebury temple ring), {0,
+  // 90, 180, 270} a hand-held camera turned on its side. Each turn costs one more unguided round
+  // of correlation matching (no estimate). The count of matches suffices to choose: on the temple
+  // ring (examples/temple.sh) the wrong turn gives at most 19 matches and no pose, the chosen one
+  // a pose on every pair where either turn alone gives one (19 of 120 pairs; 15 upright only).
+  std::vector<int> image_rotations_deg = {0};
   // Relative pose of every round.
   RelativePoseOptions relative_pose;
   // Guided rounds after the first estimate: match again inside the epipolar band of the pose and
@@ -45,7 +56,8 @@ struct TwoViewMatchingOptions {
   bool stop_when_matches_repeat = true;
   // For a sequence of stereo pairs in time order (varcal match --Matching.temporal 1): the
   // unguided matches of each pair are filtered by temporal loop consistency
-  // (pipeline/stereo_sequence.h) before the first estimate. MatchTwoView itself ignores it.
+  // (pipeline/stereo_sequence.h) before the first estimate. MatchTwoView itself ignores it. A rig
+  // is upright: Check() rejects it together with image turns other than {0}.
   bool temporal = false;
 
   bool Check() const;
@@ -83,6 +95,8 @@ struct TwoViewMatchingResult {
   RelativePoseResult pose;
   // Number of matches of the unguided round.
   int num_initial_matches = 0;
+  // The turn of image 2 the matches were found with (of options.image_rotations_deg), degrees.
+  int image2_rotation_deg = 0;
   // Rounds run, the unguided one included: every round that estimated a pose, also a guided round
   // whose estimate failed and was discarded (a guided round that found the previous round's
   // matches again stops the rounds without estimating and is not counted). `rounds` holds one
@@ -92,8 +106,9 @@ struct TwoViewMatchingResult {
 };
 
 // Matches the corners of two images and estimates their relative pose cam2_from_cam1:
-//   1. MatchCorners in the disparity window of options.matching; EstimateRelativePose on the
-//      matches. Every estimate is checked against RANSAC's pose of the same matches
+//   1. MatchCorners in the disparity window of options.matching, once for each turn of
+//      options.image_rotations_deg, keeping the turn with the most matches; EstimateRelativePose
+//      on its matches. Every estimate is checked against RANSAC's pose of the same matches
 //      (CheckPoseSupport, pose_support.h): a refined pose that explains clearly fewer matches
 //      fails with kNoConvergence ("a second minimum"). If the estimate fails otherwise, or
 //      RANSAC's pose explains fewer than min_num_inliers matches, the result is returned as it is
@@ -102,7 +117,7 @@ struct TwoViewMatchingResult {
 //      covariance (pixel noise sx = aspect_ratio * sigma_px, sy = sigma_px of
 //      relative_pose.trivedi, probability band_probability; the covariance never below a priori)
 //      -- after a first estimate in a second minimum, RANSAC's pose with pixel noise only --,
-//      MatchCorners inside it over the whole image,
+//      MatchCorners inside it over the whole image (with the turn of step 1),
 //      EstimateRelativePose again. A round whose estimate fails is discarded and ends the guided
 //      rounds: the previous round's matches and pose are returned (a failure if the first
 //      estimate failed). A second guided round adds under 1 % of inliers on the test pairs,
@@ -121,7 +136,9 @@ std::vector<FeatureMatch> MatchUnguided(const ImageFeatures& features1,
                                         const CorrelationMatchingOptions& options);
 
 // As MatchTwoView, with the matches of the unguided round given (e.g. MatchUnguided's, filtered by
-// temporal loop consistency) instead of matched here.
+// temporal loop consistency) instead of matched here; they were found with
+// options.matching.image2_rotation_deg, which the guided rounds use too (image_rotations_deg is
+// not used).
 TwoViewMatchingResult MatchTwoView(const Camera& camera1,
                                    const ImageFeatures& features1,
                                    const Camera& camera2,

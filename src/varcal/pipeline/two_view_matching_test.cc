@@ -424,6 +424,89 @@ TEST(MatchTwoView, TwoTexturedPlanesRecoverThePose) {
   EXPECT_GE(num_right_inliers, 0.98 * result.pose.num_inliers);
 }
 
+// The two-plane scene with camera 2 rolled about its optical axis by 90 or 180 degrees (the image
+// turned in its plane, as the upside-down views of the Middlebury temple ring). Upright matching
+// finds no pose; trying the turns of image_rotations_deg finds the roll and recovers the pose as
+// well as on the upright pair. On the upright pair the turns change nothing.
+TEST(MatchTwoView, RolledCameraIsMatchedWithImageRotations) {
+  TwoPlaneScene scene;
+  TwoViewMatchingOptions options;
+  options.harris.num_threads = 2;
+  // The window of the upright pair (TwoTexturedPlanesRecoverThePose); it turns with image 2.
+  options.matching.max_disparity_x_px = 80;
+  options.matching.disparity_offset_x_px = -60;
+  options.matching.max_disparity_y_px = 50;
+  TwoViewMatchingOptions turned_options = options;
+  turned_options.image_rotations_deg = {0, 90, 180, 270};
+  const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
+
+  const ImageFeatures upright2 = ExtractImageFeatures(scene.Render(2), options.harris);
+  const TwoViewMatchingResult upright =
+      MatchTwoView(scene.camera, features1, scene.camera, upright2, options);
+  ASSERT_EQ(upright.pose.status, RelativePoseStatus::kSuccess) << upright.pose.message;
+  const TwoViewMatchingResult upright_turned =
+      MatchTwoView(scene.camera, features1, scene.camera, upright2, turned_options);
+  EXPECT_EQ(upright_turned.image2_rotation_deg, 0);
+  EXPECT_EQ(upright_turned.matches, upright.matches);
+  EXPECT_EQ(upright_turned.pose.num_inliers, upright.pose.num_inliers);
+
+  const Rigid3d upright_cam2_from_cam1 = scene.cam2_from_cam1;
+  for (const int roll_deg : {90, 180}) {
+    // Rolled by +roll about z: the image turns by +roll (image2_rotation_deg's sense).
+    const Eigen::Quaterniond roll(
+        Eigen::AngleAxisd(roll_deg * M_PI / 180, Eigen::Vector3d::UnitZ()));
+    scene.cam2_from_cam1 = Rigid3d(roll, Eigen::Vector3d::Zero()) * upright_cam2_from_cam1;
+    const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
+    const std::string name = "roll " + std::to_string(roll_deg) + " deg";
+
+    const TwoViewMatchingResult plain =
+        MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+    const TwoViewMatchingResult result =
+        MatchTwoView(scene.camera, features1, scene.camera, features2, turned_options);
+    int num_right_plain = 0;
+    for (const FeatureMatch& match : plain.matches) {
+      const auto x2_true = scene.Transfer(features1.corners[match.point2D_idx1].xy_px);
+      num_right_plain +=
+          x2_true && (*x2_true - features2.corners[match.point2D_idx2].xy_px).norm() < 1.5;
+    }
+    int num_right_inliers = 0;
+    for (size_t k = 0; k < result.matches.size(); ++k) {
+      const FeatureMatch& match = result.matches[k];
+      const auto x2_true = scene.Transfer(features1.corners[match.point2D_idx1].xy_px);
+      num_right_inliers += result.pose.inlier_mask[k] && x2_true &&
+                           (*x2_true - features2.corners[match.point2D_idx2].xy_px).norm() < 1.5;
+    }
+    const double rotation_error_deg =
+        kRadToDeg *
+        RotationAngleBetween(result.pose.cam2_from_cam1.rotation, scene.cam2_from_cam1.rotation);
+    const double translation_error_deg =
+        kRadToDeg * AngleBetween(result.pose.cam2_from_cam1.translation,
+                                 scene.cam2_from_cam1.translation.normalized());
+    std::cout << name << ": upright matching " << plain.matches.size() << " matches ("
+              << num_right_plain << " right), " << RelativePoseStatusToString(plain.pose.status)
+              << "; with the turns " << result.image2_rotation_deg << " deg, "
+              << result.matches.size() << " matches, " << result.pose.num_inliers << " inliers ("
+              << num_right_inliers << " right; upright pair " << upright.pose.num_inliers
+              << "), rotation error " << rotation_error_deg << " deg, translation error "
+              << translation_error_deg << " deg\n";
+    EXPECT_LE(num_right_plain, upright.pose.num_inliers / 20) << name;
+    EXPECT_NE(plain.pose.status, RelativePoseStatus::kSuccess) << name;
+    ASSERT_EQ(result.pose.status, RelativePoseStatus::kSuccess) << name << result.pose.message;
+    EXPECT_EQ(result.image2_rotation_deg, roll_deg) << name;
+    // The guided round matches with the turn too: it adds matches and is kept.
+    ASSERT_GE(result.rounds.size(), 2u) << name;
+    EXPECT_TRUE(result.rounds[1].accepted) << name;
+    EXPECT_GT(static_cast<int>(result.matches.size()), result.num_initial_matches) << name;
+    // As the upright pair (TwoTexturedPlanesRecoverThePose): 0.1 deg, 1 deg, 98 % right; a 90 deg
+    // roll of the 640 x 480 image loses the part of the view outside the turned frame.
+    EXPECT_LT(rotation_error_deg, /*max_rotation_error_deg=*/0.1) << name;
+    EXPECT_LT(translation_error_deg, /*max_translation_error_deg=*/1.0) << name;
+    EXPECT_GE(result.pose.num_inliers, (roll_deg == 180 ? 0.9 : 0.8) * upright.pose.num_inliers)
+        << name;
+    EXPECT_GE(num_right_inliers, 0.98 * result.pose.num_inliers) << name;
+  }
+}
+
 // A single textured plane: the matches are right (to the homography) but the relative pose is
 // two-fold ambiguous, and MatchTwoView says so instead of returning a pose.
 TEST(MatchTwoView, SinglePlaneIsReportedAsDegenerate) {
@@ -517,6 +600,18 @@ TEST(TwoViewMatchingOptions, Check) {
   EXPECT_FALSE(options.Check());
   options = TwoViewMatchingOptions();
   options.band_probability = 1.0;
+  EXPECT_FALSE(options.Check());
+  for (const std::vector<int>& rotations :
+       {std::vector<int>{}, std::vector<int>{0, 45}, std::vector<int>{0, 180, 0}}) {
+    options = TwoViewMatchingOptions();
+    options.image_rotations_deg = rotations;
+    EXPECT_FALSE(options.Check());
+  }
+  options = TwoViewMatchingOptions();
+  options.image_rotations_deg = {180, 0};
+  EXPECT_TRUE(options.Check());
+  // Temporal loops are for an upright rig.
+  options.temporal = true;
   EXPECT_FALSE(options.Check());
   options = TwoViewMatchingOptions();
   options.matching.patch_radius = -1;
