@@ -28,15 +28,24 @@ for k in 01 02 03 04 05 06 07 08 09 11 12 13 14; do
   echo "L/left$k.jpg R/right$k.jpg" >> "$out/pairs.txt"
 done
 
-# left_intrinsics.yml (OpenCV's 5 coefficients as FULL_OPENCV), principal point +0.5 for COLMAP's
-# pixel convention. The right camera of this rig is taken to be alike.
-params="535.9157,535.9157,342.7832,236.0708,-0.26637,-0.038589,0.0017832,-0.00028122,0.23839,0,0,0"
+# Each camera its own intrinsics (OPENCV, principal point +0.5 for COLMAP's pixel convention), from
+# cv::calibrateCamera on the 13 chessboards of each side (k3 fixed at 0): `build/bench/
+# matching_benchmark --benchmark_filter=NONE` prints them. The right camera differs from the left
+# by 6 px in focal length and 14 px in principal point; using the left's for both biased every
+# stereo pair by up to 1.5 deg.
+{
+  echo "camera L OPENCV 640 480 536.453 536.405 342.867 236.043 -0.278667 0.0672518 0.00182268 -0.000343755"
+  echo "camera R OPENCV 640 480 542.251 541.518 328.813 247.491 -0.277692 0.0886087 -0.000564297 0.00128762"
+  for k in 01 02 03 04 05 06 07 08 09 11 12 13 14; do echo "image L/left$k.jpg L"; done
+  for k in 01 02 03 04 05 06 07 08 09 11 12 13 14; do echo "image R/right$k.jpg R"; done
+} > "$out/cameras.txt"
+build/varcal import --format list --input_path "$out/cameras.txt" --image_path "$out/images" \
+  --database_path "$out/database.db" --pairs_path "$out/all_pairs.txt"
+cp "$out/database.db" "$out/colmap.db"
 
 echo "demo: varcal match (Harris corners, correlation matching, Trivedi pose) on all 325 pairs" >&2
 build/varcal match --database_path "$out/database.db" --image_path "$out/images" \
-  --ImageReader.camera_model FULL_OPENCV --ImageReader.single_camera_per_folder 1 \
-  --ImageReader.camera_params "$params" --Trivedi.sigma_px 0.5 \
-  --report_path "$out/match_report.csv" --debug_path "$out/debug"
+  --Trivedi.sigma_px 0.5 --report_path "$out/match_report.csv" --debug_path "$out/debug"
 build/varcal export --database_path "$out/database.db" --output_path "$out/export.json"
 
 echo "demo: the 13 stereo pairs are one fixed rig (rotation about x, y, z; azimuth, elevation; degrees):"
@@ -70,9 +79,9 @@ done
 # The other way in: an existing COLMAP project (SIFT features and matches), whose geometric
 # verification varcal refine replaces.
 echo "demo: colmap feature_extractor + matches_importer, then varcal refine on the stereo pairs" >&2
+# colmap.db holds the same images and cameras (copied after import); colmap keeps them.
 colmap feature_extractor --database_path "$out/colmap.db" --image_path "$out/images" \
-  --SiftExtraction.use_gpu 0 --ImageReader.camera_model FULL_OPENCV \
-  --ImageReader.single_camera_per_folder 1 --ImageReader.camera_params "$params" >> "$out/colmap.log" 2>&1
+  --SiftExtraction.use_gpu 0 >> "$out/colmap.log" 2>&1
 colmap matches_importer --database_path "$out/colmap.db" --match_list_path "$out/pairs.txt" \
   --match_type pairs --SiftMatching.use_gpu 0 >> "$out/colmap.log" 2>&1
 build/varcal refine --database_path "$out/colmap.db" --pairs_path "$out/pairs.txt" \

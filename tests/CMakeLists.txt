@@ -17,9 +17,6 @@ varcal_add_test(NAME import_test SRCS import_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
 varcal_add_test(NAME compare_test SRCS compare_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
-if(TARGET e2e_compare_test)  # examples/colmap_project.sh runs this binary
-  target_compile_definitions(e2e_compare_test PRIVATE VARCAL_BINARY="$<TARGET_FILE:varcal>")
-endif()
 foreach(test cli_test bad_input_test refine_export_test colmap_real_test import_test compare_test)
   if(TARGET e2e_${test})
     add_dependencies(e2e_${test} varcal)

@@ -272,8 +272,7 @@ TEST(CompareExample, ColmapProjectScriptRuns) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
   if (!OpenCVSampleDataDir()) GTEST_SKIP() << "opencv-doc sample images are not installed";
   const std::string dir = CreateTestDir();
-  const CommandResult result = RunShell("VARCAL=" + std::string(VARCAL_BINARY) + " " + SourceDir() +
-                                        "/examples/colmap_project.sh " + dir + "/out");
+  const CommandResult result = RunExample("colmap_project.sh", dir + "/out");
   ASSERT_EQ(result.status, 0) << result.err.substr(
       result.err.size() > 3000 ? result.err.size() - 3000 : 0);
   const auto summary = ReadSummary(dir + "/out/compare");
@@ -296,10 +295,20 @@ double TempleRotationError(const std::string& out,
   return std::stod(out.substr(value + statistic.size() + 1));
 }
 
-// examples/temple.sh on the Middlebury temple ring (../shared/data): varcal's two-view rotations
-// against the ground truth, on the pairs both have, against COLMAP's two-view estimates (measured:
-// medians 0.62 against 0.86 to 1.9 deg, 90th percentiles 0.83 against 2.9 to 6.5 deg; colmap's
-// SIFT is not deterministic), and compare judges varcal's covariances against the truth.
+// The whole number that examples/temple.sh prints right after `label` (-1 when absent).
+int TempleCount(const std::string& out, const std::string& label) {
+  const size_t position = out.find(label);
+  if (position == std::string::npos) return -1;
+  return std::stoi(out.substr(position + label.size()));
+}
+
+// examples/temple.sh on the Middlebury temple ring (../shared/data), whose views are partly upside
+// down (varcal matches with --Matching.image_rotations 0,180): colmap mapper registers as many
+// images from varcal's matches as from its own SIFT (measured: 13 and 13 of 16; upright matching
+// alone linked 15 pairs and registered none), and varcal's two-view rotations are closer to the
+// ground truth than COLMAP's two-view estimates on the pairs both have (measured on 19 pairs:
+// median 0.62 against 1.5 to 1.7 deg, 90th percentile 0.90 against 7.1 to 11 deg; colmap's SIFT
+// is not deterministic), and compare judges varcal's covariances against the truth.
 TEST(CompareExample, TempleScriptRuns) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
   const auto shared = SharedDataDir();
@@ -307,16 +316,17 @@ TEST(CompareExample, TempleScriptRuns) {
     GTEST_SKIP() << "no ../shared/data/middlebury_temple_sparse_ring";
   }
   const std::string dir = CreateTestDir();
-  const CommandResult result = RunShell("VARCAL=" + std::string(VARCAL_BINARY) + " " + SourceDir() +
-                                        "/examples/temple.sh " + dir + "/out");
+  const CommandResult result = RunExample("temple.sh", dir + "/out");
   ASSERT_EQ(result.status, 0) << result.err.substr(
       result.err.size() > 3000 ? result.err.size() - 3000 : 0);
+  EXPECT_GE(TempleCount(result.out, "two-view errors, varcal, all its pairs:"), 18) << result.out;
+  EXPECT_GE(TempleCount(result.out, "(largest model, of 16): varcal"), 12) << result.out;
   EXPECT_LT(TempleRotationError(result.out, "varcal, common pairs", "median"), 1.0) << result.out;
   EXPECT_LT(TempleRotationError(result.out, "varcal, common pairs", "90 %"),
             TempleRotationError(result.out, "COLMAP, common pairs", "90 %"))
       << result.out;
   const auto summary = ReadSummary(dir + "/out/compare");
-  EXPECT_GE(summary["num_pairs"].get<int>(), 10) << result.out;
+  EXPECT_GE(summary["num_pairs"].get<int>(), 18) << result.out;
 }
 
 TEST(Compare, BadInputs) {

@@ -38,6 +38,11 @@ CommandResult RunVarcal(const std::string& arguments) {
   return RunShell(std::string(VARCAL_BINARY) + " " + arguments);
 }
 
+CommandResult RunExample(const std::string& script, const std::string& output_dir) {
+  return RunShell("VARCAL=" + std::string(VARCAL_BINARY) + " " + SourceDir() + "/examples/" +
+                  script + " " + output_dir);
+}
+
 bool ColmapAvailable() { return RunShell("command -v colmap").status == 0; }
 
 CommandResult RunColmapMapper(const std::string& database_path,

@@ -16,6 +16,8 @@ struct CommandResult {
 CommandResult RunShell(const std::string& command_line);
 // Runs build/varcal with the given arguments (already shell-quoted where needed).
 CommandResult RunVarcal(const std::string& arguments);
+// Runs examples/<script> with this build's varcal (VARCAL=...) and the given output folder.
+CommandResult RunExample(const std::string& script, const std::string& output_dir);
 bool ColmapAvailable();
 // colmap mapper on a database into output_path (created), deterministic as far as colmap allows
 // (2 threads, seed 0) and with the intrinsics held fixed; at most 10 minutes.

@@ -15,7 +15,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -43,13 +42,6 @@ std::string CopySequence(const std::vector<std::pair<std::string, std::string>>&
     pairs_file << name1 << " " << name2 << "\n";
   }
   return images;
-}
-
-std::string Params(const Camera& camera) {
-  std::ostringstream stream;
-  stream.precision(17);
-  for (size_t k = 0; k < camera.params.size(); ++k) stream << (k ? "," : "") << camera.params[k];
-  return stream.str();
 }
 
 // The stored matches of every L/R pair (or the inlier matches of the verified pairs, those
@@ -83,23 +75,41 @@ me::MatchJudgement JudgeDatabase(const std::string& database_path,
   return total;
 }
 
+// A new database (as `varcal import` makes it) with the rig's own two cameras: L/ images camera 1,
+// R/ images camera 2, in the order of the pairs file.
+void WriteRigDatabase(const std::string& database_path,
+                      const std::string& pairs_path,
+                      const me::StereoRig& rig) {
+  Database database(database_path, Database::OpenMode::kCreate);
+  Database::Transaction transaction(&database);
+  const camera_t left = database.WriteCamera(rig.camera1);
+  const camera_t right = database.WriteCamera(rig.camera2);
+  std::ifstream file(pairs_path);
+  for (std::string name1, name2; file >> name1 >> name2;) {
+    database.WriteImage(Image{0, name1, left});
+    database.WriteImage(Image{0, name2, right});
+  }
+  transaction.Commit();
+}
+
 struct Measured {
   me::MatchJudgement plain;
   me::MatchJudgement temporal;
 };
 
-// Runs varcal match without guided rounds (the stored matches are then the unguided ones the loop
-// filters), with and without --Matching.temporal 1.
+// Runs varcal match on the rig's cameras without guided rounds (the stored matches are then the
+// unguided ones the loop filters), with and without --Matching.temporal 1.
 Measured MatchBothWays(const std::string& dir,
                        const std::string& images,
-                       const std::string& camera_options,
+                       const std::string& options,
                        const me::StereoRig& rig) {
   Measured measured;
   for (const bool temporal : {false, true}) {
     const std::string database_path = dir + (temporal ? "/temporal.db" : "/plain.db");
+    WriteRigDatabase(database_path, dir + "/pairs.txt", rig);
     const CommandResult matched = RunVarcal(
         "match --database_path " + database_path + " --image_path " + images + " --pairs_path " +
-        dir + "/pairs.txt " + camera_options + " --Matching.num_guided_rounds 0" +
+        dir + "/pairs.txt " + options + " --Matching.num_guided_rounds 0" +
         " --Matching.temporal " + (temporal ? "1" : "0"));
     EXPECT_EQ(matched.status, 0) << matched.err;
     std::cerr << matched.out;
@@ -121,13 +131,12 @@ TEST(MatchSequence, TemporalLoopsRaiseThePrecisionOnEuRoC) {
   const std::string images = CopySequence(pairs, dir);
   const me::StereoRig rig = me::EuRoCStereoRig();
   // EuRoC's stereo window (camera 2 to the right): x2 - x1 in [-125, 15], y2 - y1 in [-15, 25].
-  const std::string camera_options =
-      "--ImageReader.camera_model OPENCV --ImageReader.single_camera_per_folder 1"
-      " --ImageReader.camera_params " +
-      Params(rig.camera1) +
-      " --Matching.max_disparity_x_px 70 --Matching.disparity_offset_x_px -55"
-      " --Matching.max_disparity_y_px 20 --Matching.disparity_offset_y_px 5";
-  const Measured measured = MatchBothWays(dir, images, camera_options, rig);
+  const Measured measured =
+      MatchBothWays(dir,
+                    images,
+                    "--Matching.max_disparity_x_px 70 --Matching.disparity_offset_x_px -55"
+                    " --Matching.max_disparity_y_px 20 --Matching.disparity_offset_y_px 5",
+                    rig);
   std::cout << "EuRoC, 12 pairs: plain " << measured.plain.num_matches / 12.0 << " matches/pair, "
             << 100 * measured.plain.Precision() << " %; temporal "
             << measured.temporal.num_matches / 12.0 << " matches/pair, "
@@ -138,14 +147,6 @@ TEST(MatchSequence, TemporalLoopsRaiseThePrecisionOnEuRoC) {
   EXPECT_GE(measured.temporal.num_matches, 100 * 12);
 }
 
-// opencv-doc's left/rightNN.jpg as in examples/demo.sh: left_intrinsics.yml (FULL_OPENCV,
-// principal point +0.5) for both cameras, sigma 0.5 px.
-const char* kChessboardCameraOptions =
-    "--ImageReader.camera_model FULL_OPENCV --ImageReader.single_camera_per_folder 1"
-    " --ImageReader.camera_params "
-    "535.9157,535.9157,342.7832,236.0708,-0.26637,-0.038589,0.0017832,-0.00028122,0.23839,0,0,0"
-    " --Trivedi.sigma_px 0.5";
-
 TEST(MatchSequence, TemporalLoopsRaiseThePrecisionOnTheChessboardRig) {
   const auto opencv = OpenCVSampleDataDir();
   if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
@@ -153,7 +154,7 @@ TEST(MatchSequence, TemporalLoopsRaiseThePrecisionOnTheChessboardRig) {
   ASSERT_TRUE(board);
   const std::string dir = CreateTestDir();
   const std::string images = CopySequence(board->pairs, dir);
-  const Measured measured = MatchBothWays(dir, images, kChessboardCameraOptions, board->rig);
+  const Measured measured = MatchBothWays(dir, images, "--Trivedi.sigma_px 0.5", board->rig);
   std::cout << "chessboard rig, 13 pairs: plain " << measured.plain.num_matches / 13.0
             << " matches/pair, " << 100 * measured.plain.Precision() << " %; temporal "
             << measured.temporal.num_matches / 13.0 << " matches/pair, "
@@ -189,7 +190,8 @@ std::vector<std::optional<Eigen::Vector3d>> StereoRotations(const std::string& d
 // about y against about 0.3 deg for the rest of the rig (std 0.09 deg). The refinement had left
 // RANSAC's basin on the few unguided matches, and its overconfident covariance narrowed the band
 // of the guided round onto the wrong pose. Every pair that comes out verified must agree with the
-// rig: the 13 pairs are one fixed rig.
+// rig's calibration from its chessboards (each camera its own intrinsics): the 13 pairs are one
+// fixed rig.
 TEST(MatchSequence, ChessboardPairsComeOutRightOrFail) {
   const auto opencv = OpenCVSampleDataDir();
   if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
@@ -198,39 +200,89 @@ TEST(MatchSequence, ChessboardPairsComeOutRightOrFail) {
   const std::string dir = CreateTestDir();
   const std::string images = CopySequence(board->pairs, dir);
   const std::string database_path = dir + "/database.db";
+  WriteRigDatabase(database_path, dir + "/pairs.txt", board->rig);
   const CommandResult matched =
       RunVarcal("match --database_path " + database_path + " --image_path " + images +
-                " --pairs_path " + dir + "/pairs.txt " + kChessboardCameraOptions);
+                " --pairs_path " + dir + "/pairs.txt --Trivedi.sigma_px 0.5");
   ASSERT_NE(matched.status, 2) << matched.err;
   std::cerr << matched.out;
   const auto rotations = StereoRotations(database_path, dir + "/pairs.txt");
   ASSERT_EQ(rotations.size(), 13u);
-  std::vector<double> rotation_y;
-  for (const auto& rotation : rotations) {
-    if (rotation) rotation_y.push_back(rotation->y());
-  }
-  ASSERT_GE(rotation_y.size(), 10u);
-  std::nth_element(
-      rotation_y.begin(), rotation_y.begin() + rotation_y.size() / 2, rotation_y.end());
-  const double median_y = rotation_y[rotation_y.size() / 2];
+  const Eigen::Vector3d rig_rotation =
+      ComputePoseAngles(board->rig.cam2_from_cam1, Matrix6d::Zero()).rotation_deg;
+  std::cout << "chessboard rig (stereoCalibrate): rotation " << rig_rotation.transpose()
+            << " deg\n";
+  int num_verified = 0;
   for (size_t k = 0; k < rotations.size(); ++k) {
     if (!rotations[k]) continue;
+    ++num_verified;
     std::cout << board->pairs[k].first << ": rotation " << rotations[k]->transpose() << " deg\n";
-    // The wrong ones were 2.5 and 4.3 deg from the median. The right ones spread by up to 1.5 deg
-    // here: these cameras (the left camera's intrinsics for both, as examples/demo.sh sets them)
-    // are wrong for the right camera, a systematic error the covariance does not know of; with the
-    // stricter --Matching.ambiguity_below_min_correlation 1 the spread is 0.9 deg.
-    EXPECT_LT(std::abs(rotations[k]->y() - median_y), 2.0) << board->pairs[k].first;
+    // The wrong ones were 2.5 and 4.3 deg off.
+    EXPECT_LT((*rotations[k] - rig_rotation).cwiseAbs().maxCoeff(), 1.0) << board->pairs[k].first;
   }
+  EXPECT_GE(num_verified, 10);
   // The inlier matches of the verified pairs (guided), those the mapper uses.
   const me::MatchJudgement judgement = JudgeDatabase(database_path, board->rig, true);
   std::cout << "chessboard rig, guided, verified pairs' inliers: "
-            << judgement.num_matches / double(rotation_y.size()) << " per verified pair, "
+            << judgement.num_matches / double(num_verified) << " per verified pair, "
             << 100 * judgement.Precision() << " %\n";
   EXPECT_GE(judgement.Precision(), 0.98);
-  // left02 is now verified, and right by the check above; left03 is right or fails (with these
-  // cameras it fails: too_few_inliers).
+  // All stored matches (unguided and guided rounds, failed pairs too).
+  const me::MatchJudgement stored = JudgeDatabase(database_path, board->rig);
+  std::cout << "chessboard rig, stored matches: " << stored.num_matches / 13.0 << " per pair, "
+            << 100 * stored.Precision() << " %\n";
   EXPECT_TRUE(rotations[1]) << "left02";
+}
+
+// The other way in, on the same rig: colmap's SIFT matches of the 13 stereo pairs, verified by
+// varcal refine. Every pair that comes out verified must agree with the rig's calibration.
+TEST(MatchSequence, ChessboardSiftPairsRefineRightOrFail) {
+  if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
+  const auto opencv = OpenCVSampleDataDir();
+  if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
+  const auto board = me::CalibrateOpenCVChessboardRig(*opencv);
+  ASSERT_TRUE(board);
+  const std::string dir = CreateTestDir();
+  const std::string images = CopySequence(board->pairs, dir);
+  const std::string database_path = dir + "/database.db";
+  WriteRigDatabase(database_path, dir + "/pairs.txt", board->rig);
+  ASSERT_EQ(
+      RunShell("colmap feature_extractor --database_path " + database_path + " --image_path " +
+               images + " --SiftExtraction.use_gpu 0" + " --SiftExtraction.num_threads 2")
+          .status,
+      0);
+  ASSERT_EQ(RunShell("colmap matches_importer --database_path " + database_path +
+                     " --match_list_path " + dir + "/pairs.txt --match_type pairs" +
+                     " --SiftMatching.use_gpu 0 --SiftMatching.num_threads 2")
+                .status,
+            0);
+  const me::MatchJudgement sift = JudgeDatabase(database_path, board->rig);
+  std::cout << "chessboard rig, colmap's SIFT matches: " << sift.num_matches / 13.0
+            << " per pair, " << 100 * sift.Precision() << " %\n";
+  const CommandResult refined =
+      RunVarcal("refine --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --overwrite 1 --backup 0 --Trivedi.sigma_px 0.5");
+  ASSERT_EQ(refined.status, 0) << refined.err;
+  std::cout << refined.out;
+  const auto rotations = StereoRotations(database_path, dir + "/pairs.txt");
+  ASSERT_EQ(rotations.size(), 13u);
+  const Eigen::Vector3d rig_rotation =
+      ComputePoseAngles(board->rig.cam2_from_cam1, Matrix6d::Zero()).rotation_deg;
+  int num_verified = 0;
+  for (size_t k = 0; k < rotations.size(); ++k) {
+    if (!rotations[k]) continue;
+    ++num_verified;
+    std::cout << board->pairs[k].first << ": rotation " << rotations[k]->transpose() << " deg\n";
+    // The wrong ones were 5 to 9 deg off (left03, left04: a plane and a rival pose, now
+    // kAmbiguous). left12 comes out 0.9 to 1.0 deg off about y with a std of 0.12 deg, not
+    // understood; the bound leaves it that margin.
+    EXPECT_LT((*rotations[k] - rig_rotation).cwiseAbs().maxCoeff(), 1.5) << board->pairs[k].first;
+  }
+  // Measured: 9 or 10 (SIFT is not deterministic: left04 is ambiguous or right).
+  EXPECT_GE(num_verified, 9);
+  const me::MatchJudgement inliers = JudgeDatabase(database_path, board->rig, true);
+  std::cout << "chessboard rig, refine's inliers: " << inliers.num_matches / double(num_verified)
+            << " per verified pair, " << 100 * inliers.Precision() << " %\n";
 }
 
 // A database with images and cameras but no keypoints yet (as `varcal import` writes it): there

@@ -352,44 +352,34 @@ TEST(Rig, MovingHeadKnotTable) {
   EXPECT_EQ(ReadLines(fixture.output_path + "/trajectory.csv").size(), 46u);
 }
 
-// The real rig of examples/euroc_rig.sh (EuRoC V1_01, 95 pairs): the fused calibration against the
+// examples/euroc_rig.sh on the real rig (EuRoC V1_01, 95 pairs): the fused calibration against the
 // Kalibr reference, within the systematic error the script states (see the script for why the
 // statistical covariance alone is far too small on this sequence).
-TEST(Rig, EuRoCWithinTheStatedSystematicError) {
+TEST(Rig, EuRoCScriptWithinTheStatedSystematicError) {
   const auto shared = SharedDataDir();
   if (!shared || !std::filesystem::exists(*shared + "/euroc_v1_01_stereo")) {
     GTEST_SKIP() << "no ../shared/data/euroc_v1_01_stereo";
   }
   const std::string dir = CreateTestDir();
-  const std::string data = *shared + "/euroc_v1_01_stereo";
-  const std::string database = dir + "/database.db", pairs = dir + "/pairs.txt";
-  const CommandResult import =
-      RunVarcal("import --format euroc --input_path " + data + " --database_path " + database +
-                " --pairs_path " + pairs + " --reference_path " + dir + "/reference.json");
-  ASSERT_EQ(import.status, 0) << import.err;
-  const CommandResult match = RunVarcal(
-      "match --database_path " + database + " --image_path " + data + " --pairs_path " + pairs +
-      " --Matching.max_disparity_x_px 70 --Matching.disparity_offset_x_px -55"
-      " --Matching.max_disparity_y_px 20 --Trivedi.sigma_px 0.3");
-  ASSERT_EQ(match.status, 0) << match.err;
-  const json reference = ReadJson(dir + "/reference.json")["cam1_from_cam0"];
-  const Rigid3d truth = PoseOf(reference);
-  const CommandResult run =
-      RunVarcal("rig --database_path " + database + " --pairs_path " + pairs + " --output_path " +
-                dir + "/rig --baseline_m " + std::to_string(reference["baseline_m"].get<double>()) +
-                " " + ReferenceOptions(Rigid3d(truth.rotation, truth.translation.normalized())) +
-                " --Rig.systematic_rotation_std_deg 0.12 --Rig.systematic_direction_std_deg 2.5");
-  ASSERT_EQ(run.status, 0) << run.err;
-  const json calibration = ReadJson(dir + "/rig/calibration.json");
+  const CommandResult result = RunExample("euroc_rig.sh", dir + "/out");
+  ASSERT_EQ(result.status, 0) << result.err.substr(
+      result.err.size() > 3000 ? result.err.size() - 3000 : 0);
+  std::cout << result.out;
+  const json statistical = ReadJson(dir + "/out/rig_statistical/calibration.json");
+  const json calibration = ReadJson(dir + "/out/rig/calibration.json");
   EXPECT_EQ(calibration["num_pairs_fused"].get<int>(), 95);
   const json& difference = calibration["reference"];
   // Measured: rotation 0.23 deg, direction 4.6 deg, Mahalanobis distance 2.7.
   EXPECT_LT(difference["rotation_difference_deg"].get<double>(), 0.35);
   EXPECT_LT(difference["direction_difference_deg"].get<double>(), 6);
   EXPECT_LT(difference["mahalanobis_distance2"].get<double>(), kGate5);
-  // Statistically the 95 pairs pin the rotation down to under 0.01 degrees.
-  EXPECT_LT(calibration["statistical"]["rotation_std_deg"][0].get<double>(), 0.01);
-  EXPECT_TRUE(std::filesystem::exists(dir + "/rig/rig_config.json"));
+  // Statistically the 95 pairs pin the rotation down to under 0.01 degrees, so that the
+  // statistical covariance alone is far from the reference.
+  EXPECT_LT(statistical["rotation_std_deg"][0].get<double>(), 0.01);
+  EXPECT_GT(statistical["reference"]["mahalanobis_distance2"].get<double>(), kGate5);
+  for (const std::string file : {"trajectory.csv", "trajectory.png", "rig_config.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir + "/out/rig/" + file)) << file;
+  }
 }
 
 TEST(Rig, BadInputIsOneLine) {

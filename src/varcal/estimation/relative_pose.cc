@@ -9,11 +9,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <random>
 #include <sstream>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <Eigen/SVD>
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/problem.h>
@@ -42,6 +45,14 @@ constexpr double kSkipRefinementFactor = 20.0;
 constexpr double kMaxTranslationStdRad = 0.5;
 // Iterations of the small LM fits of the degeneracy tests.
 constexpr int kDegeneracyFitIterations = 30;
+// Rival poses (step 8): a rival that explains at least this many matches the pose does not, and at
+// least this fraction of the number the pose explains that the rival does not, makes the pair
+// ambiguous. 10 is well above what a 5-point model of outliers explains by chance (5 exactly, a
+// few more within the threshold).
+constexpr int kMinRivalOnlySupport = 10;
+constexpr double kRivalSupportRatio = 0.5;
+// A plane is dominant when one homography explains at least this fraction of a pose's support.
+constexpr double kDominantPlaneFraction = 0.5;
 
 // The data of one correspondence beyond TrivediCorrespondence: the Jacobians d normalized / d pixel
 // of both points (for pixel distances) and whether the camera models could map it.
@@ -340,6 +351,60 @@ double FitHomographyChi2(const std::vector<TrivediCorrespondence>& correspondenc
   return std::min(chi2_start, TransferChi2(homography, correspondences, indices));
 }
 
+// The largest subset of the given correspondences that one homography explains, each point's
+// transfer chi-square (2 dof) below chi2_2(0.999) * noise_scale, if it holds at least
+// kDominantPlaneFraction of them; else empty. 4-point homographies drawn at random, as many as find
+// such a plane with 99 % confidence; a sample whose homography explains under half the dominant
+// fraction of the first 20 points is not scored further (a pose without a dominant plane costs
+// little).
+std::vector<int> DominantPlane(const std::vector<TrivediCorrespondence>& correspondences,
+                               const std::vector<int>& indices,
+                               double noise_scale,
+                               uint64_t seed) {
+  const int n = static_cast<int>(indices.size());
+  if (n < 8) return {};
+  const double limit = std::max(1.0, noise_scale) * ChiSquareQuantile(kSetTestProbability, 2);
+  const int num_trials = static_cast<int>(
+      std::ceil(std::log(0.01) / std::log(1 - std::pow(kDominantPlaneFraction, 4))));
+  const int num_preview = std::min(n, 20);
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> draw(0, n - 1);
+  std::vector<int> best;
+  std::vector<int> sample(4);
+  std::vector<int> consensus;
+  for (int trial = 0; trial < num_trials; ++trial) {
+    for (int k = 0; k < 4; ++k) {
+      do {
+        sample[k] = indices[draw(rng)];
+      } while (std::find(sample.begin(), sample.begin() + k, sample[k]) != sample.begin() + k);
+    }
+    // The homography of 4 points (h33 = 1): 8 linear equations, the minimal DLT.
+    Eigen::Matrix<double, 8, 8> a;
+    Eigen::Matrix<double, 8, 1> b;
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector3d& p = correspondences[sample[k]].x1;
+      const Eigen::Vector3d& q = correspondences[sample[k]].x2;
+      a.row(2 * k) << p.x(), p.y(), 1, 0, 0, 0, -q.x() * p.x(), -q.x() * p.y();
+      a.row(2 * k + 1) << 0, 0, 0, p.x(), p.y(), 1, -q.y() * p.x(), -q.y() * p.y();
+      b(2 * k) = q.x();
+      b(2 * k + 1) = q.y();
+    }
+    const Eigen::Matrix<double, 8, 1> h = a.partialPivLu().solve(b);
+    if (!h.allFinite()) continue;
+    Eigen::Matrix3d homography;
+    homography << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), 1;
+    consensus.clear();
+    for (int k = 0; k < n; ++k) {
+      if (k == num_preview && consensus.size() < 0.5 * kDominantPlaneFraction * num_preview) break;
+      double r[2];
+      TransferResidual(homography, correspondences[indices[k]], r);
+      if (r[0] * r[0] + r[1] * r[1] < limit) consensus.push_back(indices[k]);
+    }
+    if (consensus.size() > best.size()) best = consensus;
+  }
+  return best.size() >= std::max(8.0, kDominantPlaneFraction * n) ? best : std::vector<int>();
+}
+
 // RMS distance of the inlier points to their epipolar lines, in pixels: in image 2 the distance is
 // |F| / |dF/dp2| with dF/dp2 = J2^T g2_xy (J2 = d normalized / d pixel), likewise in image 1.
 double EpipolarRmsPx(const std::vector<TrivediCorrespondence>& correspondences,
@@ -573,6 +638,8 @@ std::string RelativePoseStatusToString(RelativePoseStatus status) {
       return "degenerate_planar";
     case RelativePoseStatus::kNoConvergence:
       return "no_convergence";
+    case RelativePoseStatus::kAmbiguous:
+      return "ambiguous";
   }
   return "unknown";
 }
@@ -985,6 +1052,72 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
             << planar_limit << " (2n - 8 = " << 2 * result.num_inliers - 8
             << " dof); relative pose ambiguous";
     return fail(RelativePoseStatus::kDegeneratePlanar, message);
+  }
+
+  // 8. Rival poses. The tests above ask whether one simpler model explains the inliers; here the
+  //    question is whether another pose explains the matches about as well. A dominant plane fits
+  //    a one-parameter family of poses (every epipole is consistent with its homography), so the
+  //    pose rests on the points off the plane; a repeated texture off it (the squares of a
+  //    chessboard next to the board) can hold a second set that agrees with another member of the
+  //    family just as well, and the refinement then reports whichever RANSAC met first, with a
+  //    covariance that knows nothing of the other. Seen on colmap's SIFT matches of opencv-doc
+  //    left03/right03: 255 matches, 159 right by the rig's calibration; the pose found 5 deg off
+  //    explains 160, 135 of them shared (the board).
+  //    When a plane holds most of the pose's support (within RANSAC's threshold), the rival is
+  //    RANSAC's best pose on the plane and the matches the pose leaves unexplained; the pair is
+  //    ambiguous when the rival explains, of the matches the pose does not, at least
+  //    kMinRivalOnlySupport and kRivalSupportRatio times as many as the pose explains of those the
+  //    rival does not.
+  {
+    const double max_error_px = options.ransac.max_error_px;
+    const std::vector<char> pose_support =
+        RansacSupportMask(x1, x2, pixel_scales, pose, max_error_px);
+    std::vector<int> supported;
+    for (size_t k = 0; k < valid_indices.size(); ++k) {
+      if (pose_support[k]) supported.push_back(valid_indices[k]);
+    }
+    const int num_unsupported = static_cast<int>(valid_indices.size() - supported.size());
+    const std::vector<int> plane =
+        num_unsupported >= kMinRivalOnlySupport
+            ? DominantPlane(correspondences, supported, scale, options.ransac.random_seed + 2)
+            : std::vector<int>();
+    if (!plane.empty()) {
+      std::vector<char> on_plane(num_points, 0);
+      for (const int i : plane) on_plane[i] = 1;
+      std::vector<Eigen::Vector3d> search_x1;
+      std::vector<Eigen::Vector3d> search_x2;
+      std::vector<double> search_scales;
+      for (size_t k = 0; k < valid_indices.size(); ++k) {
+        if (pose_support[k] && !on_plane[valid_indices[k]]) continue;
+        search_x1.push_back(x1[k]);
+        search_x2.push_back(x2[k]);
+        search_scales.push_back(pixel_scales[k]);
+      }
+      RansacOptions rival_options = options.ransac;
+      rival_options.random_seed = options.ransac.random_seed + 2;
+      const RansacReport rival =
+          EstimateRelativePoseRansac(search_x1, search_x2, search_scales, rival_options);
+      if (rival.success) {
+        const std::vector<char> rival_support =
+            RansacSupportMask(x1, x2, pixel_scales, rival.cam2_from_cam1, max_error_px);
+        int rival_only = 0;
+        int pose_only = 0;
+        for (size_t k = 0; k < valid_indices.size(); ++k) {
+          rival_only += rival_support[k] && !pose_support[k];
+          pose_only += pose_support[k] && !rival_support[k];
+        }
+        if (rival_only >= std::max<double>(kMinRivalOnlySupport, kRivalSupportRatio * pose_only)) {
+          std::ostringstream message;
+          message << "a plane holds " << plane.size() << " of the " << supported.size()
+                  << " matches the pose explains; a rival pose "
+                  << rival.cam2_from_cam1.rotation.angularDistance(pose.rotation) * 180 / M_PI
+                  << " deg away explains " << rival_only
+                  << " matches that the pose does not, against " << pose_only
+                  << " the other way: relative pose ambiguous";
+          return fail(RelativePoseStatus::kAmbiguous, message);
+        }
+      }
+    }
   }
 
   if (!information_ok) {

@@ -58,7 +58,7 @@ struct RelativePoseOptions {
   // whose refined pose puts many epipolar inliers behind a camera (a start in a wrong basin), or
   // explains clearly fewer matches within ransac.max_error_px than RANSAC's start did (a second
   // minimum), is restarted once from LO-RANSAC regardless, and fails with kNoConvergence if it
-  // stays so.
+  // stays so. A pose that a distinct rival pose explains about as well fails with kAmbiguous.
   RansacOptions ransac;
   TrivediOptions trivedi;
   // Fewer matches than this: kTooFewMatches (8 is the least for a unique, checkable solution).
@@ -79,9 +79,13 @@ enum class RelativePoseStatus {
   kDegeneratePureRotation,
   kDegeneratePlanar,
   kNoConvergence,
+  // Another pose explains about as many of the matches that this one does not explain as this
+  // one explains that the other does not: the data cannot tell the two apart (typically a
+  // dominant plane, whose points fit both, and a repeated texture off it).
+  kAmbiguous,
 };
 // "ok", "too_few_matches", "too_few_inliers", "degenerate_pure_rotation", "degenerate_planar",
-// "no_convergence".
+// "no_convergence", "ambiguous".
 std::string RelativePoseStatusToString(RelativePoseStatus status);
 
 // The correspondence of the matched pixels point1_px, point2_px (COLMAP's pixel convention):

@@ -993,20 +993,30 @@ int PoseFromEssentialMatrix(const Eigen::Matrix3d& E,
   return best_count;
 }
 
+std::vector<char> RansacSupportMask(const std::vector<Eigen::Vector3d>& x1,
+                                    const std::vector<Eigen::Vector3d>& x2,
+                                    const std::vector<double>& pixel_scales,
+                                    const Rigid3d& cam2_from_cam1,
+                                    double max_error_px) {
+  THROW_CHECK_EQ(x1.size(), x2.size());
+  THROW_CHECK_EQ(x1.size(), pixel_scales.size());
+  const Eigen::Matrix3d E = EssentialMatrixFromPose(cam2_from_cam1);
+  std::vector<char> mask(x1.size());
+  for (size_t i = 0; i < x1.size(); ++i) {
+    mask[i] = SquaredSampson(E, x1[i], x2[i]) * pixel_scales[i] * pixel_scales[i] <
+              max_error_px * max_error_px;
+  }
+  return mask;
+}
+
 int CountRansacSupport(const std::vector<Eigen::Vector3d>& x1,
                        const std::vector<Eigen::Vector3d>& x2,
                        const std::vector<double>& pixel_scales,
                        const Rigid3d& cam2_from_cam1,
                        double max_error_px) {
-  THROW_CHECK_EQ(x1.size(), x2.size());
-  THROW_CHECK_EQ(x1.size(), pixel_scales.size());
-  const Eigen::Matrix3d E = EssentialMatrixFromPose(cam2_from_cam1);
-  int support = 0;
-  for (size_t i = 0; i < x1.size(); ++i) {
-    support += SquaredSampson(E, x1[i], x2[i]) * pixel_scales[i] * pixel_scales[i] <
-               max_error_px * max_error_px;
-  }
-  return support;
+  const std::vector<char> mask =
+      RansacSupportMask(x1, x2, pixel_scales, cam2_from_cam1, max_error_px);
+  return static_cast<int>(std::count(mask.begin(), mask.end(), 1));
 }
 
 RansacReport EstimateRelativePoseRansac(const std::vector<Eigen::Vector3d>& x1,

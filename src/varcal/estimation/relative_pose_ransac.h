@@ -48,8 +48,13 @@ int PoseFromEssentialMatrix(const Eigen::Matrix3d& E,
                             const std::vector<Eigen::Vector3d>& x2,
                             Rigid3d* cam2_from_cam1);
 
-// RANSAC's support of a pose: the number of correspondences whose Sampson distance, in pixels
-// through pixel_scales, is below max_error_px.
+// RANSAC's support of a pose: the correspondences whose Sampson distance, in pixels through
+// pixel_scales, is below max_error_px (as a mask, and their number).
+std::vector<char> RansacSupportMask(const std::vector<Eigen::Vector3d>& x1,
+                                    const std::vector<Eigen::Vector3d>& x2,
+                                    const std::vector<double>& pixel_scales,
+                                    const Rigid3d& cam2_from_cam1,
+                                    double max_error_px);
 int CountRansacSupport(const std::vector<Eigen::Vector3d>& x1,
                        const std::vector<Eigen::Vector3d>& x2,
                        const std::vector<double>& pixel_scales,

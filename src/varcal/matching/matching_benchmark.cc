@@ -103,6 +103,11 @@ std::vector<Dataset> LoadDatasets(int max_corners) {
       std::printf("chessboard rig: stereoCalibrate RMS %.3f px over %zu pairs\n",
                   rig->rms_reprojection_error_px,
                   rig->pairs.size());
+      for (const Camera* camera : {&rig->rig.camera1, &rig->rig.camera2}) {
+        std::printf("  camera %u OPENCV", camera->camera_id);
+        for (const double param : camera->params) std::printf(" %.6g", param);
+        std::printf("\n");
+      }
       Dataset board;
       board.name = "opencv left/right (13 pairs)";
       for (const auto& p : rig->pairs) board.pairs.push_back(Prepare(p.first, p.second, 2000));
