@@ -1055,14 +1055,14 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   }
 
   // 8. Rival poses. The tests above ask whether one simpler model explains the inliers; here the
-  //    question is whether another pose explains the matches about as well. A dominant plane fits
-  //    a one-parameter family of poses (every epipole is consistent with its homography), so the
-  //    pose rests on the points off the plane; a repeated texture off it (the squares of a
-  //    chessboard next to the board) can hold a second set that agrees with another member of the
-  //    family just as well, and the refinement then reports whichever RANSAC met first, with a
-  //    covariance that knows nothing of the other. Seen on colmap's SIFT matches of opencv-doc
-  //    left03/right03: 255 matches, 159 right by the rig's calibration; the pose found 5 deg off
-  //    explains 160, 135 of them shared (the board).
+  //    question is whether another pose explains the matches about as well. A plane's homography
+  //    is explained exactly by two poses (its two decompositions) and, within the noise, by the
+  //    poses near them, so with a dominant plane the pose rests on the few points off it. A
+  //    repeated texture off the plane (the squares of a chessboard next to the board) can hold a
+  //    second set that agrees with such a rival just as well, and the refinement then reports
+  //    whichever RANSAC met first, with a covariance that knows nothing of the other. Seen on
+  //    colmap's SIFT matches of opencv-doc left03/right03: 255 matches, 159 right by the rig's
+  //    calibration; the pose found 5 deg off explains 160, 135 of them shared (the board).
   //    When a plane holds most of the pose's support (within RANSAC's threshold), the rival is
   //    RANSAC's best pose on the plane and the matches the pose leaves unexplained; the pair is
   //    ambiguous when the rival explains, of the matches the pose does not, at least
