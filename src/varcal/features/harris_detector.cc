@@ -18,9 +18,9 @@ constexpr double kKernelTruncation = 3.0;
 // A thread's band of rows recomputes 2 (r_d + r_w) halo rows; bands shorter than this are not
 // worth a thread.
 constexpr int kMinRowsPerThread = 64;
-// The maxima scan takes well under 1 ns a pixel; starting (and on a busy machine, waiting for) a
-// thread costs about as much as this many pixels.
-constexpr int64_t kMinPixelsPerScanThread = 1 << 20;
+// Starting (and on a busy machine, waiting for) a thread costs more than it saves below this many
+// pixels a band: at 640x480 one thread was faster than two in every run of harris_benchmark.
+constexpr int64_t kMinPixelsPerThread = 1 << 20;
 // The ANMS grid has about this many corners per cell.
 constexpr double kAnmsCornersPerCell = 4.0;
 constexpr int kAnmsMaxCellsPerAxis = 1024;
@@ -245,6 +245,14 @@ int NumThreads(int num_threads) {
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
 
+// Bands of rows (one thread each) for an image of width x height.
+int NumBands(int num_threads, int width, int height) {
+  const int64_t by_pixels = static_cast<int64_t>(width) * height / kMinPixelsPerThread;
+  const int64_t by_rows = height / kMinRowsPerThread;
+  return static_cast<int>(
+      std::max<int64_t>(1, std::min<int64_t>({NumThreads(num_threads), by_rows, by_pixels})));
+}
+
 // Runs fn(band, y_begin, y_end) for the num_bands bands of the rows [0, height), band 0 on the
 // calling thread and every other band on a thread of its own.
 template <typename Fn>
@@ -322,8 +330,7 @@ GrayImage ComputeHarrisResponse(const GrayImage& image,
   kernels.gauss_w = GaussianKernel(options.sigma_w);
   const float k = static_cast<float>(options.k);
 
-  const int num_bands =
-      std::max(1, std::min(NumThreads(options.num_threads), image.height / kMinRowsPerThread));
+  const int num_bands = NumBands(options.num_threads, image.width, image.height);
   std::vector<float> band_max(num_bands);
   ForEachBand(image.height, num_bands, [&](int band, int y_begin, int y_end) {
     band_max[band] =
@@ -345,10 +352,7 @@ std::vector<Eigen::Vector2i> FindLocalMaxima(
   if (num_columns <= 0 || height <= 2 * margin) return {};
 
   const RowKernels& loops = SelectRowKernels();
-  const int num_bands = static_cast<int>(std::max<int64_t>(
-      1,
-      std::min<int64_t>(NumThreads(num_threads),
-                        static_cast<int64_t>(width) * height / kMinPixelsPerScanThread)));
+  const int num_bands = NumBands(num_threads, width, height);
   std::vector<std::vector<Eigen::Vector2i>> band_maxima(num_bands);
   ForEachBand(height, num_bands, [&](int band, int y_begin, int y_end) {
     std::vector<uint8_t> mask(num_columns);
