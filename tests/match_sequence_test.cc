@@ -186,6 +186,31 @@ std::vector<std::optional<Eigen::Vector3d>> StereoRotations(const std::string& d
   return rotations;
 }
 
+// Checks that every verified stereo pair's rotation is within max_error_deg (per axis) of the rig's
+// calibration; returns the rotations and prints them.
+std::vector<std::optional<Eigen::Vector3d>> CheckRotationsAgainstTheRig(
+    const std::string& database_path,
+    const std::string& pairs_path,
+    const me::ChessboardRig& board,
+    double max_error_deg,
+    int* num_verified) {
+  const auto rotations = StereoRotations(database_path, pairs_path);
+  EXPECT_EQ(rotations.size(), board.pairs.size());
+  const Eigen::Vector3d rig_rotation =
+      ComputePoseAngles(board.rig.cam2_from_cam1, Matrix6d::Zero()).rotation_deg;
+  std::cout << "chessboard rig (stereoCalibrate): rotation " << rig_rotation.transpose()
+            << " deg\n";
+  *num_verified = 0;
+  for (size_t k = 0; k < rotations.size(); ++k) {
+    if (!rotations[k]) continue;
+    ++*num_verified;
+    std::cout << board.pairs[k].first << ": rotation " << rotations[k]->transpose() << " deg\n";
+    EXPECT_LT((*rotations[k] - rig_rotation).cwiseAbs().maxCoeff(), max_error_deg)
+        << board.pairs[k].first;
+  }
+  return rotations;
+}
+
 // Regression: left02/right02 and left03/right03 came out "ok" with rotations of -4.5 and -2.8 deg
 // about y against about 0.3 deg for the rest of the rig (std 0.09 deg). The refinement had left
 // RANSAC's basin on the few unguided matches, and its overconfident covariance narrowed the band
@@ -206,20 +231,10 @@ TEST(MatchSequence, ChessboardPairsComeOutRightOrFail) {
                 " --pairs_path " + dir + "/pairs.txt --Trivedi.sigma_px 0.5");
   ASSERT_NE(matched.status, 2) << matched.err;
   std::cerr << matched.out;
-  const auto rotations = StereoRotations(database_path, dir + "/pairs.txt");
-  ASSERT_EQ(rotations.size(), 13u);
-  const Eigen::Vector3d rig_rotation =
-      ComputePoseAngles(board->rig.cam2_from_cam1, Matrix6d::Zero()).rotation_deg;
-  std::cout << "chessboard rig (stereoCalibrate): rotation " << rig_rotation.transpose()
-            << " deg\n";
+  // The wrong ones were 2.5 and 4.3 deg off.
   int num_verified = 0;
-  for (size_t k = 0; k < rotations.size(); ++k) {
-    if (!rotations[k]) continue;
-    ++num_verified;
-    std::cout << board->pairs[k].first << ": rotation " << rotations[k]->transpose() << " deg\n";
-    // The wrong ones were 2.5 and 4.3 deg off.
-    EXPECT_LT((*rotations[k] - rig_rotation).cwiseAbs().maxCoeff(), 1.0) << board->pairs[k].first;
-  }
+  const auto rotations = CheckRotationsAgainstTheRig(
+      database_path, dir + "/pairs.txt", *board, /*max_error_deg=*/1.0, &num_verified);
   EXPECT_GE(num_verified, 10);
   // The inlier matches of the verified pairs (guided), those the mapper uses.
   const me::MatchJudgement judgement = JudgeDatabase(database_path, board->rig, true);
@@ -257,27 +272,19 @@ TEST(MatchSequence, ChessboardSiftPairsRefineRightOrFail) {
                 .status,
             0);
   const me::MatchJudgement sift = JudgeDatabase(database_path, board->rig);
-  std::cout << "chessboard rig, colmap's SIFT matches: " << sift.num_matches / 13.0
-            << " per pair, " << 100 * sift.Precision() << " %\n";
+  std::cout << "chessboard rig, colmap's SIFT matches: " << sift.num_matches / 13.0 << " per pair, "
+            << 100 * sift.Precision() << " %\n";
   const CommandResult refined =
       RunVarcal("refine --database_path " + database_path + " --pairs_path " + dir +
                 "/pairs.txt --overwrite 1 --backup 0 --Trivedi.sigma_px 0.5");
   ASSERT_EQ(refined.status, 0) << refined.err;
   std::cout << refined.out;
-  const auto rotations = StereoRotations(database_path, dir + "/pairs.txt");
-  ASSERT_EQ(rotations.size(), 13u);
-  const Eigen::Vector3d rig_rotation =
-      ComputePoseAngles(board->rig.cam2_from_cam1, Matrix6d::Zero()).rotation_deg;
+  // The wrong ones were 5 to 9 deg off (left03, left04: a plane and a rival pose, now
+  // kAmbiguous). left12 comes out 0.9 to 1.0 deg off about y with a std of 0.12 deg, not
+  // understood; the bound leaves it that margin.
   int num_verified = 0;
-  for (size_t k = 0; k < rotations.size(); ++k) {
-    if (!rotations[k]) continue;
-    ++num_verified;
-    std::cout << board->pairs[k].first << ": rotation " << rotations[k]->transpose() << " deg\n";
-    // The wrong ones were 5 to 9 deg off (left03, left04: a plane and a rival pose, now
-    // kAmbiguous). left12 comes out 0.9 to 1.0 deg off about y with a std of 0.12 deg, not
-    // understood; the bound leaves it that margin.
-    EXPECT_LT((*rotations[k] - rig_rotation).cwiseAbs().maxCoeff(), 1.5) << board->pairs[k].first;
-  }
+  CheckRotationsAgainstTheRig(
+      database_path, dir + "/pairs.txt", *board, /*max_error_deg=*/1.5, &num_verified);
   // Measured: 9 or 10 (SIFT is not deterministic: left04 is ambiguous or right).
   EXPECT_GE(num_verified, 9);
   const me::MatchJudgement inliers = JudgeDatabase(database_path, board->rig, true);
