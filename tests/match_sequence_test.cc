@@ -141,7 +141,7 @@ TEST(MatchSequence, TemporalLoopsRaiseThePrecisionOnEuRoC) {
             << 100 * measured.plain.Precision() << " %; temporal "
             << measured.temporal.num_matches / 12.0 << " matches/pair, "
             << 100 * measured.temporal.Precision() << " %\n";
-  // Measured: 98.7 % -> 99.6 %, 255 -> 227 matches per pair.
+  // Measured: 98.5 % -> 99.5 %, 255 -> 226 matches per pair.
   EXPECT_GE(measured.temporal.Precision(), 0.99);
   EXPECT_LT(1 - measured.temporal.Precision(), 0.6 * (1 - measured.plain.Precision()));
   EXPECT_GE(measured.temporal.num_matches, 100 * 12);
@@ -154,14 +154,23 @@ TEST(MatchSequence, TemporalLoopsRaiseThePrecisionOnTheChessboardRig) {
   ASSERT_TRUE(board);
   const std::string dir = CreateTestDir();
   const std::string images = CopySequence(board->pairs, dir);
-  const Measured measured = MatchBothWays(dir, images, "--Trivedi.sigma_px 0.5", board->rig);
+  // The rig's stereo window, as for EuRoC (camera 2 to the right, its principal point 11 px lower):
+  // the verified inliers have x2 - x1 in [-228, -6] and y2 - y1 in [3, 29] px; the window is
+  // [-240, 0] x [-5, 35].
+  const Measured measured = MatchBothWays(
+      dir,
+      images,
+      "--Trivedi.sigma_px 0.5 --Matching.max_disparity_x_px 120 --Matching.disparity_offset_x_px "
+      "-120 --Matching.max_disparity_y_px 20 --Matching.disparity_offset_y_px 15",
+      board->rig);
   std::cout << "chessboard rig, 13 pairs: plain " << measured.plain.num_matches / 13.0
             << " matches/pair, " << 100 * measured.plain.Precision() << " %; temporal "
             << measured.temporal.num_matches / 13.0 << " matches/pair, "
             << 100 * measured.temporal.Precision() << " %\n";
-  // Measured: 90.7 % -> 97.6 %, 59 -> 10 matches per pair (the board moves between the times, so
-  // few of its corners close a loop; the room does).
-  EXPECT_GE(measured.temporal.Precision(), 0.95);
+  // Measured: 91.3 % -> 98.3 %, 105 -> 13 matches per pair (the board moves between the times, so
+  // few of its corners close a loop; the room does). The paper's figure for loop-consistent
+  // matches: under 2 % wrong.
+  EXPECT_GE(measured.temporal.Precision(), 0.98);
   EXPECT_LT(1 - measured.temporal.Precision(), 0.5 * (1 - measured.plain.Precision()));
   EXPECT_GE(measured.temporal.num_matches, 5 * 13);
 }
