@@ -34,6 +34,7 @@ if(TARGET e2e_match_sequence_test)
 endif()
 set_tests_properties(e2e/colmap_real_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
 set_tests_properties(e2e/compare_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
+set_tests_properties(e2e/rig_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
 
 varcal_add_benchmark(NAME refine_bench SRCS refine_bench.cc
   LINK_LIBS varcal_e2e_support ${OpenCV_LIBS})

@@ -186,30 +186,9 @@ class CompareReal : public ::testing::Test {
 // through varcal's writer, and varcal compare finds the model's poses within varcal's covariance.
 TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
   const std::string dir = CreateTestDir();
-  const CommandResult all =
-      RunVarcal("import --format euroc --input_path " + euroc_ + " --database_path " + dir +
-                "/all.db --pairs_path " + dir + "/all_pairs.txt");
-  ASSERT_EQ(all.status, 0) << all.err;
-  std::ifstream all_pairs(dir + "/all_pairs.txt");
-  std::ofstream list(dir + "/list.txt");
-  // The cameras of cam0/sensor.yaml and cam1/sensor.yaml (principal points + 0.5).
-  list << "camera c0 OPENCV 752 480 458.654 457.296 367.715 248.875 -0.28340811 0.07395907 "
-          "0.00019359 1.76187114e-05\n"
-          "camera c1 OPENCV 752 480 457.587 456.134 380.499 255.738 -0.28368365 0.07451284 "
-          "-0.00010473 -3.55590700e-05\n";
-  int index = 0;
-  for (std::string name0, name1; all_pairs >> name0 >> name1; ++index) {
-    if (index % 20 == 0) list << "image " << name0 << " c0\nimage " << name1 << " c1\n";
-  }
-  list.close();
+  std::string error;
+  ASSERT_EQ(MatchEuRoCSubset(euroc_, dir, /*every=*/20, &error).size(), 5u) << error;
   const std::string database_path = dir + "/db.db";
-  ASSERT_EQ(RunVarcal("import --format list --input_path " + dir + "/list.txt --image_path " +
-                      euroc_ + " --database_path " + database_path)
-                .status,
-            0);
-  const CommandResult match = RunVarcal("match --database_path " + database_path +
-                                        " --image_path " + euroc_ + " --num_threads 2");
-  ASSERT_EQ(match.status, 0) << match.err;
 
   const std::string sparse = dir + "/sparse";
   const CommandResult mapper = RunColmapMapper(database_path, euroc_, sparse);

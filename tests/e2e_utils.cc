@@ -55,6 +55,48 @@ CommandResult RunColmapMapper(const std::string& database_path,
                   " --Mapper.ba_refine_extra_params 0");
 }
 
+std::vector<std::pair<std::string, std::string>> MatchEuRoCSubset(const std::string& euroc,
+                                                                  const std::string& dir,
+                                                                  int every,
+                                                                  std::string* error) {
+  const CommandResult all = RunVarcal("import --format euroc --input_path " + euroc +
+                                      " --database_path " + dir + "/all.db --pairs_path " + dir +
+                                      "/all_pairs.txt --reference_path " + dir + "/reference.json");
+  if (all.status != 0) {
+    *error = all.err;
+    return {};
+  }
+  std::ifstream all_pairs(dir + "/all_pairs.txt");
+  std::ofstream list(dir + "/list.txt");
+  std::ofstream pairs_file(dir + "/pairs.txt");
+  // The cameras of cam0/sensor.yaml and cam1/sensor.yaml (principal points + 0.5).
+  list << "camera c0 OPENCV 752 480 458.654 457.296 367.715 248.875 -0.28340811 0.07395907 "
+          "0.00019359 1.76187114e-05\n"
+          "camera c1 OPENCV 752 480 457.587 456.134 380.499 255.738 -0.28368365 0.07451284 "
+          "-0.00010473 -3.55590700e-05\n";
+  std::vector<std::pair<std::string, std::string>> pairs;
+  int index = 0;
+  for (std::string name0, name1; all_pairs >> name0 >> name1; ++index) {
+    if (index % every != 0) continue;
+    list << "image " << name0 << " c0\nimage " << name1 << " c1\n";
+    pairs_file << name0 << " " << name1 << "\n";
+    pairs.emplace_back(name0, name1);
+  }
+  list.close();
+  pairs_file.close();
+  for (const std::string& arguments :
+       {"import --format list --input_path " + dir + "/list.txt --image_path " + euroc +
+            " --database_path " + dir + "/db.db",
+        "match --database_path " + dir + "/db.db --image_path " + euroc + " --num_threads 2"}) {
+    const CommandResult result = RunVarcal(arguments);
+    if (result.status != 0) {
+      *error = result.err;
+      return {};
+    }
+  }
+  return pairs;
+}
+
 std::string SourceDir() { return VARCAL_SOURCE_DIR; }
 
 }  // namespace varcal

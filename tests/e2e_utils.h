@@ -3,6 +3,8 @@
 // Helpers for end-to-end tests that run the varcal and colmap executables.
 
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace varcal {
 
@@ -24,6 +26,14 @@ bool ColmapAvailable();
 CommandResult RunColmapMapper(const std::string& database_path,
                               const std::string& image_path,
                               const std::string& output_path);
+// Every `every`-th stereo frame of the EuRoC excerpt at `euroc` (cam0 and cam1 images with the
+// OPENCV cameras of their sensor.yaml) imported by varcal (list format) into dir/db.db and matched
+// by varcal match; the Kalibr extrinsic in dir/reference.json. Returns the stereo pairs (cam0 name,
+// cam1 name), also written to dir/pairs.txt; empty with *error set when a command fails.
+std::vector<std::pair<std::string, std::string>> MatchEuRoCSubset(const std::string& euroc,
+                                                                  const std::string& dir,
+                                                                  int every,
+                                                                  std::string* error);
 // Contents of a file ("" if missing).
 std::string ReadFileBytes(const std::string& path);
 std::string SourceDir();

@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -220,21 +221,37 @@ std::vector<std::optional<Eigen::Vector3d>> CheckRotationsAgainstTheRig(
   return rotations;
 }
 
+// The 13 stereo pairs of opencv-doc's chessboard rig copied into the test's folder, their pairs
+// file, and a new database with the rig's own two cameras (calibrated from the chessboards).
+class ChessboardRigTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto opencv = OpenCVSampleDataDir();
+    if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
+    board_ = me::CalibrateOpenCVChessboardRig(*opencv);
+    ASSERT_TRUE(board_);
+    dir_ = CreateTestDir();
+    images_ = CopySequence(board_->pairs, dir_);
+    database_path_ = dir_ + "/database.db";
+    WriteRigDatabase(database_path_, dir_ + "/pairs.txt", board_->rig);
+  }
+  std::optional<me::ChessboardRig> board_;
+  std::string dir_;
+  std::string images_;
+  std::string database_path_;
+};
+
 // Regression: left02/right02 and left03/right03 came out "ok" with rotations of -4.5 and -2.8 deg
 // about y against about 0.3 deg for the rest of the rig (std 0.09 deg). The refinement had left
 // RANSAC's basin on the few unguided matches, and its overconfident covariance narrowed the band
 // of the guided round onto the wrong pose. Every pair that comes out verified must agree with the
 // rig's calibration from its chessboards (each camera its own intrinsics): the 13 pairs are one
 // fixed rig.
-TEST(MatchSequence, ChessboardPairsComeOutRightOrFail) {
-  const auto opencv = OpenCVSampleDataDir();
-  if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
-  const auto board = me::CalibrateOpenCVChessboardRig(*opencv);
-  ASSERT_TRUE(board);
-  const std::string dir = CreateTestDir();
-  const std::string images = CopySequence(board->pairs, dir);
-  const std::string database_path = dir + "/database.db";
-  WriteRigDatabase(database_path, dir + "/pairs.txt", board->rig);
+TEST_F(ChessboardRigTest, PairsComeOutRightOrFail) {
+  const auto& board = board_;
+  const std::string& dir = dir_;
+  const std::string& images = images_;
+  const std::string& database_path = database_path_;
   const CommandResult matched =
       RunVarcal("match --database_path " + database_path + " --image_path " + images +
                 " --pairs_path " + dir + "/pairs.txt --Trivedi.sigma_px 0.5");
@@ -260,16 +277,12 @@ TEST(MatchSequence, ChessboardPairsComeOutRightOrFail) {
 
 // The other way in, on the same rig: colmap's SIFT matches of the 13 stereo pairs, verified by
 // varcal refine. Every pair that comes out verified must agree with the rig's calibration.
-TEST(MatchSequence, ChessboardSiftPairsRefineRightOrFail) {
+TEST_F(ChessboardRigTest, SiftPairsRefineRightOrFail) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
-  const auto opencv = OpenCVSampleDataDir();
-  if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
-  const auto board = me::CalibrateOpenCVChessboardRig(*opencv);
-  ASSERT_TRUE(board);
-  const std::string dir = CreateTestDir();
-  const std::string images = CopySequence(board->pairs, dir);
-  const std::string database_path = dir + "/database.db";
-  WriteRigDatabase(database_path, dir + "/pairs.txt", board->rig);
+  const auto& board = board_;
+  const std::string& dir = dir_;
+  const std::string& images = images_;
+  const std::string& database_path = database_path_;
   ASSERT_EQ(
       RunShell("colmap feature_extractor --database_path " + database_path + " --image_path " +
                images + " --SiftExtraction.use_gpu 0" + " --SiftExtraction.num_threads 2")

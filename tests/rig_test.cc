@@ -3,14 +3,18 @@
 
 #include "tests/e2e_utils.h"
 #include "tests/synthetic_database.h"
+#include "varcal/colmap_io/sparse_model.h"
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/testing/pose_error.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/chi_square.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
+#include <map>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -403,6 +407,192 @@ TEST(Rig, BadInputIsOneLine) {
       RunVarcal(RigCommand(fixture, "--overwrite 1 --Fusion.change_probability 2"));
   EXPECT_EQ(bad_option.status, 2);
   EXPECT_NE(bad_option.err.find("--Fusion"), std::string::npos) << bad_option.err;
+}
+
+// The stereo pairs of a model as cam2_from_cam1 = T2 T1^-1, translation not normalized (colmap.md
+// 8.3), in the order of `pairs` (left, right image names).
+std::vector<Rigid3d> StereoPosesInModel(
+    const SparseModel& model, const std::vector<std::pair<std::string, std::string>>& pairs) {
+  std::map<std::string, const ModelImage*> by_name;
+  for (const auto& [id, image] : model.images) by_name[image.name] = &image;
+  std::vector<Rigid3d> poses;
+  for (const auto& [left, right] : pairs) {
+    EXPECT_TRUE(by_name.count(left) && by_name.count(right)) << left << " " << right;
+    if (!by_name.count(left) || !by_name.count(right)) continue;
+    poses.push_back(by_name.at(right)->cam_from_world * by_name.at(left)->cam_from_world.Inverse());
+  }
+  return poses;
+}
+
+// The number after `label` in colmap's output (NaN when absent).
+double ColmapNumberAfter(const std::string& out, const std::string& label) {
+  const size_t position = out.rfind(label);
+  if (position == std::string::npos) return std::nan("");
+  return std::stod(out.substr(position + label.size()));
+}
+
+// varcal's rig_config.json with the real colmap rig_bundle_adjuster (3.8), on ten EuRoC V1_01
+// images (five stereo frames a second apart, as compare_test's): varcal import, match, colmap
+// mapper, varcal rig on the five pairs, the model scaled to metres with colmap model_transformer
+// (rig_bundle_adjuster does not rescale the model, and with rel_tvec in metres against mapper's
+// arbitrary units it does not converge), then rig_bundle_adjuster. With the rig held fixed every
+// pair of the output model is varcal's fused calibration at the given baseline: colmap groups the
+// images by the name after image_prefix and reads rel_qvec/rel_tvec as cam_from_rig. Refining the
+// rig shows how far colmap's bundle adjustment moves it.
+TEST(Rig, ColmapRigBundleAdjusterUsesTheRigConfig) {
+  if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
+  const auto shared = SharedDataDir();
+  if (!shared || !std::filesystem::exists(*shared + "/euroc_v1_01_stereo")) {
+    GTEST_SKIP() << "no ../shared/data/euroc_v1_01_stereo";
+  }
+  const std::string euroc = *shared + "/euroc_v1_01_stereo";
+  const std::string dir = CreateTestDir();
+  std::string error;
+  const std::vector<std::pair<std::string, std::string>> pairs =
+      MatchEuRoCSubset(euroc, dir, /*every=*/20, &error);
+  ASSERT_EQ(pairs.size(), 5u) << error;
+  const json reference = ReadJson(dir + "/reference.json")["cam1_from_cam0"];
+  const double baseline_m = reference["baseline_m"].get<double>();
+  const std::string database_path = dir + "/db.db";
+  const CommandResult mapper = RunColmapMapper(database_path, euroc, dir + "/sparse");
+  ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
+      mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
+  const SparseModel model = ReadSparseModel(dir + "/sparse/0");
+  ASSERT_EQ(model.images.size(), 10u);
+
+  std::ostringstream baseline_text;
+  baseline_text.precision(17);
+  baseline_text << baseline_m;
+  const CommandResult rig =
+      RunVarcal("rig --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --output_path " + dir + "/rig --baseline_m " + baseline_text.str());
+  ASSERT_EQ(rig.status, 0) << rig.err;
+  const Rigid3d fused = PoseOf(ReadJson(dir + "/rig/calibration.json"));
+  const Rigid3d kalibr = PoseOf(reference);
+
+  // Scale the model to metres: the mean stereo baseline becomes baseline_m.
+  double mean_baseline = 0;
+  for (const Rigid3d& pose : StereoPosesInModel(model, pairs)) {
+    mean_baseline += pose.translation.norm() / pairs.size();
+  }
+  const double scale = baseline_m / mean_baseline;
+  {
+    std::ofstream transform(dir + "/scale.txt");
+    transform.precision(17);
+    transform << scale << " 0 0 0\n0 " << scale << " 0 0\n0 0 " << scale << " 0\n0 0 0 1\n";
+  }
+  std::filesystem::create_directories(dir + "/metric");
+  const CommandResult transformer =
+      RunShell("colmap model_transformer --input_path " + dir + "/sparse/0 --output_path " + dir +
+               "/metric --transform_path " + dir + "/scale.txt");
+  ASSERT_EQ(transformer.status, 0) << transformer.out << transformer.err;
+  const std::vector<Rigid3d> metric = StereoPosesInModel(ReadSparseModel(dir + "/metric"), pairs);
+  ASSERT_EQ(metric.size(), pairs.size());
+  // How far the mapper's pairs are from the rig (the fixed rig must move them there).
+  double max_rotation_deg = 0, max_direction_deg = 0, max_baseline_error = 0;
+  for (const Rigid3d& pose : metric) {
+    max_rotation_deg =
+        std::max(max_rotation_deg, RotationAngleBetween(pose.rotation, fused.rotation) / kDeg);
+    max_direction_deg =
+        std::max(max_direction_deg, AngleBetween(pose.translation, fused.translation) / kDeg);
+    max_baseline_error =
+        std::max(max_baseline_error, std::abs(pose.translation.norm() / baseline_m - 1));
+  }
+  std::cout << "mapper model in metres, largest difference of a pair from the fused rig: rotation "
+            << max_rotation_deg << " deg, direction " << max_direction_deg << " deg, baseline "
+            << 100 * max_baseline_error << " %\n";
+  // Measured: 0.027 deg, 0.21 deg, 0.1 %: a check at 0.05 deg or 1 % would pass without the rig.
+  constexpr double kExactDeg = 1e-6, kExactBaseline = 1e-6;
+  EXPECT_GT(max_rotation_deg, 1000 * kExactDeg);
+  EXPECT_GT(max_baseline_error, 100 * kExactBaseline);
+
+  // estimate_rig_relative_poses 1 replaces the configured rig by colmap's mean over the snapshots;
+  // RigBundleAdjustment.refine_relative_poses 1 lets the bundle adjustment move it (from here it
+  // takes about 180 iterations, more than the default 100). Returns the final cost in pixels, NaN
+  // without convergence.
+  auto run_rig_bundle_adjuster = [&](const std::string& input_path,
+                                     int estimate,
+                                     int refine,
+                                     int max_iterations,
+                                     std::vector<Rigid3d>* poses) {
+    const std::string output_path =
+        dir + "/rig_ba_" + std::to_string(estimate) + std::to_string(refine);
+    std::filesystem::remove_all(output_path);
+    std::filesystem::create_directories(output_path);
+    const CommandResult result =
+        RunShell("colmap rig_bundle_adjuster --input_path " + input_path + " --output_path " +
+                 output_path + " --rig_config_path " + dir +
+                 "/rig/rig_config.json --estimate_rig_relative_poses " + std::to_string(estimate) +
+                 " --RigBundleAdjustment.refine_relative_poses " + std::to_string(refine) +
+                 " --BundleAdjustment.max_num_iterations " + std::to_string(max_iterations));
+    EXPECT_EQ(result.status, 0) << result.out.substr(
+                                       result.out.size() > 3000 ? result.out.size() - 3000 : 0)
+                                << result.err;
+    EXPECT_NE(result.out.find("Snapshots: 5"), std::string::npos) << result.out;
+    const bool converged = result.out.find("Termination : Convergence") != std::string::npos;
+    const double final_cost = ColmapNumberAfter(result.out, "Final cost : ");
+    std::cout << "rig_bundle_adjuster on "
+              << (input_path == dir + "/metric" ? "the model in metres" : "the mapper's model")
+              << ", estimate_rig_relative_poses " << estimate << ", refine_relative_poses "
+              << refine << ": cost " << ColmapNumberAfter(result.out, "Initial cost : ") << " -> "
+              << final_cost << " px, " << (converged ? "converged" : "not converged") << "\n";
+    const SparseModel output = ReadSparseModel(output_path);
+    EXPECT_EQ(output.images.size(), 10u);
+    EXPECT_EQ(output.points3D.size(), model.points3D.size());
+    *poses = StereoPosesInModel(output, pairs);
+    return converged ? final_cost : std::nan("");
+  };
+
+  // The rig held fixed: each pair is the configured pose exactly (colmap composes the snapshot's
+  // pose with rel_qvec, rel_tvec as cam_from_rig; read as rig_from_cam, the rotation would be off
+  // by twice its 0.6 degrees), at the configured baseline.
+  std::vector<Rigid3d> fixed;
+  const double fixed_cost = run_rig_bundle_adjuster(dir + "/metric", 0, 0, 1000, &fixed);
+  EXPECT_LT(fixed_cost, 0.2);  // measured 0.135 px
+  ASSERT_EQ(fixed.size(), pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_LT(RotationAngleBetween(fixed[k].rotation, fused.rotation) / kDeg, kExactDeg);
+    EXPECT_LT(AngleBetween(fixed[k].translation, fused.translation) / kDeg, kExactDeg);
+    EXPECT_NEAR(fixed[k].translation.norm(), baseline_m, kExactBaseline * baseline_m);
+  }
+
+  // On the mapper's model in its own units the rig's metres do not fit: no convergence in
+  // colmap's default 100 iterations (measured 5.6 -> 1.7 px; 1.26 px after 2000), hence the
+  // model_transformer step above.
+  std::vector<Rigid3d> unscaled;
+  EXPECT_TRUE(std::isnan(run_rig_bundle_adjuster(dir + "/sparse/0", 0, 0, 100, &unscaled)));
+
+  // The rig refined, from varcal's calibration and from colmap's own mean over the snapshots: one
+  // rig for all five pairs, the same from either start, and how far it moves from the fused one.
+  std::vector<Rigid3d> refined[2];
+  for (const int estimate : {0, 1}) {
+    SCOPED_TRACE(estimate);
+    const double cost =
+        run_rig_bundle_adjuster(dir + "/metric", estimate, 1, 1000, &refined[estimate]);
+    EXPECT_LE(cost, fixed_cost);  // NaN (no convergence) fails
+    ASSERT_EQ(refined[estimate].size(), pairs.size());
+    for (const Rigid3d& pose : refined[estimate]) {
+      EXPECT_LT(RotationAngleBetween(pose.rotation, refined[estimate][0].rotation) / kDeg,
+                kExactDeg);
+      EXPECT_LT((pose.translation - refined[estimate][0].translation).norm(),
+                kExactBaseline * baseline_m);
+    }
+    const Rigid3d& rig = refined[estimate][0];
+    std::cout << "refined rig (estimate_rig_relative_poses " << estimate
+              << ") from the fused: rotation "
+              << RotationAngleBetween(rig.rotation, fused.rotation) / kDeg << " deg, direction "
+              << AngleBetween(rig.translation, fused.translation) / kDeg
+              << " deg; from Kalibr: rotation "
+              << RotationAngleBetween(rig.rotation, kalibr.rotation) / kDeg << " deg, direction "
+              << AngleBetween(rig.translation, kalibr.translation) / kDeg << " deg; baseline "
+              << rig.translation.norm() << " m\n";
+  }
+  EXPECT_LT(RotationAngleBetween(refined[0][0].rotation, refined[1][0].rotation) / kDeg, 0.01);
+  EXPECT_LT(AngleBetween(refined[0][0].translation, refined[1][0].translation) / kDeg, 0.1);
+  std::cout << "fused rig from Kalibr: rotation "
+            << RotationAngleBetween(fused.rotation, kalibr.rotation) / kDeg << " deg, direction "
+            << AngleBetween(fused.translation, kalibr.translation) / kDeg << " deg\n";
 }
 
 }  // namespace

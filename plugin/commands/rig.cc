@@ -402,7 +402,11 @@ RigPrefixes FindImagePrefixes(const std::vector<RigPair>& pairs) {
 
 // The rig configuration of colmap rig_bundle_adjuster (3.8, src/exe/sfm.cc ReadCameraRigConfig):
 // a list of rigs, each with ref_camera_id and cameras {camera_id, image_prefix, rel_tvec,
-// rel_qvec}, the relative pose being cam_from_rig with the rig frame = the left camera's. Returns
+// rel_qvec}, the relative pose being cam_from_rig with the rig frame = the left camera's. colmap
+// uses rel_tvec/rel_qvec only with --estimate_rig_relative_poses 0 (else it replaces them by its
+// mean over the snapshots), holds them fixed only with --RigBundleAdjustment.refine_relative_poses
+// 0, and does not rescale the model: rel_tvec is in metres, so the model must be in metres too (on
+// mapper's arbitrary units the bundle adjustment does not converge; tests/rig_test.cc). Returns
 // the reason when none can be written.
 std::string WriteRigConfig(const std::string& path,
                            const RigOptions& options,
@@ -765,8 +769,10 @@ void RunRigImpl(RigOptions options) {
   std::cout << "wrote " << (dir / kCalibrationFile).string() << ", " << kTrajectoryFile << ", "
             << kPlotFile;
   if (rig_config_problem.empty()) {
-    std::cout << ", " << kRigConfigFile << " (colmap rig_bundle_adjuster --rig_config_path "
-              << rig_config_path << " --estimate_rig_relative_poses 0)\n";
+    std::cout << ", " << kRigConfigFile << " (in metres: on a model scaled to metres, colmap "
+              << "rig_bundle_adjuster --rig_config_path " << rig_config_path
+              << " --estimate_rig_relative_poses 0 --RigBundleAdjustment.refine_relative_poses 0 "
+                 "keeps this calibration)\n";
   } else {
     std::cout << "; no " << kRigConfigFile << ": " << rig_config_problem << "\n";
   }
