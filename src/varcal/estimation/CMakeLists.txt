@@ -14,7 +14,8 @@ varcal_add_benchmark(NAME relative_pose_ransac_benchmark SRCS relative_pose_rans
 varcal_add_test(NAME relative_pose_test SRCS relative_pose_test.cc
   LINK_LIBS varcal_estimation varcal_testing ${OpenCV_LIBS})
 varcal_add_test(NAME nelder_mead_test SRCS nelder_mead_test.cc LINK_LIBS varcal_estimation)
-varcal_add_test(NAME pose_manifold_test SRCS pose_manifold_test.cc LINK_LIBS varcal_estimation)
+varcal_add_test(NAME pose_manifold_test SRCS pose_manifold_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
 varcal_add_test(NAME trivedi_cost_test SRCS trivedi_cost_test.cc LINK_LIBS varcal_estimation)
 # Accuracy, consistency and speed against OpenCV on simulated pairs (a program, not a test).
 varcal_add_benchmark(NAME relative_pose_bench SRCS relative_pose_bench.cc

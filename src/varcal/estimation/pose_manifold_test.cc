@@ -1,5 +1,7 @@
 #include "varcal/estimation/pose_manifold.h"
 
+#include "varcal/testing/pose_error.h"
+
 #include <random>
 
 #include <Eigen/LU>
@@ -8,24 +10,10 @@
 namespace varcal {
 namespace {
 
-Rigid3d RandomPose(std::mt19937_64* rng) {
-  std::normal_distribution<double> normal;
-  const Eigen::Vector3d w(normal(*rng), normal(*rng), normal(*rng));
-  const Eigen::Vector3d t(normal(*rng), normal(*rng), normal(*rng));
-  return Rigid3d(Eigen::Quaterniond(RotationExp(0.8 * w)), t.normalized());
-}
-
-Vector5d RandomDelta(std::mt19937_64* rng, double scale) {
-  std::normal_distribution<double> normal;
-  Vector5d delta;
-  for (int k = 0; k < 5; ++k) delta(k) = scale * normal(*rng);
-  return delta;
-}
-
 TEST(PoseManifold, PlusZeroIsIdentity) {
   std::mt19937_64 rng(1);
   for (int trial = 0; trial < 100; ++trial) {
-    const Rigid3d x = RandomPose(&rng);
+    const Rigid3d x = RandomUnitRelativePose(&rng, 0.8);
     const Rigid3d y = RelativePosePlus(x, Vector5d::Zero());
     EXPECT_LT(RotationAngleBetween(x.rotation, y.rotation), /*max_error=*/1e-14);
     EXPECT_LT((x.translation - y.translation).norm(), /*max_error=*/1e-14);
@@ -36,8 +24,8 @@ TEST(PoseManifold, PlusZeroIsIdentity) {
 TEST(PoseManifold, MinusInvertsPlus) {
   std::mt19937_64 rng(2);
   for (int trial = 0; trial < 200; ++trial) {
-    const Rigid3d x = RandomPose(&rng);
-    const Vector5d delta = RandomDelta(&rng, 0.5);
+    const Rigid3d x = RandomUnitRelativePose(&rng, 0.8);
+    const Vector5d delta = RandomTangent5(&rng, 0.5);
     const Rigid3d y = RelativePosePlus(x, delta);
     // (x [+] d) [-] x = d, for the rotation part and the sphere part.
     const Vector5d back = RelativePoseMinus(y, x);
@@ -53,7 +41,7 @@ TEST(PoseManifold, MinusInvertsPlus) {
 TEST(PoseManifold, PlusIsLeftPerturbationInRadians) {
   // Exp([w]x) R: the rotation angle between R and the result is |w| (not |w| / 2 or 2 |w|).
   std::mt19937_64 rng(3);
-  const Rigid3d x = RandomPose(&rng);
+  const Rigid3d x = RandomUnitRelativePose(&rng, 0.8);
   Vector5d delta = Vector5d::Zero();
   delta.head<3>() << 0.01, -0.02, 0.005;
   const Rigid3d y = RelativePosePlus(x, delta);
@@ -66,7 +54,7 @@ TEST(PoseManifold, PlusIsLeftPerturbationInRadians) {
 TEST(PoseManifold, SphereBasisIsOrthonormalAndRightHanded) {
   std::mt19937_64 rng(4);
   for (int trial = 0; trial < 100; ++trial) {
-    const Eigen::Vector3d t = RandomPose(&rng).translation;
+    const Eigen::Vector3d t = RandomUnitRelativePose(&rng, 0.8).translation;
     const Matrix32d basis = SphereTangentBasis(t);
     EXPECT_LT((basis.transpose() * basis - Eigen::Matrix2d::Identity()).norm(), 1e-14);
     EXPECT_LT((basis.transpose() * t).norm(), 1e-14);
@@ -104,8 +92,8 @@ TEST(PoseManifold, RightJacobianInverseMatchesFiniteDifferences) {
 
 TEST(PoseManifold, TemplatedPlusMatchesPlus) {
   std::mt19937_64 rng(7);
-  const Rigid3d x = RandomPose(&rng);
-  const Vector5d delta = RandomDelta(&rng, 0.3);
+  const Rigid3d x = RandomUnitRelativePose(&rng, 0.8);
+  const Vector5d delta = RandomTangent5(&rng, 0.3);
   Eigen::Matrix3d rotation;
   Eigen::Vector3d translation;
   RelativePosePlusTemplated(x.rotation.toRotationMatrix(),
@@ -121,7 +109,7 @@ TEST(PoseManifold, TemplatedPlusMatchesPlus) {
 
 TEST(PoseManifold, CovarianceEmbeddingRoundTrip) {
   std::mt19937_64 rng(8);
-  const Rigid3d x = RandomPose(&rng);
+  const Rigid3d x = RandomUnitRelativePose(&rng, 0.8);
   Eigen::Matrix<double, 5, 5> a = Eigen::Matrix<double, 5, 5>::Random();
   const Matrix5d c5 = a * a.transpose() + Matrix5d::Identity();
   const Matrix6d c6 = EmbedTangentCovariance(c5, x.translation);

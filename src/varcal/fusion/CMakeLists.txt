@@ -9,7 +9,8 @@ if(VARCAL_TESTS_ENABLED)
     SRCS fusion_test_utils.h fusion_test_utils.cc
     PUBLIC_LINK_LIBS varcal_fusion varcal_testing)
 endif()
-varcal_add_test(NAME fusion_math_test SRCS fusion_math_test.cc LINK_LIBS varcal_fusion)
+varcal_add_test(NAME fusion_math_test SRCS fusion_math_test.cc
+  LINK_LIBS varcal_fusion varcal_testing)
 varcal_add_test(NAME pose_fusion_test SRCS pose_fusion_test.cc
   LINK_LIBS varcal_fusion_test_utils)
 varcal_add_test(NAME vergence_calibration_test SRCS vergence_calibration_test.cc

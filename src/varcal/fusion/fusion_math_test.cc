@@ -1,5 +1,7 @@
 #include "varcal/fusion/fusion_math.h"
 
+#include "varcal/testing/pose_error.h"
+
 #include <algorithm>
 #include <random>
 #include <vector>
@@ -9,27 +11,13 @@
 namespace varcal {
 namespace {
 
-Rigid3d RandomPose(std::mt19937_64* rng, double rotation_scale) {
-  std::normal_distribution<double> normal;
-  const Eigen::Vector3d w(normal(*rng), normal(*rng), normal(*rng));
-  const Eigen::Vector3d t(normal(*rng), normal(*rng), normal(*rng));
-  return Rigid3d(Eigen::Quaterniond(RotationExp(rotation_scale * w)), t.normalized());
-}
-
-Vector5d RandomDelta(std::mt19937_64* rng, double scale) {
-  std::normal_distribution<double> normal;
-  Vector5d delta;
-  for (int k = 0; k < 5; ++k) delta(k) = scale * normal(*rng);
-  return delta;
-}
-
 TEST(FusionMath, RotationLeftJacobianMatchesFiniteDifferences) {
   // Exp(phi + h u) Exp(phi)^T = Exp(h Jl(phi) u) + O(h^2): central differences of the Log.
   std::mt19937_64 rng(1);
   constexpr double kStep = 1e-6;
   for (const double scale : {1e-7, 1e-5, 1e-3, 0.3, 1.5}) {
     for (int trial = 0; trial < 20; ++trial) {
-      const Eigen::Vector3d phi = RandomDelta(&rng, scale).head<3>();
+      const Eigen::Vector3d phi = RandomTangent5(&rng, scale).head<3>();
       Eigen::Matrix3d numeric;
       for (int k = 0; k < 3; ++k) {
         const Eigen::Vector3d step = kStep * Eigen::Vector3d::Unit(k);
@@ -61,11 +49,11 @@ TEST(FusionMath, TangentTransportJacobianMatchesFiniteDifferences) {
   std::mt19937_64 rng(2);
   int num_checked = 0;
   for (int trial = 0; trial < 300; ++trial) {
-    const Rigid3d a = RandomPose(&rng, 0.8);
+    const Rigid3d a = RandomUnitRelativePose(&rng, 0.8);
     // b near a (the use in the filter) or far from it; e = 0 (carrying a covariance) or not.
     const double distance = trial % 2 == 0 ? 0.05 : 0.6;
-    const Rigid3d b = RelativePosePlus(a, RandomDelta(&rng, distance));
-    const Vector5d e = trial % 3 == 0 ? Vector5d::Zero() : RandomDelta(&rng, 0.1);
+    const Rigid3d b = RelativePosePlus(a, RandomTangent5(&rng, distance));
+    const Vector5d e = trial % 3 == 0 ? Vector5d::Zero() : RandomTangent5(&rng, 0.1);
     if (RelativePosePlus(a, e).translation.dot(b.translation) < 0.5) continue;
     ++num_checked;
     const Matrix5d analytic = TangentTransportJacobian(a, e, b);
@@ -78,7 +66,7 @@ TEST(FusionMath, TangentTransportJacobianMatchesFiniteDifferences) {
 TEST(FusionMath, TangentTransportIsIdentityInItsOwnChart) {
   std::mt19937_64 rng(3);
   for (int trial = 0; trial < 50; ++trial) {
-    const Rigid3d a = RandomPose(&rng, 1.0);
+    const Rigid3d a = RandomUnitRelativePose(&rng, 1.0);
     EXPECT_LT((TangentTransportJacobian(a, Vector5d::Zero(), a) - Matrix5d::Identity())
                   .cwiseAbs()
                   .maxCoeff(),

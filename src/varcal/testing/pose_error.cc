@@ -27,4 +27,19 @@ double RelativePoseNees(const Rigid3d& estimate, const Matrix6d& covariance, con
   return projected.dot(inverse_values.asDiagonal() * projected);
 }
 
+Rigid3d RandomUnitRelativePose(std::mt19937_64* rng, double rotation_scale) {
+  std::normal_distribution<double> normal;
+  const Eigen::Vector3d w(normal(*rng), normal(*rng), normal(*rng));
+  const Eigen::Vector3d t(normal(*rng), normal(*rng), normal(*rng));
+  const double angle = rotation_scale * w.norm();
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized())), t.normalized());
+}
+
+Vector5d RandomTangent5(std::mt19937_64* rng, double scale) {
+  std::normal_distribution<double> normal;
+  Vector5d delta;
+  for (int k = 0; k < 5; ++k) delta(k) = scale * normal(*rng);
+  return delta;
+}
+
 }  // namespace varcal
