@@ -23,6 +23,13 @@ namespace {
 
 namespace fs = std::filesystem;
 
+CommandResult RunCompare(const std::string& database_path,
+                         const std::string& model_path,
+                         const std::string& output_path) {
+  return RunVarcal("compare --database_path " + database_path + " --model_path " + model_path +
+                   " --output_path " + output_path);
+}
+
 nlohmann::json ReadSummary(const std::string& output_path) {
   return nlohmann::json::parse(ReadFileBytes(output_path + "/summary.json"));
 }
@@ -103,9 +110,7 @@ TEST(Compare, DistanceOfAKnownPerturbation) {
       t_model);
   WriteSparseModelText(model, dir + "/model");
 
-  const CommandResult result =
-      RunVarcal("compare --database_path " + database_path + " --model_path " + dir +
-                "/model --output_path " + dir + "/out");
+  const CommandResult result = RunCompare(database_path, dir + "/model", dir + "/out");
   ASSERT_EQ(result.status, 0) << result.err;
   const auto rows = ReadPairsCsv(dir + "/out/pairs.csv");
   ASSERT_EQ(rows.size(), 1u);
@@ -154,9 +159,7 @@ TEST(Compare, ConsistentWithExactGroundTruth) {
     }
   }
   WriteSparseModelBinary(model, dir + "/model");
-  const CommandResult result =
-      RunVarcal("compare --database_path " + database_path + " --model_path " + dir +
-                "/model --output_path " + dir + "/out");
+  const CommandResult result = RunCompare(database_path, dir + "/model", dir + "/out");
   ASSERT_EQ(result.status, 0) << result.err;
   const auto summary = ReadSummary(dir + "/out");
   EXPECT_EQ(summary["num_pairs"], 28) << result.out;  // 8 * 7 / 2
@@ -233,9 +236,7 @@ TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
     }
   }
 
-  const CommandResult compare =
-      RunVarcal("compare --database_path " + database_path + " --model_path " + sparse +
-                "/0 --output_path " + dir + "/out");
+  const CommandResult compare = RunCompare(database_path, sparse + "/0", dir + "/out");
   ASSERT_EQ(compare.status, 0) << compare.err;
   const auto summary = ReadSummary(dir + "/out");
   EXPECT_GE(summary["num_pairs"].get<int>(), 20) << compare.out;
@@ -314,15 +315,13 @@ TEST(Compare, BadInputs) {
   SyntheticTwoViewOptions options;
   options.num_points = 60;
   WriteSyntheticPairsDatabase(dir + "/db.db", options, 1, &rng);
-  CommandResult result = RunVarcal("compare --database_path " + dir + "/db.db --model_path " + dir +
-                                   "/none --output_path " + dir + "/out");
+  CommandResult result = RunCompare(dir + "/db.db", dir + "/none", dir + "/out");
   EXPECT_EQ(result.status, 2);
   EXPECT_NE(result.err.find("sparse model folder not found"), std::string::npos) << result.err;
   // A model but no varcal estimates in the database.
   SparseModel model;
   WriteSparseModelText(model, dir + "/empty");
-  result = RunVarcal("compare --database_path " + dir + "/db.db --model_path " + dir +
-                     "/empty --output_path " + dir + "/out");
+  result = RunCompare(dir + "/db.db", dir + "/empty", dir + "/out");
   EXPECT_EQ(result.status, 2);
   EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
   EXPECT_NE(result.err.find("no pair to compare"), std::string::npos) << result.err;
