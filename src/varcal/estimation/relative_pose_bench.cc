@@ -21,10 +21,23 @@
 // mean is 5 and 95 % of it lies under chi2_5(0.95) = 11.07 for a consistent estimator.
 //
 // The oracle columns give the same efficiencies for the Trivedi fit started at the true pose on the
-// true inliers (no RANSAC, no rogue-point removal): the sample's own noise floor. At 400 pairs the
-// efficiency of an efficient estimator still scatters by several percent from run to run (the mean
-// is dominated by the weakest pairs), and the oracle shows how much of a run's value is that
-// sample's noise rather than a loss in the pipeline.
+// true inliers (no RANSAC, no rogue-point removal). At 400 pairs the efficiency of an efficient
+// estimator still scatters by several percent from run to run (the mean is dominated by the
+// weakest pairs): the sample's own noise. These columns take that noise out:
+//   lin_R, lin_t: the same ratio for the first-order error of an efficient estimator on this run's
+//     noise, delta_i = -H_i^-1 sum_j J_j^T r_j (J, H at the true pose on the noise-free points, r_j
+//     the residual linear in the pixel noise). Its covariance is exactly the CRB, so its ratio
+//     differs from 1 only by the sample;
+//   cv_R, cv_t: the control-variate estimate of the efficiency,
+//     1 + sum_i (error_i^2 - |delta_i|^2) / sum_i CRB_i,
+//     which has the same expectation as eff (E |delta_i|^2 = CRB_i) but not the sample's scatter,
+//     since error_i - delta_i is only what the estimator adds to the first-order error
+//     (second-order terms, outliers kept, a wrong RANSAC basin). "+/-" rows give its standard
+//     error;
+//   NEEScv, <11cv: the NEES and its fraction under 11.07 by the same control variate, the first-
+//     order error's delta_i^T CRB_i^-1 delta_i (exactly chi-square 5: mean 5, 95 % under 11.07).
+// The targets are read on the cv columns, with the raw ones (eff_R, eff_t, NEES, <11.07) and
+// lin_R, lin_t beside them.
 
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/relative_pose.h"
@@ -76,6 +89,15 @@ struct Stats {
   // The oracle: the Trivedi fit from the true pose on the true inliers, same pairs.
   double sum_oracle_rotation_sq = 0;
   double sum_oracle_translation_sq = 0;
+  // The first-order error of an efficient estimator on the same noise, and per pair the control
+  // variates error^2 - |delta|^2 (rotation, translation).
+  double sum_linear_rotation_sq = 0;
+  double sum_linear_translation_sq = 0;
+  std::vector<double> control_rotation;
+  std::vector<double> control_translation;
+  // delta^T CRB^-1 delta of the first-order error: exactly chi-square with 5 degrees of freedom,
+  // the control variate of the NEES.
+  std::vector<double> linear_nees;
   double varcal_seconds = 0;
   double opencv_seconds = 0;
 
@@ -89,8 +111,13 @@ struct Stats {
     sum_crb_translation += other.sum_crb_translation;
     sum_oracle_rotation_sq += other.sum_oracle_rotation_sq;
     sum_oracle_translation_sq += other.sum_oracle_translation_sq;
+    sum_linear_rotation_sq += other.sum_linear_rotation_sq;
+    sum_linear_translation_sq += other.sum_linear_translation_sq;
     for (auto [to, from] : {std::pair{&normalized_rotation, &other.normalized_rotation},
                             std::pair{&normalized_translation, &other.normalized_translation},
+                            std::pair{&control_rotation, &other.control_rotation},
+                            std::pair{&control_translation, &other.control_translation},
+                            std::pair{&linear_nees, &other.linear_nees},
                             std::pair{&nees, &other.nees},
                             std::pair{&nees_a_priori, &other.nees_a_priori},
                             std::pair{&varcal_rotation_errors, &other.varcal_rotation_errors},
@@ -144,20 +171,18 @@ std::vector<int> AllIndices(size_t size) {
   return indices;
 }
 
-// The CRB of the 5 tangent parameters at the true pose, true inliers, noise-free positions.
-Matrix5d CramerRaoBound(const SyntheticTwoView& view, const Setting& setting) {
-  const std::vector<TrivediCorrespondence> correspondences = TrueInliers(view, setting, true);
-  return ComputeTrivediInformation(
-             correspondences, AllIndices(correspondences.size()), view.cam2_from_cam1)
-      .inverse();
+// The CRB of the 5 tangent parameters at the true pose: the inverse information on the true
+// inliers at their noise-free positions.
+Matrix5d CramerRaoBound(const std::vector<TrivediCorrespondence>& noise_free,
+                        const Rigid3d& truth) {
+  return ComputeTrivediInformation(noise_free, AllIndices(noise_free.size()), truth).inverse();
 }
 
 // The oracle fit: Trivedi from the true pose on the observed true inliers.
-Rigid3d OracleEstimate(const SyntheticTwoView& view, const Setting& setting) {
-  const std::vector<TrivediCorrespondence> correspondences = TrueInliers(view, setting, false);
-  Rigid3d pose = view.cam2_from_cam1;
+Rigid3d OracleEstimate(const std::vector<TrivediCorrespondence>& observed, const Rigid3d& truth) {
+  Rigid3d pose = truth;
   RefineRelativePoseTrivedi(
-      correspondences, AllIndices(correspondences.size()), TrivediRefinementOptions(), &pose);
+      observed, AllIndices(observed.size()), TrivediRefinementOptions(), &pose);
   return pose;
 }
 
@@ -247,18 +272,30 @@ Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
     stats.varcal_rotation_errors.push_back(rotation_error);
     stats.sum_rotation_sq += rotation_error * rotation_error;
     stats.sum_translation_sq += translation_error * translation_error;
-    const Matrix5d crb = CramerRaoBound(view, setting);
-    stats.sum_crb_rotation += crb.topLeftCorner<3, 3>().trace();
-    stats.sum_crb_translation += crb.bottomRightCorner<2, 2>().trace();
-    stats.normalized_rotation.push_back(rotation_error * rotation_error /
-                                        crb.topLeftCorner<3, 3>().trace());
-    stats.normalized_translation.push_back(translation_error * translation_error /
-                                           crb.bottomRightCorner<2, 2>().trace());
-    const Rigid3d oracle = OracleEstimate(view, setting);
+    const std::vector<TrivediCorrespondence> noise_free = TrueInliers(view, setting, true);
+    const std::vector<TrivediCorrespondence> observed = TrueInliers(view, setting, false);
+    const Rigid3d& truth = view.cam2_from_cam1;
+    const Matrix5d crb = CramerRaoBound(noise_free, truth);
+    const double crb_rotation = crb.topLeftCorner<3, 3>().trace();
+    const double crb_translation = crb.bottomRightCorner<2, 2>().trace();
+    stats.sum_crb_rotation += crb_rotation;
+    stats.sum_crb_translation += crb_translation;
+    stats.normalized_rotation.push_back(rotation_error * rotation_error / crb_rotation);
+    stats.normalized_translation.push_back(translation_error * translation_error / crb_translation);
+    const Rigid3d oracle = OracleEstimate(observed, truth);
     stats.sum_oracle_rotation_sq +=
-        std::pow(RotationAngleBetween(oracle.rotation, view.cam2_from_cam1.rotation), 2);
+        std::pow(RotationAngleBetween(oracle.rotation, truth.rotation), 2);
     stats.sum_oracle_translation_sq +=
-        std::pow(AngleBetween(oracle.translation, view.cam2_from_cam1.translation), 2);
+        std::pow(AngleBetween(oracle.translation, truth.translation), 2);
+    const Vector5d linear = TrivediFirstOrderError(noise_free, observed, truth);
+    const double linear_rotation_sq = linear.head<3>().squaredNorm();
+    const double linear_translation_sq = linear.tail<2>().squaredNorm();
+    stats.sum_linear_rotation_sq += linear_rotation_sq;
+    stats.sum_linear_translation_sq += linear_translation_sq;
+    stats.control_rotation.push_back(rotation_error * rotation_error - linear_rotation_sq);
+    stats.control_translation.push_back(translation_error * translation_error -
+                                        linear_translation_sq);
+    stats.linear_nees.push_back(linear.dot(crb.ldlt().solve(linear)));
 
     // 5-DoF error in the chart of the estimate: truth = Plus(estimate, delta).
     const Vector5d delta = RelativePoseMinus(view.cam2_from_cam1, result.cam2_from_cam1);
@@ -271,35 +308,49 @@ Stats RunSetting(const Setting& setting, int num_pairs, uint64_t seed) {
   return stats;
 }
 
-// The standard error of the ratio sum(a) / sum(b) over the pairs (delta method), from the per-pair
-// normalized errors' spread: a rough guide to the run-to-run scatter of an efficiency.
-double EfficiencyStandardError(const std::vector<double>& normalized) {
-  if (normalized.size() < 2) return std::nan("");
-  const double mean = Mean(normalized);
+double StandardDeviation(const std::vector<double>& values) {
+  if (values.size() < 2) return std::nan("");
+  const double mean = Mean(values);
   double sum = 0;
-  for (const double v : normalized) sum += (v - mean) * (v - mean);
-  return std::sqrt(sum / (normalized.size() - 1) / normalized.size());
+  for (const double v : values) sum += (v - mean) * (v - mean);
+  return std::sqrt(sum / (values.size() - 1));
+}
+
+// 1 + sum(control) / sum(crb), and its standard error sqrt(n) sd(control) / sum(crb).
+std::pair<double, double> ControlVariateEfficiency(const std::vector<double>& control,
+                                                   double sum_crb) {
+  double sum = 0;
+  for (const double c : control) sum += c;
+  return {1 + sum / sum_crb, std::sqrt(control.size()) * StandardDeviation(control) / sum_crb};
 }
 
 void PrintHeader() {
-  std::printf("%-24s %6s %6s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s %5s\n",
-              "setting",
-              "eff_R",
-              "eff_t",
-              "effR'",
-              "efft'",
-              "orc_R",
-              "orc_t",
-              "NEES",
-              "<11.07",
-              "NEES_ap",
-              "<11.07",
-              "medR_vc",
-              "medR_cv",
-              "t_vc[s]",
-              "t_cv[s]",
-              "fail",
-              "failcv");
+  std::printf(
+      "%-24s %6s %6s %7s %7s %6s %6s %6s %6s %6s %6s %6s %6s %7s %7s %7s %7s %9s %9s %8s %8s %5s "
+      "%5s\n",
+      "setting",
+      "cv_R",
+      "cv_t",
+      "NEEScv",
+      "<11cv",
+      "eff_R",
+      "eff_t",
+      "lin_R",
+      "lin_t",
+      "effR'",
+      "efft'",
+      "orc_R",
+      "orc_t",
+      "NEES",
+      "<11.07",
+      "NEES_ap",
+      "<11.07",
+      "medR_vc",
+      "medR_cv",
+      "t_vc[s]",
+      "t_cv[s]",
+      "fail",
+      "failcv");
 }
 
 void PrintRow(const std::string& name, const Stats& stats) {
@@ -309,12 +360,30 @@ void PrintRow(const std::string& name, const Stats& stats) {
     for (const double v : values) count += v < kNeesLimit;
     return values.empty() ? std::nan("") : static_cast<double>(count) / values.size();
   };
+  // The NEES and its fraction under the limit less those of the first-order error (chi-square 5:
+  // mean 5, 95 % under the limit exactly), plus their expectations.
+  std::vector<double> nees_control(stats.nees.size());
+  for (size_t i = 0; i < nees_control.size(); ++i) {
+    nees_control[i] = stats.nees[i] - stats.linear_nees[i];
+  }
+  const double nees_cv = 5 + Mean(nees_control);
+  const double fraction_cv = 0.95 + fraction_under(stats.nees) - fraction_under(stats.linear_nees);
+  const auto [cv_rotation, cv_rotation_error] =
+      ControlVariateEfficiency(stats.control_rotation, stats.sum_crb_rotation);
+  const auto [cv_translation, cv_translation_error] =
+      ControlVariateEfficiency(stats.control_translation, stats.sum_crb_translation);
   std::printf(
-      "%-24s %6.3f %6.3f %6.3f %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %9.2e %9.2e %8.3f %8.3f "
-      "%5d %5d\n",
+      "%-24s %6.3f %6.3f %7.3f %7.3f %6.3f %6.3f %6.3f %6.3f %6.3f %6.3f %6.3f %6.3f %7.3f %7.3f "
+      "%7.3f %7.3f %9.2e %9.2e %8.3f %8.3f %5d %5d\n",
       name.c_str(),
-      (stats.sum_rotation_sq / n) / (stats.sum_crb_rotation / n),
-      (stats.sum_translation_sq / n) / (stats.sum_crb_translation / n),
+      cv_rotation,
+      cv_translation,
+      nees_cv,
+      fraction_cv,
+      stats.sum_rotation_sq / stats.sum_crb_rotation,
+      stats.sum_translation_sq / stats.sum_crb_translation,
+      stats.sum_linear_rotation_sq / stats.sum_crb_rotation,
+      stats.sum_linear_translation_sq / stats.sum_crb_translation,
       Mean(stats.normalized_rotation),
       Mean(stats.normalized_translation),
       stats.sum_oracle_rotation_sq / stats.sum_crb_rotation,
@@ -329,6 +398,14 @@ void PrintRow(const std::string& name, const Stats& stats) {
       stats.opencv_seconds,
       stats.varcal_failures,
       stats.opencv_failures);
+  // The standard error of effR' (the mean of n per-pair values) is sd / sqrt(n).
+  std::printf("%-24s  +/- %.3f %.3f (cv_R, cv_t), %.3f (NEEScv); +/- %.3f %.3f (effR', efft')\n",
+              "",
+              cv_rotation_error,
+              cv_translation_error,
+              StandardDeviation(nees_control) / std::sqrt(n),
+              StandardDeviation(stats.normalized_rotation) / std::sqrt(n),
+              StandardDeviation(stats.normalized_translation) / std::sqrt(n));
 }
 
 }  // namespace
@@ -365,24 +442,19 @@ int main(int argc, char** argv) {
   }
   if (num_seeds > 1) {
     std::printf("pooled over %d seeds (%d pairs per setting):\n", num_seeds, num_pairs * num_seeds);
-    for (size_t k = 0; k < settings.size(); ++k) {
-      PrintRow(settings[k].name, pooled[k]);
-      std::printf(
-          "%-24s   +/- %.3f (standard error of effR'), +/- %.3f (efft'); one run of %d "
-          "pairs: +/- %.3f, %.3f\n",
-          "",
-          EfficiencyStandardError(pooled[k].normalized_rotation),
-          EfficiencyStandardError(pooled[k].normalized_translation),
-          num_pairs,
-          EfficiencyStandardError(pooled[k].normalized_rotation) * std::sqrt(num_seeds),
-          EfficiencyStandardError(pooled[k].normalized_translation) * std::sqrt(num_seeds));
-    }
+    for (size_t k = 0; k < settings.size(); ++k) PrintRow(settings[k].name, pooled[k]);
   }
   std::printf(
       "eff_R, eff_t: mean squared error / mean CRB variance (rotation angle, translation "
-      "direction); effR', efft': mean over pairs of squared error / CRB variance; orc_R, orc_t: "
-      "eff_R, eff_t of the oracle (Trivedi from the true pose on the true inliers). NEES: 5-DoF, "
-      "reported (a posteriori) covariance; NEES_ap: a priori.\n"
+      "direction); lin_R, lin_t: the same for the first-order error of an efficient estimator on "
+      "the same noise (1 but for the sample); cv_R, cv_t: control-variate efficiency 1 + "
+      "sum(error^2 - first-order error^2) / sum(CRB), the expectation of eff without the sample's "
+      "scatter (the targets' reading); effR', efft': mean over pairs of squared error / CRB "
+      "variance; orc_R, orc_t: eff_R, eff_t of the oracle (Trivedi from the true pose on the true "
+      "inliers). NEES: 5-DoF, reported (a posteriori) covariance; NEES_ap: a priori; NEEScv, "
+      "<11cv: "
+      "NEES and its fraction under 11.07 by the same control variate (5 + mean(NEES - "
+      "first-order error's NEES), 0.95 + the difference of the fractions).\n"
       "medR: median rotation error [rad], varcal vs OpenCV USAC_MAGSAC + recoverPose on the "
       "same matches (threshold %.1f px). t: total wall time over the pairs. fail: pairs "
       "without a pose (status != ok, counted as error pi in the medians).\n",

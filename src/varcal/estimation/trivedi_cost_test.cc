@@ -140,5 +140,66 @@ TEST(TrivediCost, InformationIsGaussNewtonWithoutScaleDerivative) {
   EXPECT_LT((gauss_newton - information).norm(), 1e-9 * information.norm());
 }
 
+TEST(TrivediCost, FirstOrderErrorIsTheFitToSecondOrder) {
+  // The fit from the true pose on slightly noisy points differs from Plus(pose, delta) by a term
+  // quadratic in the noise: halving the noise quarters it.
+  double previous_gap = 0;
+  for (const double noise : {0.02, 0.01}) {
+    std::mt19937_64 rng_free(16);
+    std::mt19937_64 rng_noisy(16);
+    const Scene noise_free = MakeScene(&rng_free, 60, /*noise=*/0);
+    const Scene observed = MakeScene(&rng_noisy, 60, noise);
+    const Vector5d delta =
+        TrivediFirstOrderError(noise_free.correspondences, observed.correspondences, observed.pose);
+    Rigid3d fit = observed.pose;
+    TrivediRefinementOptions options;
+    options.max_iterations = 200;
+    ASSERT_TRUE(
+        RefineRelativePoseTrivedi(observed.correspondences, AllIndices(60), options, &fit).success);
+    const double gap = (RelativePoseMinus(fit, observed.pose) - delta).norm();
+    EXPECT_LT(gap, 0.02 * delta.norm()) << "noise " << noise;
+    if (previous_gap > 0) {
+      EXPECT_NEAR(gap / previous_gap, 0.25, /*abs_error=*/0.05);
+    }
+    previous_gap = gap;
+  }
+}
+
+TEST(TrivediCost, FirstOrderErrorHasTheCramerRaoCovariance) {
+  // Monte Carlo over noise draws of one scene: the sample covariance of delta against H^-1, and
+  // the mean of delta^T H delta (chi-square 5: mean 5, standard error sqrt(10 / n)).
+  constexpr int kNumDraws = 4000;
+  std::mt19937_64 rng_free(17);
+  const Scene noise_free = MakeScene(&rng_free, 50, /*noise=*/0);
+  const Matrix5d information =
+      ComputeTrivediInformation(noise_free.correspondences, AllIndices(50), noise_free.pose);
+  const Matrix5d crb = information.inverse();
+  Matrix5d sample = Matrix5d::Zero();
+  double sum_nees = 0;
+  for (int k = 0; k < kNumDraws; ++k) {
+    std::mt19937_64 rng_points(17);
+    Scene observed = MakeScene(&rng_points, 50, /*noise=*/0);
+    // New noise on the same points, with the covariances the correspondences carry.
+    std::mt19937_64 rng_noise(1000 + k);
+    std::normal_distribution<double> normal;
+    for (TrivediCorrespondence& c : observed.correspondences) {
+      const Eigen::Matrix2d l1 = c.cov1.llt().matrixL();
+      const Eigen::Matrix2d l2 = c.cov2.llt().matrixL();
+      c.x1.head<2>() += l1 * Eigen::Vector2d(normal(rng_noise), normal(rng_noise));
+      c.x2.head<2>() += l2 * Eigen::Vector2d(normal(rng_noise), normal(rng_noise));
+    }
+    const Vector5d delta = TrivediFirstOrderError(
+        noise_free.correspondences, observed.correspondences, noise_free.pose);
+    sample += delta * delta.transpose() / kNumDraws;
+    sum_nees += delta.dot(information * delta);
+  }
+  EXPECT_NEAR(sum_nees / kNumDraws, 5.0, /*abs_error=*/3 * std::sqrt(10.0 / kNumDraws));
+  for (int i = 0; i < 5; ++i) {
+    // The variance of a sample variance from n draws: 2 sigma^4 / n; 4 standard errors.
+    EXPECT_NEAR(sample(i, i) / crb(i, i), 1.0, /*abs_error=*/4 * std::sqrt(2.0 / kNumDraws))
+        << "parameter " << i;
+  }
+}
+
 }  // namespace
 }  // namespace varcal

@@ -174,4 +174,24 @@ Matrix5d ComputeTrivediInformation(const std::vector<TrivediCorrespondence>& cor
   return information;
 }
 
+Vector5d TrivediFirstOrderError(const std::vector<TrivediCorrespondence>& noise_free,
+                                const std::vector<TrivediCorrespondence>& observed,
+                                const Rigid3d& cam2_from_cam1) {
+  THROW_CHECK_EQ(noise_free.size(), observed.size());
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(cam2_from_cam1);
+  const Matrix32d basis = SphereTangentBasis(cam2_from_cam1.translation);
+  Matrix5d information = Matrix5d::Zero();
+  Vector5d gradient = Vector5d::Zero();
+  for (size_t i = 0; i < noise_free.size(); ++i) {
+    const TrivediTerms terms = ComputeTrivediTerms(essential, noise_free[i]);
+    const Eigen::Matrix<double, 1, 5> jacobian =
+        TrivediConstraintJacobian(cam2_from_cam1, basis, noise_free[i]);
+    const double linear_f = terms.g1.head<2>().dot((observed[i].x1 - noise_free[i].x1).head<2>()) +
+                            terms.g2.head<2>().dot((observed[i].x2 - noise_free[i].x2).head<2>());
+    information.noalias() += jacobian.transpose() * jacobian / terms.s2;
+    gradient.noalias() += jacobian.transpose() * linear_f / terms.s2;
+  }
+  return -information.ldlt().solve(gradient);
+}
+
 }  // namespace varcal

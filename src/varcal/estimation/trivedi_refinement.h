@@ -56,4 +56,16 @@ Matrix5d ComputeTrivediInformation(const std::vector<TrivediCorrespondence>& cor
                                    const std::vector<int>& indices,
                                    const Rigid3d& cam2_from_cam1);
 
+// The first-order error of an efficient estimate from the points `observed`, the same points as
+// `noise_free` (which satisfy the epipolar constraint of the pose) with errors dx1, dx2: the
+// Gauss-Newton step of the linearised problem from the pose,
+//   delta = -H^-1 sum_i (dF_i/de)^T (g1_i . dx1_i + g2_i . dx2_i) / s_i^2,
+// everything (H of ComputeTrivediInformation, g, s) at the noise-free points, so that delta is
+// linear in the errors. The fit from `observed` is Plus(pose, delta) up to second order, and for
+// Gaussian errors with the covariances the correspondences carry, delta ~ N(0, H^-1) exactly: the
+// Cramer-Rao bound. Benchmarks use it to take the sample's own noise out of an efficiency.
+Vector5d TrivediFirstOrderError(const std::vector<TrivediCorrespondence>& noise_free,
+                                const std::vector<TrivediCorrespondence>& observed,
+                                const Rigid3d& cam2_from_cam1);
+
 }  // namespace varcal
