@@ -989,17 +989,7 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   result.num_iterations = summary.num_iterations;
   result.chi2 = summary.final_chi2;
   const int dof = result.num_inliers - 5;
-  // The inliers all passed q_i < c scale (c = chi2_1(rogue_probability), scale the robust noise
-  // scale), so their e_i, in units of the noise v (the variance factor), are chi-square(1)
-  // truncated at T = c scale / v, whose mean is kappa(T) = P(chi2_3 < T) / P(chi2_1 < T), not 1
-  // (0.988 at T = chi2_1(0.999)): chi2 / dof alone makes v, and the a-posteriori covariance, that
-  // much too small. v = chi2 / (dof kappa(c scale / v)); kappa is flat near c, so three
-  // substitutions settle it.
   result.variance_factor = result.chi2 / dof;
-  for (int k = 0; k < 3 && result.variance_factor > 0; ++k) {
-    const double cut = rogue_threshold * result.noise_scale / result.variance_factor;
-    result.variance_factor = result.chi2 / (dof * ChiSquareCdf(cut, 3) / ChiSquareCdf(cut, 1));
-  }
   result.epipolar_rms_px = EpipolarRmsPx(correspondences, point_data, indices, pose);
   // Consistency of the total chi-square with n - 5 degrees of freedom. Every inlier has passed the
   // per-point test, so an excess here is spread over many points: sigma_px understates the noise

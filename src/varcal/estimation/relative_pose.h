@@ -125,9 +125,7 @@ struct RelativePoseResult {
   int num_inliers = 0;
   // sum_i e_i over the inliers, with S from sigma_px and aspect_ratio.
   double chi2 = 0;
-  // chi2 / ((num_inliers - 5) kappa), kappa = P(chi2_3 < T) / P(chi2_1 < T) the mean of a
-  // chi-square(1) truncated at the rogue cut T in units of the noise it estimates (0.988 at the
-  // default rogue_probability with the right sigma_px).
+  // chi2 / (num_inliers - 5).
   double variance_factor = 0;
   // RMS of the distance of the inlier points to their epipolar lines, pixels (both images).
   double epipolar_rms_px = 0;

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <limits>
 #include <random>
-#include <tuple>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -220,37 +219,6 @@ TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithDistortedCameras)
   // An OPENCV pair with strong barrel distortion is estimated as well as a pinhole pair: the
   // camera model and its Jacobian carry both the points and their noise.
   CheckMonteCarloConsistency(/*aspect_ratio=*/1.0, {-0.25, 0.05, 0.001, -0.0005}, 302);
-}
-
-// The inliers' errors are cut at the rogue threshold; the variance factor allows for the cut and
-// has mean 1 with the right sigma_px. At rogue_probability 0.99 the cut alone would make it 7.5 %
-// small, at the default 0.999 1.2 %; the bound is 4 standard errors of the mean, sqrt(2 / (n - 5))
-// / sqrt(draws), i.e. 0.018 and 0.009.
-TEST(EstimateRelativePose, VarianceFactorAllowsForTheRogueCut) {
-  constexpr double kNoisePx = 0.5;
-  for (const auto& [rogue_probability, num_points, num_draws] :
-       {std::tuple{0.99, 200, 200}, std::tuple{0.999, 400, 200}}) {
-    std::mt19937_64 rng(310);
-    const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(num_points, 0.0), &rng);
-    RelativePoseOptions options = EstimatorOptions(kNoisePx);
-    options.trivedi.rogue_probability = rogue_probability;
-    double sum = 0;
-    int num_ok = 0;
-    for (int k = 0; k < num_draws; ++k) {
-      const RelativePoseResult result =
-          EstimateRelativePose(view.camera1,
-                               view.camera2,
-                               AddNoise(view.points1_px, kNoisePx, 1.0, &rng),
-                               AddNoise(view.points2_px, kNoisePx, 1.0, &rng),
-                               options);
-      if (result.status != RelativePoseStatus::kSuccess) continue;
-      sum += result.variance_factor;
-      ++num_ok;
-    }
-    ASSERT_GE(num_ok, num_draws - 2);
-    EXPECT_NEAR(sum / num_ok, 1.0, 4 * std::sqrt(2.0 / (num_points - 5) / num_ok))
-        << "rogue_probability " << rogue_probability;
-  }
 }
 
 TEST(EstimateRelativePose, DistortedPairAsAccurateAsPinholePair) {
