@@ -25,9 +25,10 @@ namespace fs = std::filesystem;
 
 CommandResult RunCompare(const std::string& database_path,
                          const std::string& model_path,
-                         const std::string& output_path) {
+                         const std::string& output_path,
+                         const std::string& extra_arguments = "") {
   return RunVarcal("compare --database_path " + database_path + " --model_path " + model_path +
-                   " --output_path " + output_path);
+                   " --output_path " + output_path + extra_arguments);
 }
 
 nlohmann::json ReadSummary(const std::string& output_path) {
@@ -127,6 +128,11 @@ TEST(Compare, DistanceOfAKnownPerturbation) {
   EXPECT_EQ(summary["num_pairs_not_registered"], 1);
   EXPECT_EQ(summary["num_pairs"], 1);
   EXPECT_EQ(summary["fraction_inside_gate_95"].get<double>(), expected <= 11.0705 ? 1.0 : 0.0);
+  // The model's images have no observations: its uncertainty is unknown, the model taken as exact.
+  EXPECT_EQ(summary["num_pairs_model_uncertainty_unknown"], 1);
+  EXPECT_EQ(rows[0].at("distance2_model_exact"), rows[0].at("distance2"));
+  EXPECT_NE(result.out.find("1 pairs have an image with too few observations"), std::string::npos)
+      << result.out;
   EXPECT_TRUE(fs::exists(dir + "/out/distance_distribution.png"));
   EXPECT_TRUE(fs::exists(dir + "/out/differences_vs_inliers.png"));
 }
@@ -244,6 +250,50 @@ TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
   EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.85) << compare.out;
   EXPECT_LT(summary["rotation_diff_deg"]["median"].get<double>(), 0.1) << compare.out;
   EXPECT_LT(summary["translation_diff_deg"]["median"].get<double>(), 2.0) << compare.out;
+}
+
+// Twenty images (every tenth EuRoC frame pair): the pairs of one camera with the last frame have
+// baselines of a centimetre or two against metres of depth, where the model's own translation
+// direction is uncertain by about ten degrees. Taken as exact, the model disagrees with varcal;
+// with its resection uncertainty (the default) the distances are consistent, and every pair whose
+// direction differs by more than 5 degrees is one where the model says it does not know better.
+TEST_F(CompareReal, ModelUncertaintyExplainsTheTinyBaselines) {
+  const std::string dir = CreateTestDir();
+  std::string error;
+  ASSERT_EQ(MatchEuRoCSubset(euroc_, dir, /*every=*/10, &error).size(), 10u) << error;
+  const std::string database_path = dir + "/db.db";
+  const std::string sparse = dir + "/sparse";
+  const CommandResult mapper = RunColmapMapper(database_path, euroc_, sparse);
+  ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
+      mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
+
+  const CommandResult exact =
+      RunCompare(database_path, sparse + "/0", dir + "/exact", " --Compare.model_uncertainty 0");
+  ASSERT_EQ(exact.status, 0) << exact.err;
+  const auto exact_summary = ReadSummary(dir + "/exact");
+  EXPECT_GT(exact_summary["mean_distance2"].get<double>(),
+            exact_summary["mean_distance2_interval_95"][1].get<double>())
+      << exact.out;
+
+  const CommandResult compare = RunCompare(database_path, sparse + "/0", dir + "/out");
+  ASSERT_EQ(compare.status, 0) << compare.err;
+  const auto summary = ReadSummary(dir + "/out");
+  EXPECT_GE(summary["num_pairs"].get<int>(), 90) << compare.out;
+  EXPECT_EQ(summary["num_pairs_model_uncertainty_unknown"], 0) << compare.out;
+  EXPECT_NEAR(summary["mean_distance2_model_exact"].get<double>(),
+              exact_summary["mean_distance2"].get<double>(),
+              1e-9)
+      << compare.out;
+  EXPECT_TRUE(summary["consistent"].get<bool>()) << compare.out;
+  EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.9) << compare.out;
+  int num_large = 0;
+  for (const auto& row : ReadPairsCsv(dir + "/out/pairs.csv")) {
+    if (std::stod(row.at("translation_diff_deg")) < 5) continue;
+    ++num_large;
+    EXPECT_GT(std::stod(row.at("model_translation_std_deg")), 5)
+        << row.at("name1") << " " << row.at("name2");
+  }
+  EXPECT_GE(num_large, 1);
 }
 
 // examples/colmap_project.sh on opencv-doc's stereo images: the whole route runs, and compare says

@@ -1,6 +1,8 @@
 // varcal compare --database_path DB --model_path MODEL --output_path DIR: varcal's two-view
 // estimates (pose and covariance) against the relative poses of a COLMAP sparse model (after
-// bundle adjustment), pair by pair, with the Mahalanobis distance under varcal's covariance.
+// bundle adjustment), pair by pair, with the Mahalanobis distance under varcal's covariance plus
+// the model's own (resection) uncertainty of the pair (--Compare.model_uncertainty 1, the
+// default), or treating the model as exact (0).
 
 #include "plugin/commands.h"
 #include "plugin/option_manager.h"
@@ -18,6 +20,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 
 #include <Eigen/Cholesky>
@@ -37,6 +40,7 @@ struct CompareOptions {
   std::string database_path;
   std::string model_path;
   std::string output_path;
+  bool model_uncertainty = true;
 };
 
 void AddCompareOptions(OptionManager* manager, CompareOptions* options) {
@@ -47,6 +51,11 @@ void AddCompareOptions(OptionManager* manager, CompareOptions* options) {
   manager->AddRequiredOption("output_path",
                              &options->output_path,
                              "Folder for pairs.csv, summary.json and the plots (created)");
+  manager->AddDefaultOption(
+      "Compare.model_uncertainty",
+      &options->model_uncertainty,
+      "1: add the model's uncertainty of each pair (both images' resection covariances, points "
+      "held fixed) to varcal's covariance in the distance; 0: treat the model as exact");
 }
 
 struct PairComparison {
@@ -59,23 +68,72 @@ struct PairComparison {
   // size of the differences if the covariance is right.
   double rotation_std_deg = 0;
   double translation_std_deg = 0;
-  double distance2 = 0;  // squared Mahalanobis distance, chi-square(5) if the covariance is right
+  // The same for the model's uncertainty (0 when it is not used or not known).
+  double model_rotation_std_deg = 0;
+  double model_translation_std_deg = 0;
+  // Squared Mahalanobis distance under varcal's covariance plus the model's: chi-square(5) if they
+  // are right; and under varcal's alone.
+  double distance2 = 0;
+  double distance2_model_exact = 0;
 };
+
+// The model's own uncertainty of cam2_from_cam1 in the tangent coordinates of `unit_estimate`
+// (5x5): the two images' resection covariances carried through T2 T1^-1 (unit translation) by
+// central differences. nullopt when either image has none (too few observations) or the two
+// share one centre.
+std::optional<Matrix5d> ModelRelativeCovariance(const SparseModel& model,
+                                                const ModelImage& image1,
+                                                const ModelImage& image2,
+                                                const Rigid3d& unit_estimate) {
+  const std::optional<Matrix6d> covariance1 = ResectionCovariance(model, image1);
+  const std::optional<Matrix6d> covariance2 = ResectionCovariance(model, image2);
+  if (!covariance1 || !covariance2) return std::nullopt;
+  const Rigid3d& pose1 = image1.cam_from_world;
+  const Rigid3d& pose2 = image2.cam_from_world;
+  const auto tangent = [&](const Rigid3d& perturbed1, const Rigid3d& perturbed2) {
+    Rigid3d relative = perturbed2 * perturbed1.Inverse();
+    relative.translation.normalize();
+    return RelativePoseMinus(relative, unit_estimate);
+  };
+  // Steps: 1e-6 rad, and 1e-6 of the baseline in the model's units.
+  const double baseline = (pose2 * pose1.Inverse()).translation.norm();
+  if (!(baseline > 0)) return std::nullopt;
+  Eigen::Matrix<double, 5, 12> jacobian;
+  for (int i = 0; i < 12; ++i) {
+    const double h = 1e-6 * (i % 6 < 3 ? 1.0 : baseline);
+    Vector6d step = Vector6d::Zero();
+    step(i % 6) = h;
+    const bool first = i < 6;
+    const Vector5d plus = tangent(first ? PerturbCamFromWorld(pose1, step) : pose1,
+                                  first ? pose2 : PerturbCamFromWorld(pose2, step));
+    const Vector5d minus = tangent(first ? PerturbCamFromWorld(pose1, -step) : pose1,
+                                   first ? pose2 : PerturbCamFromWorld(pose2, -step));
+    jacobian.col(i) = (plus - minus) / (2 * h);
+  }
+  Eigen::Matrix<double, 12, 12> joint = Eigen::Matrix<double, 12, 12>::Zero();
+  joint.topLeftCorner<6, 6>() = *covariance1;
+  joint.bottomRightCorner<6, 6>() = *covariance2;
+  return Matrix5d(jacobian * joint * jacobian.transpose());
+}
 
 // The model's pose against varcal's estimate (R, t) with covariance C of [dtheta; dt]
 // (docs/conventions.md): the difference is the model's pose in the tangent coordinates of the
 // estimate (RelativePoseMinus), and the squared distance is taken in that 5-dimensional space,
-// where C is of full rank. Returns false when the covariance is not positive definite there.
+// where C is of full rank, under C plus the model's own covariance there (model_covariance, zero
+// to treat the model as exact). Returns false when C is not positive definite there.
 bool ComparePose(const Rigid3d& estimate,
                  const Matrix6d& covariance,
                  const Rigid3d& model,
+                 const Matrix5d& model_covariance,
                  PairComparison* comparison) {
   const Rigid3d unit_estimate(estimate.rotation, estimate.translation.normalized());
   const Rigid3d unit_model(model.rotation, model.translation.normalized());
-  const Eigen::LLT<Matrix5d> llt(ProjectTangentCovariance(covariance, unit_estimate.translation));
+  const Matrix5d covariance5 = ProjectTangentCovariance(covariance, unit_estimate.translation);
+  const Eigen::LLT<Matrix5d> llt(covariance5);
   if (llt.info() != Eigen::Success) return false;
   const Vector5d error = RelativePoseMinus(unit_model, unit_estimate);
-  comparison->distance2 = error.dot(llt.solve(error));
+  comparison->distance2_model_exact = error.dot(llt.solve(error));
+  comparison->distance2 = error.dot((covariance5 + model_covariance).llt().solve(error));
   comparison->rotation_diff_deg =
       RotationAngleBetween(unit_model.rotation, unit_estimate.rotation) * kDegrees;
   comparison->translation_diff_deg =
@@ -83,6 +141,10 @@ bool ComparePose(const Rigid3d& estimate,
   comparison->rotation_std_deg = std::sqrt(covariance.topLeftCorner<3, 3>().trace()) * kDegrees;
   comparison->translation_std_deg =
       std::sqrt(covariance.bottomRightCorner<3, 3>().trace()) * kDegrees;
+  comparison->model_rotation_std_deg =
+      std::sqrt(model_covariance.topLeftCorner<3, 3>().trace()) * kDegrees;
+  comparison->model_translation_std_deg =
+      std::sqrt(model_covariance.bottomRightCorner<2, 2>().trace()) * kDegrees;
   return true;
 }
 
@@ -120,13 +182,16 @@ std::string PairsCsv(const std::vector<PairComparison>& pairs, double gate) {
   std::ostringstream stream;
   stream << std::setprecision(10);
   stream << "image_id1,image_id2,name1,name2,num_inliers,rotation_diff_deg,translation_diff_deg,"
-            "rotation_std_deg,translation_std_deg,distance2,inside_gate\n";
+            "rotation_std_deg,translation_std_deg,model_rotation_std_deg,"
+            "model_translation_std_deg,distance2,distance2_model_exact,inside_gate\n";
   for (const auto& pair : pairs) {
     stream << pair.image1.image_id << "," << pair.image2.image_id << ","
            << CsvField(pair.image1.name) << "," << CsvField(pair.image2.name) << ","
            << pair.num_inliers << "," << pair.rotation_diff_deg << "," << pair.translation_diff_deg
            << "," << pair.rotation_std_deg << "," << pair.translation_std_deg << ","
-           << pair.distance2 << "," << (pair.distance2 <= gate ? 1 : 0) << "\n";
+           << pair.model_rotation_std_deg << "," << pair.model_translation_std_deg << ","
+           << pair.distance2 << "," << pair.distance2_model_exact << ","
+           << (pair.distance2 <= gate ? 1 : 0) << "\n";
   }
   return stream.str();
 }
@@ -168,7 +233,8 @@ void WritePlots(const std::vector<PairComparison>& pairs, const std::string& out
     density.y.push_back(ChiSquareDensity(density.x.back(), kDof));
   }
   PlotPanel distribution;
-  distribution.title = "Squared Mahalanobis distance of the model's pose under varcal's covariance";
+  distribution.title =
+      "Squared Mahalanobis distance of the model's pose (covariance: varcal's + the model's)";
   distribution.x_label = "distance^2 (last bin: all beyond)";
   distribution.y_label = "density";
   distribution.series = {histogram, density};
@@ -214,6 +280,7 @@ int RunCompareImpl(const CompareOptions& options) {
 
   std::vector<PairComparison> pairs;
   int num_estimated = 0, num_unregistered = 0, num_degenerate_covariance = 0;
+  int num_model_uncertainty_unknown = 0;
   if (database.HasCovarianceTable()) {
     for (const auto& [id1, id2] : database.ReadTwoViewGeometryPairs()) {
       const std::optional<TwoViewGeometry> geometry = database.ReadTwoViewGeometry(id1, id2);
@@ -232,8 +299,22 @@ int RunCompareImpl(const CompareOptions& options) {
         continue;
       }
       const Rigid3d model_pose = RelativePoseInModel(*model1->second, *model2->second);
+      const Rigid3d& estimate = *geometry->cam2_from_cam1;
+      Matrix5d model_covariance = Matrix5d::Zero();
+      if (options.model_uncertainty) {
+        const std::optional<Matrix5d> known =
+            ModelRelativeCovariance(model,
+                                    *model1->second,
+                                    *model2->second,
+                                    Rigid3d(estimate.rotation, estimate.translation.normalized()));
+        if (known) {
+          model_covariance = *known;
+        } else {
+          ++num_model_uncertainty_unknown;
+        }
+      }
       if (!ComparePose(
-              *geometry->cam2_from_cam1, covariance->covariance, model_pose, &comparison)) {
+              estimate, covariance->covariance, model_pose, model_covariance, &comparison)) {
         ++num_degenerate_covariance;
         continue;
       }
@@ -250,17 +331,20 @@ int RunCompareImpl(const CompareOptions& options) {
 
   const size_t n = pairs.size();
   const double gate = ChiSquareQuantile(kGate, kDof);
-  std::vector<double> rotation, translation, distance2;
-  double sum = 0;
+  std::vector<double> rotation, translation, distance2, model_translation_std;
+  double sum = 0, sum_model_exact = 0;
   size_t inside = 0;
   for (const auto& pair : pairs) {
     rotation.push_back(pair.rotation_diff_deg);
     translation.push_back(pair.translation_diff_deg);
     distance2.push_back(pair.distance2);
+    model_translation_std.push_back(pair.model_translation_std_deg);
     sum += pair.distance2;
+    sum_model_exact += pair.distance2_model_exact;
     inside += pair.distance2 <= gate;
   }
   const double mean = sum / n;
+  const double mean_model_exact = sum_model_exact / n;
   // m * mean ~ chi-square(5 m) for m independent pairs when the covariance is right. The pairs of
   // N images are not independent (they share images, and the mapper used their matches): at
   // least N - 1 of them are, so the verdict uses the wider interval of m = N - 1; the interval of
@@ -292,6 +376,10 @@ int RunCompareImpl(const CompareOptions& options) {
   summary["rotation_diff_deg"] = Statistics(rotation);
   summary["translation_diff_deg"] = Statistics(translation);
   summary["distance2"] = Statistics(distance2);
+  summary["model_uncertainty"] = options.model_uncertainty;
+  summary["num_pairs_model_uncertainty_unknown"] = num_model_uncertainty_unknown;
+  summary["model_translation_std_deg"] = Statistics(model_translation_std);
+  summary["mean_distance2_model_exact"] = mean_model_exact;
   summary["gate_95"] = gate;
   summary["fraction_inside_gate_95"] = fraction;
   summary["mean_distance2"] = mean;
@@ -315,6 +403,17 @@ int RunCompareImpl(const CompareOptions& options) {
             << high << "] for the " << m << " independent pairs of " << pair_images.size()
             << " images, [" << low_all << ", " << high_all << "] if all " << n
             << " were independent), " << 100 * fraction << " % inside the 95 % gate\n";
+  if (options.model_uncertainty) {
+    std::cout << "the distances include the model's own uncertainty of each pair (resection, "
+                 "median translation direction std "
+              << Quantile(model_translation_std, 0.5) << " deg); with the model taken as exact "
+              << "the mean is " << mean_model_exact;
+    if (num_model_uncertainty_unknown > 0) {
+      std::cout << "; " << num_model_uncertainty_unknown
+                << " pairs have an image with too few observations, taken as exact";
+    }
+    std::cout << "\n";
+  }
   if (consistent) {
     std::cout << "consistent: the model's poses differ from varcal's as much as varcal's "
                  "covariance says\n";

@@ -8,6 +8,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include <Eigen/Cholesky>
+
 namespace varcal {
 namespace {
 
@@ -527,6 +529,52 @@ Rigid3d RelativePoseInModel(const ModelImage& image1, const ModelImage& image2) 
   const double norm = cam2_from_cam1.translation.norm();
   if (norm > 0) cam2_from_cam1.translation /= norm;
   return cam2_from_cam1;
+}
+
+Rigid3d PerturbCamFromWorld(const Rigid3d& cam_from_world, const Vector6d& delta) {
+  const double angle = delta.head<3>().norm();
+  const Eigen::Quaterniond turn =
+      angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, delta.head<3>() / angle))
+                : Eigen::Quaterniond::Identity();
+  return Rigid3d(turn * cam_from_world.rotation, cam_from_world.translation + delta.tail<3>());
+}
+
+std::optional<Matrix6d> ResectionCovariance(const SparseModel& model, const ModelImage& image) {
+  const Camera& camera = model.cameras.at(image.camera_id);
+  const Eigen::Matrix3d rotation = image.cam_from_world.rotation.toRotationMatrix();
+  Matrix6d information = Matrix6d::Zero();
+  double sum_squared_residuals = 0;
+  int num_observations = 0;
+  for (size_t j = 0; j < image.points2D.size(); ++j) {
+    if (j >= image.point3D_ids.size() || image.point3D_ids[j] == kInvalidPoint3DId) continue;
+    const auto point = model.points3D.find(image.point3D_ids[j]);
+    if (point == model.points3D.end()) continue;
+    const Eigen::Vector3d rotated = rotation * point->second.xyz;
+    const Eigen::Vector3d in_cam = rotated + image.cam_from_world.translation;
+    if (!(in_cam.z() > 0)) continue;
+    const Eigen::Vector2d normalized = in_cam.hnormalized();
+    // d(x / z, y / z) / d(in_cam), and d(in_cam) / d[dtheta; dt] = [-[R X]x, I].
+    Eigen::Matrix<double, 2, 3> projection;
+    projection << 1, 0, -normalized.x(), 0, 1, -normalized.y();
+    projection /= in_cam.z();
+    Eigen::Matrix<double, 3, 6> motion;
+    motion.leftCols<3>() << 0, rotated.z(), -rotated.y(), -rotated.z(), 0, rotated.x(), rotated.y(),
+        -rotated.x(), 0;
+    motion.rightCols<3>().setIdentity();
+    const Eigen::Matrix<double, 2, 6> jacobian =
+        camera.ImgFromCamJacobian(normalized) * projection * motion;
+    information.noalias() += jacobian.transpose() * jacobian;
+    sum_squared_residuals += (camera.ImgFromCam(normalized) - image.points2D[j]).squaredNorm();
+    ++num_observations;
+  }
+  if (num_observations < 6) return std::nullopt;
+  const Eigen::LDLT<Matrix6d> ldlt(information);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive() ||
+      !(ldlt.vectorD().minCoeff() > 1e-12 * ldlt.vectorD().maxCoeff())) {
+    return std::nullopt;
+  }
+  const double variance = sum_squared_residuals / (2.0 * num_observations - 6);
+  return Matrix6d(variance * ldlt.solve(Matrix6d::Identity()));
 }
 
 }  // namespace varcal

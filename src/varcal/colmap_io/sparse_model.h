@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -63,5 +64,18 @@ void WriteSparseModelText(const SparseModel& model, const std::string& path);
 // The relative pose cam2_from_cam1 = T2 T1^-1 of two registered images (colmap.md 8.3), with the
 // translation scaled to unit length as in two_view_geometries (unchanged when it is zero).
 Rigid3d RelativePoseInModel(const ModelImage& image1, const ModelImage& image2);
+
+// cam_from_world perturbed as the covariances of this file say: R' = Exp([dtheta]x) R,
+// t' = t + dt for delta = [dtheta; dt].
+Rigid3d PerturbCamFromWorld(const Rigid3d& cam_from_world, const Vector6d& delta);
+
+// The covariance of an image's pose from its own observations with the model's points held fixed
+// (resection): of [dtheta; dt] of PerturbCamFromWorld, as sigma^2 (sum_j J_j^T J_j)^-1 with J_j the
+// 2x6 derivative of the projection of observation j and sigma^2 = sum_j |r_j|^2 / (2 n - 6) the
+// image's own reprojection variance. It leaves out the points' errors, which move the images that
+// see them alike and so mostly cancel in a relative pose: a first-order floor on how well the model
+// knows an image's pose relative to the others. nullopt with fewer than 6 observations in front of
+// the camera or an information matrix that is not positive definite.
+std::optional<Matrix6d> ResectionCovariance(const SparseModel& model, const ModelImage& image);
 
 }  // namespace varcal

@@ -257,5 +257,95 @@ TEST(SparseModel, CorruptTextFilesNameTheLine) {
   ExpectReadError(dir, "points3D.txt line 1: expected POINT3D_ID X Y Z R G B ERROR");
 }
 
+// Monte Carlo: one image of 80 fixed points through a distorted camera, 0.5 px noise; each draw
+// is resected by Gauss-Newton with central-difference derivatives (independent of the analytic
+// ones under test), and the errors are set against ResectionCovariance at the estimate.
+TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
+  constexpr int kNumPoints = 80;
+  constexpr int kNumDraws = 300;
+  constexpr double kNoisePx = 0.5;
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> uniform(-1, 1);
+  SparseModel model;
+  Camera camera;
+  camera.camera_id = 1;
+  camera.model_id = CameraModelId::kOpenCV;
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {458.654, 457.296, 367.715, 248.875, -0.2834, 0.07396, 1.9e-4, 1.76e-5};
+  model.cameras[1] = camera;
+  const Rigid3d truth(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
+      Eigen::Vector3d(0.2, -0.1, 0.5));
+  std::vector<Eigen::Vector2d> exact;
+  ModelImage image;
+  image.camera_id = 1;
+  for (int k = 0; k < kNumPoints; ++k) {
+    const Eigen::Vector3d in_cam(0.6 * uniform(rng), 0.45 * uniform(rng), 1.0);
+    const double depth = 3 + 2 * uniform(rng);
+    ModelPoint3D point;
+    point.point3D_id = k;
+    point.xyz = truth.Inverse() * (depth * in_cam);
+    model.points3D[k] = point;
+    exact.push_back(camera.ImgFromCam(in_cam.head<2>()));
+    image.point3D_ids.push_back(k);
+  }
+  const auto residuals = [&](const Rigid3d& pose, const std::vector<Eigen::Vector2d>& observed) {
+    Eigen::VectorXd r(2 * kNumPoints);
+    for (int k = 0; k < kNumPoints; ++k) {
+      r.segment<2>(2 * k) =
+          camera.ImgFromCam((pose * model.points3D.at(k).xyz).hnormalized()) - observed[k];
+    }
+    return r;
+  };
+  Matrix6d sample = Matrix6d::Zero();
+  Matrix6d mean_reported = Matrix6d::Zero();
+  double sum_nees = 0;
+  for (int draw = 0; draw < kNumDraws; ++draw) {
+    std::vector<Eigen::Vector2d> observed = exact;
+    for (Eigen::Vector2d& p : observed) p += kNoisePx * Eigen::Vector2d(normal(rng), normal(rng));
+    Rigid3d pose = truth;
+    for (int iteration = 0; iteration < 6; ++iteration) {
+      Eigen::Matrix<double, Eigen::Dynamic, 6> jacobian(2 * kNumPoints, 6);
+      for (int i = 0; i < 6; ++i) {
+        Vector6d step = Vector6d::Zero();
+        step(i) = 1e-6;
+        jacobian.col(i) = (residuals(PerturbCamFromWorld(pose, step), observed) -
+                           residuals(PerturbCamFromWorld(pose, -step), observed)) /
+                          2e-6;
+      }
+      const Vector6d delta = (jacobian.transpose() * jacobian)
+                                 .ldlt()
+                                 .solve(-jacobian.transpose() * residuals(pose, observed));
+      pose = PerturbCamFromWorld(pose, delta);
+    }
+    image.cam_from_world = pose;
+    image.points2D = observed;
+    const std::optional<Matrix6d> covariance = ResectionCovariance(model, image);
+    ASSERT_TRUE(covariance.has_value());
+    // The truth in the convention: truth = PerturbCamFromWorld(estimate, error).
+    const Eigen::AngleAxisd turn(truth.rotation * pose.rotation.inverse());
+    Vector6d error;
+    error << turn.angle() * turn.axis(), truth.translation - pose.translation;
+    sample += error * error.transpose() / kNumDraws;
+    mean_reported += *covariance / kNumDraws;
+    sum_nees += error.dot(covariance->ldlt().solve(error));
+  }
+  // chi-square(6): mean 6 (6.08 with the estimated variance), standard error sqrt(12 / draws).
+  EXPECT_NEAR(sum_nees / kNumDraws, 6.0, 4 * std::sqrt(12.0 / kNumDraws));
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(
+        sample(i, i) / mean_reported(i, i), 1.0, /*abs_error=*/4 * std::sqrt(2.0 / kNumDraws))
+        << "parameter " << i;
+  }
+}
+
+TEST(ResectionCovariance, NoneWithoutEnoughObservations) {
+  SparseModel model = MakeModel();
+  EXPECT_FALSE(ResectionCovariance(model, model.images.at(9)).has_value());
+  EXPECT_FALSE(ResectionCovariance(model, model.images.at(2)).has_value());
+}
+
 }  // namespace
 }  // namespace varcal
