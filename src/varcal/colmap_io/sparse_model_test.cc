@@ -268,19 +268,14 @@ TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
   std::normal_distribution<double> normal;
   std::uniform_real_distribution<double> uniform(-1, 1);
   SparseModel model;
-  Camera camera;
-  camera.camera_id = 1;
-  camera.model_id = CameraModelId::kOpenCV;
-  camera.width = 640;
-  camera.height = 480;
-  camera.params = {458.654, 457.296, 367.715, 248.875, -0.2834, 0.07396, 1.9e-4, 1.76e-5};
-  model.cameras[1] = camera;
+  const Camera camera = MakeModel().cameras.at(7);  // OPENCV, EuRoC's cam0
+  model.cameras[camera.camera_id] = camera;
   const Rigid3d truth(
       Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
       Eigen::Vector3d(0.2, -0.1, 0.5));
   std::vector<Eigen::Vector2d> exact;
   ModelImage image;
-  image.camera_id = 1;
+  image.camera_id = camera.camera_id;
   for (int k = 0; k < kNumPoints; ++k) {
     const Eigen::Vector3d in_cam(0.6 * uniform(rng), 0.45 * uniform(rng), 1.0);
     const double depth = 3 + 2 * uniform(rng);
