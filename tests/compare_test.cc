@@ -130,9 +130,8 @@ TEST(Compare, DistanceOfAKnownPerturbation) {
   EXPECT_EQ(summary["fraction_inside_gate_95"].get<double>(), expected <= 11.0705 ? 1.0 : 0.0);
   // The model's images have no observations: its uncertainty is unknown, the model taken as exact.
   EXPECT_EQ(summary["num_pairs_model_uncertainty_unknown"], 1);
-  EXPECT_EQ(rows[0].at("distance2_model_exact"), rows[0].at("distance2"));
-  EXPECT_NE(result.out.find("1 pairs have an image with too few observations"), std::string::npos)
-      << result.out;
+  EXPECT_EQ(rows[0].at("judged"), "1");
+  EXPECT_NE(result.out.find("unknown for 1 pairs"), std::string::npos) << result.out;
   EXPECT_TRUE(fs::exists(dir + "/out/distance_distribution.png"));
   EXPECT_TRUE(fs::exists(dir + "/out/differences_vs_inliers.png"));
 }
@@ -252,12 +251,12 @@ TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
   EXPECT_LT(summary["translation_diff_deg"]["median"].get<double>(), 2.0) << compare.out;
 }
 
-// Twenty images (every tenth EuRoC frame pair): the pairs of one camera with the last frame have
+// Twenty images (every tenth EuRoC frame pair): the 8 pairs of one camera with the last frame have
 // baselines of a centimetre or two against metres of depth, where the model's own translation
 // direction is uncertain by about ten degrees. Taken as exact, the model disagrees with varcal;
-// with its resection uncertainty (the default) the distances are consistent, and every pair whose
-// direction differs by more than 5 degrees is one where the model says it does not know better.
-TEST_F(CompareReal, ModelUncertaintyExplainsTheTinyBaselines) {
+// by default those pairs are not judged, the others are consistent, and every pair whose
+// direction differs by more than 5 degrees is one the model knows much less well than varcal.
+TEST_F(CompareReal, PairsTheModelKnowsLessWellAreNotJudged) {
   const std::string dir = CreateTestDir();
   std::string error;
   ASSERT_EQ(MatchEuRoCSubset(euroc_, dir, /*every=*/10, &error).size(), 10u) << error;
@@ -271,6 +270,7 @@ TEST_F(CompareReal, ModelUncertaintyExplainsTheTinyBaselines) {
       RunCompare(database_path, sparse + "/0", dir + "/exact", " --Compare.model_uncertainty 0");
   ASSERT_EQ(exact.status, 0) << exact.err;
   const auto exact_summary = ReadSummary(dir + "/exact");
+  EXPECT_EQ(exact_summary["num_pairs_not_judged"], 0);
   EXPECT_GT(exact_summary["mean_distance2"].get<double>(),
             exact_summary["mean_distance2_interval_95"][1].get<double>())
       << exact.out;
@@ -278,20 +278,20 @@ TEST_F(CompareReal, ModelUncertaintyExplainsTheTinyBaselines) {
   const CommandResult compare = RunCompare(database_path, sparse + "/0", dir + "/out");
   ASSERT_EQ(compare.status, 0) << compare.err;
   const auto summary = ReadSummary(dir + "/out");
-  EXPECT_GE(summary["num_pairs"].get<int>(), 90) << compare.out;
   EXPECT_EQ(summary["num_pairs_model_uncertainty_unknown"], 0) << compare.out;
-  EXPECT_NEAR(summary["mean_distance2_model_exact"].get<double>(),
-              exact_summary["mean_distance2"].get<double>(),
-              1e-9)
-      << compare.out;
+  const int num_unjudged = summary["num_pairs_not_judged"].get<int>();
+  // The 8 tiny baselines (variance ratio 150-400); the other pairs are at 0.76-1.08.
+  EXPECT_GE(num_unjudged, 8) << compare.out;
+  EXPECT_LE(num_unjudged, 10) << compare.out;
+  EXPECT_EQ(summary["num_pairs"].get<int>() + num_unjudged, exact_summary["num_pairs"].get<int>());
   EXPECT_TRUE(summary["consistent"].get<bool>()) << compare.out;
   EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.9) << compare.out;
   int num_large = 0;
   for (const auto& row : ReadPairsCsv(dir + "/out/pairs.csv")) {
     if (std::stod(row.at("translation_diff_deg")) < 5) continue;
     ++num_large;
-    EXPECT_GT(std::stod(row.at("model_translation_std_deg")), 5)
-        << row.at("name1") << " " << row.at("name2");
+    EXPECT_EQ(row.at("judged"), "0") << row.at("name1") << " " << row.at("name2");
+    EXPECT_GT(std::stod(row.at("model_translation_std_deg")), 5);
   }
   EXPECT_GE(num_large, 1);
 }
@@ -306,7 +306,10 @@ TEST(CompareExample, ColmapProjectScriptRuns) {
   ASSERT_EQ(result.status, 0) << result.err.substr(
       result.err.size() > 3000 ? result.err.size() - 3000 : 0);
   const auto summary = ReadSummary(dir + "/out/compare");
-  EXPECT_GE(summary["num_pairs"].get<int>(), 10) << result.out;
+  // Some pairs the model cannot judge: the moving board leaves it poorly determined there.
+  EXPECT_GE(summary["num_pairs"].get<int>() + summary["num_pairs_not_judged"].get<int>(), 10)
+      << result.out;
+  EXPECT_GE(summary["num_pairs"].get<int>(), 3) << result.out;
   EXPECT_FALSE(summary["consistent"].get<bool>()) << result.out;
   EXPECT_NE(result.out.find("DISAGREE"), std::string::npos) << result.out;
 }

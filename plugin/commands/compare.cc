@@ -1,8 +1,9 @@
 // varcal compare --database_path DB --model_path MODEL --output_path DIR: varcal's two-view
 // estimates (pose and covariance) against the relative poses of a COLMAP sparse model (after
-// bundle adjustment), pair by pair, with the Mahalanobis distance under varcal's covariance plus
-// the model's own (resection) uncertainty of the pair (--Compare.model_uncertainty 1, the
-// default), or treating the model as exact (0).
+// bundle adjustment), pair by pair, with the Mahalanobis distance under varcal's covariance. With
+// --Compare.model_uncertainty 1 (the default) a pair is not judged where the model knows it much
+// less well than varcal does (the model's own resection uncertainty of the pair); 0 judges every
+// pair. Judged pairs take the model as exact.
 
 #include "plugin/commands.h"
 #include "plugin/option_manager.h"
@@ -24,6 +25,7 @@
 #include <set>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
 namespace varcal {
@@ -35,6 +37,13 @@ constexpr double kDegrees = 180.0 / M_PI;
 constexpr int kDof = 5;             // SO(3) x S^2
 constexpr double kGate = 0.95;      // probability of the gate on the squared distance
 constexpr double kInterval = 0.95;  // probability of the interval of the mean squared distance
+// A pair is judged unless the model's covariance of it is much larger than varcal's somewhere: the
+// largest eigenvalue of C_varcal^-1 C_model above this. When the mapper ran on varcal's matches,
+// that eigenvalue is about 1 (0.76-1.08 over EuRoC's ordinary pairs: the model knows a pair about
+// as well as the matches it was built from), and the model's error is correlated with varcal's,
+// so judging such pairs as if the model were exact is fair. A pair of images 1-2 cm apart
+// against metres of depth gives 150-400: there the model cannot tell varcal's direction wrong.
+constexpr double kMaxModelVarianceRatio = 10.0;
 
 struct CompareOptions {
   std::string database_path;
@@ -54,8 +63,9 @@ void AddCompareOptions(OptionManager* manager, CompareOptions* options) {
   manager->AddDefaultOption(
       "Compare.model_uncertainty",
       &options->model_uncertainty,
-      "1: add the model's uncertainty of each pair (both images' resection covariances, points "
-      "held fixed) to varcal's covariance in the distance; 0: treat the model as exact");
+      "1: do not judge the pairs the model knows much less well than varcal (the model's "
+      "uncertainty of a pair from both images' resection covariances, points held fixed); 0: "
+      "judge every pair; judged pairs take the model as exact");
 }
 
 struct PairComparison {
@@ -68,25 +78,29 @@ struct PairComparison {
   // size of the differences if the covariance is right.
   double rotation_std_deg = 0;
   double translation_std_deg = 0;
-  // The same for the model's uncertainty (0 when it is not used or not known).
+  // The same for the model's uncertainty (0 when it is not used or not known), and the largest
+  // eigenvalue of C_varcal^-1 C_model: how much less certain of the pair the model is than varcal
+  // in the worst direction. The pair is judged when that is at most kMaxModelVarianceRatio.
   double model_rotation_std_deg = 0;
   double model_translation_std_deg = 0;
-  // Squared Mahalanobis distance under varcal's covariance plus the model's: chi-square(5) if they
-  // are right; and under varcal's alone.
+  double model_variance_ratio = 0;
+  bool judged = true;
+  // Squared Mahalanobis distance under varcal's covariance, chi-square(5) if it is right (and the
+  // model much more certain).
   double distance2 = 0;
-  double distance2_model_exact = 0;
 };
 
 // The model's own uncertainty of cam2_from_cam1 in the tangent coordinates of `unit_estimate`
-// (5x5): the two images' resection covariances carried through T2 T1^-1 (unit translation) by
-// central differences. nullopt when either image has none (too few observations) or the two
-// share one centre.
+// (5x5): the two images' resection covariances (with the model's reprojection variance) carried
+// through T2 T1^-1 (unit translation) by central differences. nullopt when either image has none
+// (too few observations) or the two share one centre.
 std::optional<Matrix5d> ModelRelativeCovariance(const SparseModel& model,
+                                                double variance,
                                                 const ModelImage& image1,
                                                 const ModelImage& image2,
                                                 const Rigid3d& unit_estimate) {
-  const std::optional<Matrix6d> covariance1 = ResectionCovariance(model, image1);
-  const std::optional<Matrix6d> covariance2 = ResectionCovariance(model, image2);
+  const std::optional<Matrix6d> covariance1 = ResectionCovariance(model, image1, variance);
+  const std::optional<Matrix6d> covariance2 = ResectionCovariance(model, image2, variance);
   if (!covariance1 || !covariance2) return std::nullopt;
   const Rigid3d& pose1 = image1.cam_from_world;
   const Rigid3d& pose2 = image2.cam_from_world;
@@ -119,8 +133,8 @@ std::optional<Matrix5d> ModelRelativeCovariance(const SparseModel& model,
 // The model's pose against varcal's estimate (R, t) with covariance C of [dtheta; dt]
 // (docs/conventions.md): the difference is the model's pose in the tangent coordinates of the
 // estimate (RelativePoseMinus), and the squared distance is taken in that 5-dimensional space,
-// where C is of full rank, under C plus the model's own covariance there (model_covariance, zero
-// to treat the model as exact). Returns false when C is not positive definite there.
+// where C is of full rank. model_covariance, the model's own there (zero if unknown), decides
+// whether the pair is judged. Returns false when C is not positive definite there.
 bool ComparePose(const Rigid3d& estimate,
                  const Matrix6d& covariance,
                  const Rigid3d& model,
@@ -132,8 +146,15 @@ bool ComparePose(const Rigid3d& estimate,
   const Eigen::LLT<Matrix5d> llt(covariance5);
   if (llt.info() != Eigen::Success) return false;
   const Vector5d error = RelativePoseMinus(unit_model, unit_estimate);
-  comparison->distance2_model_exact = error.dot(llt.solve(error));
-  comparison->distance2 = error.dot((covariance5 + model_covariance).llt().solve(error));
+  comparison->distance2 = error.dot(llt.solve(error));
+  // L^-1 C_model L^-T with C = L L^T: its eigenvalues are those of C^-1 C_model.
+  const Matrix5d whitened_left = llt.matrixL().solve(model_covariance);
+  const Matrix5d whitened = llt.matrixL().solve(whitened_left.transpose());
+  comparison->model_variance_ratio =
+      Eigen::SelfAdjointEigenSolver<Matrix5d>(0.5 * (whitened + whitened.transpose()))
+          .eigenvalues()
+          .maxCoeff();
+  comparison->judged = comparison->model_variance_ratio <= kMaxModelVarianceRatio;
   comparison->rotation_diff_deg =
       RotationAngleBetween(unit_model.rotation, unit_estimate.rotation) * kDegrees;
   comparison->translation_diff_deg =
@@ -183,15 +204,15 @@ std::string PairsCsv(const std::vector<PairComparison>& pairs, double gate) {
   stream << std::setprecision(10);
   stream << "image_id1,image_id2,name1,name2,num_inliers,rotation_diff_deg,translation_diff_deg,"
             "rotation_std_deg,translation_std_deg,model_rotation_std_deg,"
-            "model_translation_std_deg,distance2,distance2_model_exact,inside_gate\n";
+            "model_translation_std_deg,model_variance_ratio,judged,distance2,inside_gate\n";
   for (const auto& pair : pairs) {
     stream << pair.image1.image_id << "," << pair.image2.image_id << ","
            << CsvField(pair.image1.name) << "," << CsvField(pair.image2.name) << ","
            << pair.num_inliers << "," << pair.rotation_diff_deg << "," << pair.translation_diff_deg
            << "," << pair.rotation_std_deg << "," << pair.translation_std_deg << ","
            << pair.model_rotation_std_deg << "," << pair.model_translation_std_deg << ","
-           << pair.distance2 << "," << pair.distance2_model_exact << ","
-           << (pair.distance2 <= gate ? 1 : 0) << "\n";
+           << pair.model_variance_ratio << "," << (pair.judged ? 1 : 0) << "," << pair.distance2
+           << "," << (pair.distance2 <= gate ? 1 : 0) << "\n";
   }
   return stream.str();
 }
@@ -273,12 +294,13 @@ nlohmann::ordered_json Statistics(const std::vector<double>& values) {
 int RunCompareImpl(const CompareOptions& options) {
   const Database database(options.database_path, Database::OpenMode::kReadOnly);
   const SparseModel model = ReadSparseModel(options.model_path);
+  const std::optional<double> reprojection_variance = ReprojectionVariance(model);
   std::map<std::string, const ModelImage*> model_images;
   for (const auto& [id, image] : model.images) model_images[image.name] = &image;
   std::map<image_t, Image> images;
   for (const auto& image : database.ReadAllImages()) images[image.image_id] = image;
 
-  std::vector<PairComparison> pairs;
+  std::vector<PairComparison> all_pairs;
   int num_estimated = 0, num_unregistered = 0, num_degenerate_covariance = 0;
   int num_model_uncertainty_unknown = 0;
   if (database.HasCovarianceTable()) {
@@ -303,10 +325,14 @@ int RunCompareImpl(const CompareOptions& options) {
       Matrix5d model_covariance = Matrix5d::Zero();
       if (options.model_uncertainty) {
         const std::optional<Matrix5d> known =
-            ModelRelativeCovariance(model,
-                                    *model1->second,
-                                    *model2->second,
-                                    Rigid3d(estimate.rotation, estimate.translation.normalized()));
+            reprojection_variance
+                ? ModelRelativeCovariance(
+                      model,
+                      *reprojection_variance,
+                      *model1->second,
+                      *model2->second,
+                      Rigid3d(estimate.rotation, estimate.translation.normalized()))
+                : std::nullopt;
         if (known) {
           model_covariance = *known;
         } else {
@@ -318,33 +344,47 @@ int RunCompareImpl(const CompareOptions& options) {
         ++num_degenerate_covariance;
         continue;
       }
-      pairs.push_back(comparison);
+      all_pairs.push_back(comparison);
     }
   }
-  if (pairs.empty()) {
+  if (all_pairs.empty()) {
     throw InputError("no pair to compare: " + std::to_string(num_estimated) + " pairs of " +
                      options.database_path + " have a varcal pose and covariance, " +
                      std::to_string(num_unregistered) +
                      " of them with an image not registered in " + options.model_path +
                      " (run varcal match or refine, then colmap mapper, on this database)");
   }
+  // The verdict rests on the judged pairs; the others are listed in pairs.csv.
+  std::vector<PairComparison> pairs;
+  std::vector<double> unjudged_ratio;
+  for (const auto& pair : all_pairs) {
+    if (pair.judged) {
+      pairs.push_back(pair);
+    } else {
+      unjudged_ratio.push_back(pair.model_variance_ratio);
+    }
+  }
+  const size_t num_unjudged = all_pairs.size() - pairs.size();
+  if (pairs.empty()) {
+    throw InputError("no pair to judge: the model " + options.model_path + " knows all " +
+                     std::to_string(all_pairs.size()) +
+                     " pairs much less well than varcal does (its own resection uncertainty); "
+                     "pass --Compare.model_uncertainty 0 to take it as exact");
+  }
 
   const size_t n = pairs.size();
   const double gate = ChiSquareQuantile(kGate, kDof);
-  std::vector<double> rotation, translation, distance2, model_translation_std;
-  double sum = 0, sum_model_exact = 0;
+  std::vector<double> rotation, translation, distance2;
+  double sum = 0;
   size_t inside = 0;
   for (const auto& pair : pairs) {
     rotation.push_back(pair.rotation_diff_deg);
     translation.push_back(pair.translation_diff_deg);
     distance2.push_back(pair.distance2);
-    model_translation_std.push_back(pair.model_translation_std_deg);
     sum += pair.distance2;
-    sum_model_exact += pair.distance2_model_exact;
     inside += pair.distance2 <= gate;
   }
   const double mean = sum / n;
-  const double mean_model_exact = sum_model_exact / n;
   // m * mean ~ chi-square(5 m) for m independent pairs when the covariance is right. The pairs of
   // N images are not independent (they share images, and the mapper used their matches): at
   // least N - 1 of them are, so the verdict uses the wider interval of m = N - 1; the interval of
@@ -365,7 +405,7 @@ int RunCompareImpl(const CompareOptions& options) {
   const double fraction = static_cast<double>(inside) / n;
 
   fs::create_directories(options.output_path);
-  WriteText((fs::path(options.output_path) / "pairs.csv").string(), PairsCsv(pairs, gate));
+  WriteText((fs::path(options.output_path) / "pairs.csv").string(), PairsCsv(all_pairs, gate));
   nlohmann::ordered_json summary;
   summary["database_path"] = options.database_path;
   summary["model_path"] = options.model_path;
@@ -378,8 +418,10 @@ int RunCompareImpl(const CompareOptions& options) {
   summary["distance2"] = Statistics(distance2);
   summary["model_uncertainty"] = options.model_uncertainty;
   summary["num_pairs_model_uncertainty_unknown"] = num_model_uncertainty_unknown;
-  summary["model_translation_std_deg"] = Statistics(model_translation_std);
-  summary["mean_distance2_model_exact"] = mean_model_exact;
+  summary["model_reprojection_std_px"] =
+      reprojection_variance ? std::sqrt(*reprojection_variance) : 0.0;
+  summary["num_pairs_not_judged"] = num_unjudged;
+  summary["not_judged_model_variance_ratio"] = Statistics(unjudged_ratio);
   summary["gate_95"] = gate;
   summary["fraction_inside_gate_95"] = fraction;
   summary["mean_distance2"] = mean;
@@ -396,6 +438,14 @@ int RunCompareImpl(const CompareOptions& options) {
   if (num_degenerate_covariance > 0) {
     std::cout << ", " << num_degenerate_covariance << " with a degenerate covariance";
   }
+  if (num_unjudged > 0) {
+    std::cout
+        << ", " << num_unjudged
+        << " not judged: the model knows them much less well than varcal (its variance in the "
+           "worst direction up to "
+        << Quantile(unjudged_ratio, 1.0) << " times varcal's, median "
+        << Quantile(unjudged_ratio, 0.5) << ")";
+  }
   std::cout << "): rotation difference median " << Quantile(rotation, 0.5)
             << " deg (90 %: " << Quantile(rotation, 0.9) << "), translation direction median "
             << Quantile(translation, 0.5) << " deg (90 %: " << Quantile(translation, 0.9)
@@ -403,16 +453,9 @@ int RunCompareImpl(const CompareOptions& options) {
             << high << "] for the " << m << " independent pairs of " << pair_images.size()
             << " images, [" << low_all << ", " << high_all << "] if all " << n
             << " were independent), " << 100 * fraction << " % inside the 95 % gate\n";
-  if (options.model_uncertainty) {
-    std::cout << "the distances include the model's own uncertainty of each pair (resection, "
-                 "median translation direction std "
-              << Quantile(model_translation_std, 0.5) << " deg); with the model taken as exact "
-              << "the mean is " << mean_model_exact;
-    if (num_model_uncertainty_unknown > 0) {
-      std::cout << "; " << num_model_uncertainty_unknown
-                << " pairs have an image with too few observations, taken as exact";
-    }
-    std::cout << "\n";
+  if (options.model_uncertainty && num_model_uncertainty_unknown > 0) {
+    std::cout << "the model's own uncertainty is unknown for " << num_model_uncertainty_unknown
+              << " pairs (an image with fewer than 6 observations): judged as if it were exact\n";
   }
   if (consistent) {
     std::cout << "consistent: the model's poses differ from varcal's as much as varcal's "

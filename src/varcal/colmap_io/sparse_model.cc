@@ -539,14 +539,18 @@ Rigid3d PerturbCamFromWorld(const Rigid3d& cam_from_world, const Vector6d& delta
   return Rigid3d(turn * cam_from_world.rotation, cam_from_world.translation + delta.tail<3>());
 }
 
-std::optional<Matrix6d> ResectionCovariance(const SparseModel& model, const ModelImage& image) {
+namespace {
+
+// Calls visit(jacobian, residual) for every observation of `image` with a 3D point in front of the
+// camera: the 2x6 derivative of its projection by [dtheta; dt] of PerturbCamFromWorld, and the
+// projection minus the observation, pixels. Returns the number of observations visited.
+template <typename Visit>
+int ForEachObservation(const SparseModel& model, const ModelImage& image, Visit&& visit) {
   const Camera& camera = model.cameras.at(image.camera_id);
   const Eigen::Matrix3d rotation = image.cam_from_world.rotation.toRotationMatrix();
-  Matrix6d information = Matrix6d::Zero();
-  double sum_squared_residuals = 0;
-  int num_observations = 0;
-  for (size_t j = 0; j < image.points2D.size(); ++j) {
-    if (j >= image.point3D_ids.size() || image.point3D_ids[j] == kInvalidPoint3DId) continue;
+  int count = 0;
+  for (size_t j = 0; j < image.points2D.size() && j < image.point3D_ids.size(); ++j) {
+    if (image.point3D_ids[j] == kInvalidPoint3DId) continue;
     const auto point = model.points3D.find(image.point3D_ids[j]);
     if (point == model.points3D.end()) continue;
     const Eigen::Vector3d rotated = rotation * point->second.xyz;
@@ -561,19 +565,44 @@ std::optional<Matrix6d> ResectionCovariance(const SparseModel& model, const Mode
     motion.leftCols<3>() << 0, rotated.z(), -rotated.y(), -rotated.z(), 0, rotated.x(), rotated.y(),
         -rotated.x(), 0;
     motion.rightCols<3>().setIdentity();
-    const Eigen::Matrix<double, 2, 6> jacobian =
-        camera.ImgFromCamJacobian(normalized) * projection * motion;
-    information.noalias() += jacobian.transpose() * jacobian;
-    sum_squared_residuals += (camera.ImgFromCam(normalized) - image.points2D[j]).squaredNorm();
-    ++num_observations;
+    visit(Eigen::Matrix<double, 2, 6>(camera.ImgFromCamJacobian(normalized) * projection * motion),
+          Eigen::Vector2d(camera.ImgFromCam(normalized) - image.points2D[j]));
+    ++count;
   }
+  return count;
+}
+
+}  // namespace
+
+std::optional<double> ReprojectionVariance(const SparseModel& model) {
+  double sum = 0;
+  int num_observations = 0;
+  for (const auto& [id, image] : model.images) {
+    num_observations += ForEachObservation(
+        model, image, [&](const Eigen::Matrix<double, 2, 6>&, const Eigen::Vector2d& residual) {
+          sum += residual.squaredNorm();
+        });
+  }
+  const double dof =
+      2.0 * num_observations - 3.0 * model.points3D.size() - 6.0 * model.images.size() + 7;
+  if (!(dof > 0)) return std::nullopt;
+  return sum / dof;
+}
+
+std::optional<Matrix6d> ResectionCovariance(const SparseModel& model,
+                                            const ModelImage& image,
+                                            double variance) {
+  Matrix6d information = Matrix6d::Zero();
+  const int num_observations = ForEachObservation(
+      model, image, [&](const Eigen::Matrix<double, 2, 6>& jacobian, const Eigen::Vector2d&) {
+        information.noalias() += jacobian.transpose() * jacobian;
+      });
   if (num_observations < 6) return std::nullopt;
   const Eigen::LDLT<Matrix6d> ldlt(information);
   if (ldlt.info() != Eigen::Success || !ldlt.isPositive() ||
       !(ldlt.vectorD().minCoeff() > 1e-12 * ldlt.vectorD().maxCoeff())) {
     return std::nullopt;
   }
-  const double variance = sum_squared_residuals / (2.0 * num_observations - 6);
   return Matrix6d(variance * ldlt.solve(Matrix6d::Identity()));
 }
 

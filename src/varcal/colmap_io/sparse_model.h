@@ -69,13 +69,21 @@ Rigid3d RelativePoseInModel(const ModelImage& image1, const ModelImage& image2);
 // t' = t + dt for delta = [dtheta; dt].
 Rigid3d PerturbCamFromWorld(const Rigid3d& cam_from_world, const Vector6d& delta);
 
+// The variance of one coordinate of the observations of a bundle-adjusted model: the sum of the
+// squared reprojection errors of every observation (with its point in front of the camera) over
+// the degrees of freedom of the adjustment, 2 observations - 3 points - 6 images + 7 (the
+// similarity gauge). nullopt when that is not positive.
+std::optional<double> ReprojectionVariance(const SparseModel& model);
+
 // The covariance of an image's pose from its own observations with the model's points held fixed
-// (resection): of [dtheta; dt] of PerturbCamFromWorld, as sigma^2 (sum_j J_j^T J_j)^-1 with J_j the
-// 2x6 derivative of the projection of observation j and sigma^2 = sum_j |r_j|^2 / (2 n - 6) the
-// image's own reprojection variance. It leaves out the points' errors, which move the images that
-// see them alike and so mostly cancel in a relative pose: a first-order floor on how well the model
-// knows an image's pose relative to the others. nullopt with fewer than 6 observations in front of
-// the camera or an information matrix that is not positive definite.
-std::optional<Matrix6d> ResectionCovariance(const SparseModel& model, const ModelImage& image);
+// (resection): of [dtheta; dt] of PerturbCamFromWorld, as variance (sum_j J_j^T J_j)^-1, J_j the
+// 2x6 derivative of the projection of observation j and variance that of one coordinate of an
+// observation, pixels^2 (e.g. ReprojectionVariance). It leaves out the points' errors, which move
+// the images that see them alike and so mostly cancel in a relative pose: a first-order floor on
+// how well the model knows an image's pose relative to the others. nullopt with fewer than 6
+// observations in front of the camera or an information matrix that is not positive definite.
+std::optional<Matrix6d> ResectionCovariance(const SparseModel& model,
+                                            const ModelImage& image,
+                                            double variance);
 
 }  // namespace varcal

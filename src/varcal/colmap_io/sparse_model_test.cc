@@ -317,7 +317,8 @@ TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
     }
     image.cam_from_world = pose;
     image.points2D = observed;
-    const std::optional<Matrix6d> covariance = ResectionCovariance(model, image);
+    const std::optional<Matrix6d> covariance =
+        ResectionCovariance(model, image, kNoisePx * kNoisePx);
     ASSERT_TRUE(covariance.has_value());
     // The truth in the convention: truth = PerturbCamFromWorld(estimate, error).
     const Eigen::AngleAxisd turn(truth.rotation * pose.rotation.inverse());
@@ -327,7 +328,7 @@ TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
     mean_reported += *covariance / kNumDraws;
     sum_nees += error.dot(covariance->ldlt().solve(error));
   }
-  // chi-square(6): mean 6 (6.08 with the estimated variance), standard error sqrt(12 / draws).
+  // chi-square(6): mean 6, standard error sqrt(12 / draws).
   EXPECT_NEAR(sum_nees / kNumDraws, 6.0, 4 * std::sqrt(12.0 / kNumDraws));
   for (int i = 0; i < 6; ++i) {
     EXPECT_NEAR(
@@ -338,8 +339,46 @@ TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
 
 TEST(ResectionCovariance, NoneWithoutEnoughObservations) {
   SparseModel model = MakeModel();
-  EXPECT_FALSE(ResectionCovariance(model, model.images.at(9)).has_value());
-  EXPECT_FALSE(ResectionCovariance(model, model.images.at(2)).has_value());
+  EXPECT_FALSE(ResectionCovariance(model, model.images.at(9), 1.0).has_value());
+  EXPECT_FALSE(ResectionCovariance(model, model.images.at(2), 1.0).has_value());
+}
+
+// Two images of 20 points, every observation off its projection by (0.3, -0.4) px: the sum of
+// squares 40 x 0.25 over 2 x 40 - 3 x 20 - 6 x 2 + 7 = 15 degrees of freedom. One more
+// observation of a point behind the camera and one without a point do not count.
+TEST(ReprojectionVariance, SumOfSquaresOverTheAdjustmentsDegreesOfFreedom) {
+  SparseModel model;
+  model.cameras[7] = MakeModel().cameras.at(7);
+  for (image_t id : {1u, 2u}) {
+    ModelImage& image = model.images[id];
+    image.image_id = id;
+    image.camera_id = 7;
+    image.cam_from_world = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.1 * id, 0, 0));
+  }
+  for (uint64_t k = 0; k < 20; ++k) {
+    ModelPoint3D& point = model.points3D[k];
+    point.point3D_id = k;
+    point.xyz = Eigen::Vector3d(0.1 * k - 1, 0.05 * k - 0.5, 4);
+    for (auto& [id, image] : model.images) {
+      const Eigen::Vector3d in_cam = image.cam_from_world * point.xyz;
+      image.points2D.push_back(model.cameras[7].ImgFromCam(in_cam.hnormalized()) +
+                               Eigen::Vector2d(0.3, -0.4));
+      image.point3D_ids.push_back(k);
+    }
+  }
+  // A point behind image 1 (seen by it alone, as if it were a bad track) and an observation
+  // without a point: neither is an observation of the adjustment.
+  ModelPoint3D& behind = model.points3D[100];
+  behind.point3D_id = 100;
+  behind.xyz = Eigen::Vector3d(0, 0, -3);
+  model.images[1].points2D.emplace_back(320, 240);
+  model.images[1].point3D_ids.push_back(100);
+  model.images[1].points2D.emplace_back(100, 100);
+  model.images[1].point3D_ids.push_back(kInvalidPoint3DId);
+  // The behind point still counts as a point of the adjustment: 2 x 40 - 3 x 21 - 12 + 7 = 12.
+  const std::optional<double> variance = ReprojectionVariance(model);
+  ASSERT_TRUE(variance.has_value());
+  EXPECT_NEAR(*variance, 40 * 0.25 / 12, 1e-9);
 }
 
 }  // namespace
