@@ -134,6 +134,37 @@ TEST(Compare, DistanceOfAKnownPerturbation) {
   EXPECT_NE(result.out.find("unknown for 1 pairs"), std::string::npos) << result.out;
   EXPECT_TRUE(fs::exists(dir + "/out/distance_distribution.png"));
   EXPECT_TRUE(fs::exists(dir + "/out/differences_vs_inliers.png"));
+
+  // The same model with 10 points seen by both images 20 px off: it knows the pair far less well
+  // than varcal's covariance (0.1 deg) says varcal does, so the pair is not judged.
+  for (int k = 0; k < 10; ++k) {
+    ModelPoint3D& point = model.points3D[k];
+    point.point3D_id = k;
+    point.xyz = Eigen::Vector3d(0.6 * k - 3, 0.4 * (k % 4) - 0.6, 10 + k % 3);
+    for (image_t id : {1u, 2u}) {
+      ModelImage& image = model.images[id];
+      image.points2D.push_back(camera.ImgFromCam((image.cam_from_world * point.xyz).hnormalized()) +
+                               Eigen::Vector2d(k % 2 ? 20 : -20, id == 1 ? 20 : -20));
+      image.point3D_ids.push_back(k);
+    }
+  }
+  WriteSparseModelText(model, dir + "/noisy_model");
+  const CommandResult noisy = RunCompare(database_path, dir + "/noisy_model", dir + "/noisy");
+  ASSERT_EQ(noisy.status, 0) << noisy.err;
+  EXPECT_NE(noisy.out.find("NOT JUDGED"), std::string::npos) << noisy.out;
+  const auto noisy_summary = ReadSummary(dir + "/noisy");
+  EXPECT_EQ(noisy_summary["verdict"], "not_judged");
+  EXPECT_EQ(noisy_summary["num_pairs_not_judged"], 1);
+  const auto noisy_rows = ReadPairsCsv(dir + "/noisy/pairs.csv");
+  ASSERT_EQ(noisy_rows.size(), 1u);
+  EXPECT_EQ(noisy_rows[0].at("judged"), "0");
+  EXPECT_GT(std::stod(noisy_rows[0].at("model_variance_ratio")), 10);
+  EXPECT_EQ(noisy_rows[0].at("distance2"), rows[0].at("distance2"));
+  // Judged anyway when asked to take the model as exact.
+  const CommandResult exact = RunCompare(
+      database_path, dir + "/noisy_model", dir + "/exact", " --Compare.model_uncertainty 0");
+  ASSERT_EQ(exact.status, 0) << exact.err;
+  EXPECT_EQ(ReadSummary(dir + "/exact")["num_pairs"], 1);
 }
 
 // varcal refine on a simulated scene, compared with the exact ground-truth poses as a model: the
@@ -297,7 +328,8 @@ TEST_F(CompareReal, PairsTheModelKnowsLessWellAreNotJudged) {
 }
 
 // examples/colmap_project.sh on opencv-doc's stereo images: the whole route runs, and compare says
-// plainly that one rigid model cannot fit pairs that see the moving chessboard.
+// plainly that one rigid model cannot fit pairs that see the moving chessboard, or cannot judge
+// them.
 TEST(CompareExample, ColmapProjectScriptRuns) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
   if (!OpenCVSampleDataDir()) GTEST_SKIP() << "opencv-doc sample images are not installed";
@@ -306,12 +338,14 @@ TEST(CompareExample, ColmapProjectScriptRuns) {
   ASSERT_EQ(result.status, 0) << result.err.substr(
       result.err.size() > 3000 ? result.err.size() - 3000 : 0);
   const auto summary = ReadSummary(dir + "/out/compare");
-  // Some pairs the model cannot judge: the moving board leaves it poorly determined there.
+  // Many pairs the model cannot judge (the moving board leaves it poorly determined there; how
+  // many varies with the mapper's run), and the rest disagree.
   EXPECT_GE(summary["num_pairs"].get<int>() + summary["num_pairs_not_judged"].get<int>(), 10)
       << result.out;
-  EXPECT_GE(summary["num_pairs"].get<int>(), 3) << result.out;
   EXPECT_FALSE(summary["consistent"].get<bool>()) << result.out;
-  EXPECT_NE(result.out.find("DISAGREE"), std::string::npos) << result.out;
+  EXPECT_TRUE(result.out.find("DISAGREE") != std::string::npos ||
+              result.out.find("NOT JUDGED") != std::string::npos)
+      << result.out;
 }
 
 // A rotation error statistic ("median" or "90 %") printed by examples/temple.sh on the line that

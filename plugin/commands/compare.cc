@@ -365,15 +365,40 @@ int RunCompareImpl(const CompareOptions& options) {
     }
   }
   const size_t num_unjudged = all_pairs.size() - pairs.size();
+  const double gate = ChiSquareQuantile(kGate, kDof);
+  fs::create_directories(options.output_path);
+  WriteText((fs::path(options.output_path) / "pairs.csv").string(), PairsCsv(all_pairs, gate));
+  nlohmann::ordered_json summary;
+  summary["database_path"] = options.database_path;
+  summary["model_path"] = options.model_path;
+  summary["num_pairs_estimated"] = num_estimated;
+  summary["num_pairs_not_registered"] = num_unregistered;
+  summary["num_pairs_degenerate_covariance"] = num_degenerate_covariance;
+  summary["model_uncertainty"] = options.model_uncertainty;
+  summary["num_pairs_model_uncertainty_unknown"] = num_model_uncertainty_unknown;
+  summary["model_reprojection_std_px"] =
+      reprojection_variance ? std::sqrt(*reprojection_variance) : 0.0;
+  summary["num_pairs_not_judged"] = num_unjudged;
+  summary["not_judged_model_variance_ratio"] = Statistics(unjudged_ratio);
+  summary["num_pairs"] = pairs.size();
+  const auto write_summary = [&] {
+    WriteText((fs::path(options.output_path) / "summary.json").string(), summary.dump(2) + "\n");
+  };
   if (pairs.empty()) {
-    throw InputError("no pair to judge: the model " + options.model_path + " knows all " +
-                     std::to_string(all_pairs.size()) +
-                     " pairs much less well than varcal does (its own resection uncertainty); "
-                     "pass --Compare.model_uncertainty 0 to take it as exact");
+    // A verdict of its own, not an input error: the model is no reference for these pairs.
+    summary["consistent"] = false;
+    summary["verdict"] = "not_judged";
+    write_summary();
+    std::cout << "NOT JUDGED: the model knows all " << all_pairs.size()
+              << " pairs much less well than varcal (its variance in the worst direction "
+              << Quantile(unjudged_ratio, 0.5)
+              << " times varcal's, median); pass --Compare.model_uncertainty 0 to judge them as "
+                 "if it were exact\nwrote "
+              << (fs::path(options.output_path) / "summary.json").string() << ", pairs.csv\n";
+    return 0;
   }
 
   const size_t n = pairs.size();
-  const double gate = ChiSquareQuantile(kGate, kDof);
   std::vector<double> rotation, translation, distance2;
   double sum = 0;
   size_t inside = 0;
@@ -404,24 +429,9 @@ int RunCompareImpl(const CompareOptions& options) {
   const bool consistent = mean >= low && mean <= high;
   const double fraction = static_cast<double>(inside) / n;
 
-  fs::create_directories(options.output_path);
-  WriteText((fs::path(options.output_path) / "pairs.csv").string(), PairsCsv(all_pairs, gate));
-  nlohmann::ordered_json summary;
-  summary["database_path"] = options.database_path;
-  summary["model_path"] = options.model_path;
-  summary["num_pairs_estimated"] = num_estimated;
-  summary["num_pairs_not_registered"] = num_unregistered;
-  summary["num_pairs_degenerate_covariance"] = num_degenerate_covariance;
-  summary["num_pairs"] = n;
   summary["rotation_diff_deg"] = Statistics(rotation);
   summary["translation_diff_deg"] = Statistics(translation);
   summary["distance2"] = Statistics(distance2);
-  summary["model_uncertainty"] = options.model_uncertainty;
-  summary["num_pairs_model_uncertainty_unknown"] = num_model_uncertainty_unknown;
-  summary["model_reprojection_std_px"] =
-      reprojection_variance ? std::sqrt(*reprojection_variance) : 0.0;
-  summary["num_pairs_not_judged"] = num_unjudged;
-  summary["not_judged_model_variance_ratio"] = Statistics(unjudged_ratio);
   summary["gate_95"] = gate;
   summary["fraction_inside_gate_95"] = fraction;
   summary["mean_distance2"] = mean;
@@ -430,7 +440,8 @@ int RunCompareImpl(const CompareOptions& options) {
   summary["mean_distance2_interval_95"] = {low, high};
   summary["mean_distance2_interval_95_all_independent"] = {low_all, high_all};
   summary["consistent"] = consistent;
-  WriteText((fs::path(options.output_path) / "summary.json").string(), summary.dump(2) + "\n");
+  summary["verdict"] = consistent ? "consistent" : "disagree";
+  write_summary();
   WritePlots(pairs, options.output_path);
 
   std::cout << std::setprecision(3) << "compared " << n << " pairs (" << num_estimated
