@@ -217,6 +217,15 @@ class CompareReal : public ::testing::Test {
     }
     euroc_ = *data + "/euroc_v1_01_stereo";
   }
+  // Every `every`-th EuRoC frame pair matched into dir/db.db (MatchEuRoCSubset), and colmap mapper
+  // on it into dir/sparse.
+  void MatchAndMap(const std::string& dir, int every, size_t num_pairs) {
+    std::string error;
+    ASSERT_EQ(MatchEuRoCSubset(euroc_, dir, every, &error).size(), num_pairs) << error;
+    const CommandResult mapper = RunColmapMapper(dir + "/db.db", euroc_, dir + "/sparse");
+    ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
+        mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
+  }
   std::string euroc_;
 };
 
@@ -225,14 +234,9 @@ class CompareReal : public ::testing::Test {
 // through varcal's writer, and varcal compare finds the model's poses within varcal's covariance.
 TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
   const std::string dir = CreateTestDir();
-  std::string error;
-  ASSERT_EQ(MatchEuRoCSubset(euroc_, dir, /*every=*/20, &error).size(), 5u) << error;
+  ASSERT_NO_FATAL_FAILURE(MatchAndMap(dir, /*every=*/20, /*num_pairs=*/5));
   const std::string database_path = dir + "/db.db";
-
   const std::string sparse = dir + "/sparse";
-  const CommandResult mapper = RunColmapMapper(database_path, euroc_, sparse);
-  ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
-      mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
   const SparseModel model = ReadSparseModel(sparse + "/0");
   EXPECT_EQ(model.images.size(), 10u);
   EXPECT_GT(model.points3D.size(), 100u);
@@ -289,13 +293,9 @@ TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
 // direction differs by more than 5 degrees is one the model knows much less well than varcal.
 TEST_F(CompareReal, PairsTheModelKnowsLessWellAreNotJudged) {
   const std::string dir = CreateTestDir();
-  std::string error;
-  ASSERT_EQ(MatchEuRoCSubset(euroc_, dir, /*every=*/10, &error).size(), 10u) << error;
+  ASSERT_NO_FATAL_FAILURE(MatchAndMap(dir, /*every=*/10, /*num_pairs=*/10));
   const std::string database_path = dir + "/db.db";
   const std::string sparse = dir + "/sparse";
-  const CommandResult mapper = RunColmapMapper(database_path, euroc_, sparse);
-  ASSERT_EQ(mapper.status, 0) << mapper.err.substr(
-      mapper.err.size() > 3000 ? mapper.err.size() - 3000 : 0);
 
   const CommandResult exact =
       RunCompare(database_path, sparse + "/0", dir + "/exact", " --Compare.model_uncertainty 0");
