@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <memory>
+#include <numeric>
 
 #include <Eigen/Cholesky>
 #include <ceres/loss_function.h>
@@ -180,18 +181,18 @@ Vector5d TrivediFirstOrderError(const std::vector<TrivediCorrespondence>& noise_
   THROW_CHECK_EQ(noise_free.size(), observed.size());
   const Eigen::Matrix3d essential = EssentialMatrixFromPose(cam2_from_cam1);
   const Matrix32d basis = SphereTangentBasis(cam2_from_cam1.translation);
-  Matrix5d information = Matrix5d::Zero();
+  std::vector<int> indices(noise_free.size());
+  std::iota(indices.begin(), indices.end(), 0);
   Vector5d gradient = Vector5d::Zero();
-  for (size_t i = 0; i < noise_free.size(); ++i) {
+  for (const int i : indices) {
     const TrivediTerms terms = ComputeTrivediTerms(essential, noise_free[i]);
-    const Eigen::Matrix<double, 1, 5> jacobian =
-        TrivediConstraintJacobian(cam2_from_cam1, basis, noise_free[i]);
     const double linear_f = terms.g1.head<2>().dot((observed[i].x1 - noise_free[i].x1).head<2>()) +
                             terms.g2.head<2>().dot((observed[i].x2 - noise_free[i].x2).head<2>());
-    information.noalias() += jacobian.transpose() * jacobian / terms.s2;
-    gradient.noalias() += jacobian.transpose() * linear_f / terms.s2;
+    gradient.noalias() +=
+        TrivediConstraintJacobian(cam2_from_cam1, basis, noise_free[i]).transpose() * linear_f /
+        terms.s2;
   }
-  return -information.ldlt().solve(gradient);
+  return -ComputeTrivediInformation(noise_free, indices, cam2_from_cam1).ldlt().solve(gradient);
 }
 
 }  // namespace varcal
