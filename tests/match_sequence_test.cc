@@ -307,8 +307,11 @@ TEST_F(ChessboardRigTest, SiftPairsRefineRightOrFail) {
   int num_verified = 0;
   CheckRotationsAgainstTheRig(
       database_path, dir + "/pairs.txt", *board, /*max_error_deg=*/1.5, &num_verified);
-  // Measured: 9 or 10 (SIFT is not deterministic: left04 is ambiguous or right).
-  EXPECT_GE(num_verified, 9);
+  // Measured: 8 to 10. SIFT is not deterministic: in one run of 2026-12-13 colmap's matches gave
+  // left03 a pose 4.9 deg off that the plain-RANSAC rival search missed; with its refits the
+  // search finds rivals for left02, left04 and left08 too, which on the board's repeated
+  // squares are about as well supported (31 against 43 matches for left02), and says ambiguous.
+  EXPECT_GE(num_verified, 8);
   const me::MatchJudgement inliers = JudgeDatabase(database_path, board->rig, true);
   std::cout << "chessboard rig, refine's inliers: " << inliers.num_matches / double(num_verified)
             << " per verified pair, " << 100 * inliers.Precision() << " %\n";

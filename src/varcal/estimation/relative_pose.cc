@@ -53,6 +53,8 @@ constexpr int kMinRivalOnlySupport = 10;
 constexpr double kRivalSupportRatio = 0.5;
 // A plane is dominant when one homography explains at least this fraction of a pose's support.
 constexpr double kDominantPlaneFraction = 0.5;
+// Fewest RANSAC samples of the search for a rival pose.
+constexpr int kMinRivalTrials = 500;
 
 // The data of one correspondence beyond TrivediCorrespondence: the Jacobians d normalized / d pixel
 // of both points (for pixel distances) and whether the camera models could map it.
@@ -1093,8 +1095,15 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
         search_x2.push_back(x2[k]);
         search_scales.push_back(pixel_scales[k]);
       }
+      // With local optimisation and at least kMinRivalTrials samples: most minimal samples here
+      // are drawn from the plane, whose poses say nothing of the points off it, and a plain
+      // RANSAC stops at whichever of them explains a few off-plane points by chance (seen on
+      // left03/right03: rivals explaining 13 to 24 of the unexplained matches from one seed to
+      // the next, against 22 to 24 with the refits).
       RansacOptions rival_options = options.ransac;
       rival_options.random_seed = options.ransac.random_seed + 2;
+      rival_options.local_optimization = true;
+      rival_options.min_num_trials = std::max(rival_options.min_num_trials, kMinRivalTrials);
       const RansacReport rival =
           EstimateRelativePoseRansac(search_x1, search_x2, search_scales, rival_options);
       if (rival.success) {
