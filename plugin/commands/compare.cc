@@ -91,42 +91,33 @@ struct PairComparison {
 };
 
 // The model's own uncertainty of cam2_from_cam1 in the tangent coordinates of `unit_estimate`
-// (5x5): the two images' resection covariances (with the model's reprojection variance) carried
-// through T2 T1^-1 (unit translation) by central differences. nullopt when either image has none
-// (too few observations) or the two share one centre.
-std::optional<Matrix5d> ModelRelativeCovariance(const SparseModel& model,
-                                                double variance,
-                                                const ModelImage& image1,
-                                                const ModelImage& image2,
+// (5x5): the two images' resection covariances carried through T2 T1^-1 (unit translation) by
+// central differences. nullopt when the two images share one centre.
+std::optional<Matrix5d> ModelRelativeCovariance(const Rigid3d& pose1,
+                                                const Matrix6d& covariance1,
+                                                const Rigid3d& pose2,
+                                                const Matrix6d& covariance2,
                                                 const Rigid3d& unit_estimate) {
-  const std::optional<Matrix6d> covariance1 = ResectionCovariance(model, image1, variance);
-  const std::optional<Matrix6d> covariance2 = ResectionCovariance(model, image2, variance);
-  if (!covariance1 || !covariance2) return std::nullopt;
-  const Rigid3d& pose1 = image1.cam_from_world;
-  const Rigid3d& pose2 = image2.cam_from_world;
-  const auto tangent = [&](const Rigid3d& perturbed1, const Rigid3d& perturbed2) {
-    Rigid3d relative = perturbed2 * perturbed1.Inverse();
-    relative.translation.normalize();
-    return RelativePoseMinus(relative, unit_estimate);
-  };
   // Steps: 1e-6 rad, and 1e-6 of the baseline in the model's units.
   const double baseline = (pose2 * pose1.Inverse()).translation.norm();
   if (!(baseline > 0)) return std::nullopt;
+  // The relative pose in the estimate's tangent coordinates with parameter i (0-5: image 1,
+  // 6-11: image 2) moved by h.
+  const auto tangent = [&](int i, double h) {
+    Vector6d step = Vector6d::Zero();
+    step(i % 6) = h;
+    return RelativePoseMinus(RelativePoseInModel(i < 6 ? PerturbCamFromWorld(pose1, step) : pose1,
+                                                 i < 6 ? pose2 : PerturbCamFromWorld(pose2, step)),
+                             unit_estimate);
+  };
   Eigen::Matrix<double, 5, 12> jacobian;
   for (int i = 0; i < 12; ++i) {
     const double h = 1e-6 * (i % 6 < 3 ? 1.0 : baseline);
-    Vector6d step = Vector6d::Zero();
-    step(i % 6) = h;
-    const bool first = i < 6;
-    const Vector5d plus = tangent(first ? PerturbCamFromWorld(pose1, step) : pose1,
-                                  first ? pose2 : PerturbCamFromWorld(pose2, step));
-    const Vector5d minus = tangent(first ? PerturbCamFromWorld(pose1, -step) : pose1,
-                                   first ? pose2 : PerturbCamFromWorld(pose2, -step));
-    jacobian.col(i) = (plus - minus) / (2 * h);
+    jacobian.col(i) = (tangent(i, h) - tangent(i, -h)) / (2 * h);
   }
   Eigen::Matrix<double, 12, 12> joint = Eigen::Matrix<double, 12, 12>::Zero();
-  joint.topLeftCorner<6, 6>() = *covariance1;
-  joint.bottomRightCorner<6, 6>() = *covariance2;
+  joint.topLeftCorner<6, 6>() = covariance1;
+  joint.bottomRightCorner<6, 6>() = covariance2;
   return Matrix5d(jacobian * joint * jacobian.transpose());
 }
 
@@ -295,6 +286,13 @@ int RunCompareImpl(const CompareOptions& options) {
   const Database database(options.database_path, Database::OpenMode::kReadOnly);
   const SparseModel model = ReadSparseModel(options.model_path);
   const std::optional<double> reprojection_variance = ReprojectionVariance(model);
+  // Each image's resection covariance, once (nullopt: unknown).
+  std::map<image_t, std::optional<Matrix6d>> resection;
+  for (const auto& [id, image] : model.images) {
+    resection[id] = reprojection_variance
+                        ? ResectionCovariance(model, image, *reprojection_variance)
+                        : std::nullopt;
+  }
   std::map<std::string, const ModelImage*> model_images;
   for (const auto& [id, image] : model.images) model_images[image.name] = &image;
   std::map<image_t, Image> images;
@@ -324,13 +322,15 @@ int RunCompareImpl(const CompareOptions& options) {
       const Rigid3d& estimate = *geometry->cam2_from_cam1;
       Matrix5d model_covariance = Matrix5d::Zero();
       if (options.model_uncertainty) {
+        const std::optional<Matrix6d>& covariance1 = resection.at(model1->second->image_id);
+        const std::optional<Matrix6d>& covariance2 = resection.at(model2->second->image_id);
         const std::optional<Matrix5d> known =
-            reprojection_variance
+            covariance1 && covariance2
                 ? ModelRelativeCovariance(
-                      model,
-                      *reprojection_variance,
-                      *model1->second,
-                      *model2->second,
+                      model1->second->cam_from_world,
+                      *covariance1,
+                      model2->second->cam_from_world,
+                      *covariance2,
                       Rigid3d(estimate.rotation, estimate.translation.normalized()))
                 : std::nullopt;
         if (known) {

@@ -525,7 +525,11 @@ void WriteSparseModelText(const SparseModel& model, const std::string& path) {
 }
 
 Rigid3d RelativePoseInModel(const ModelImage& image1, const ModelImage& image2) {
-  Rigid3d cam2_from_cam1 = image2.cam_from_world * image1.cam_from_world.Inverse();
+  return RelativePoseInModel(image1.cam_from_world, image2.cam_from_world);
+}
+
+Rigid3d RelativePoseInModel(const Rigid3d& cam1_from_world, const Rigid3d& cam2_from_world) {
+  Rigid3d cam2_from_cam1 = cam2_from_world * cam1_from_world.Inverse();
   const double norm = cam2_from_cam1.translation.norm();
   if (norm > 0) cam2_from_cam1.translation /= norm;
   return cam2_from_cam1;

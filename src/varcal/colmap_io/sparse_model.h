@@ -64,6 +64,8 @@ void WriteSparseModelText(const SparseModel& model, const std::string& path);
 // The relative pose cam2_from_cam1 = T2 T1^-1 of two registered images (colmap.md 8.3), with the
 // translation scaled to unit length as in two_view_geometries (unchanged when it is zero).
 Rigid3d RelativePoseInModel(const ModelImage& image1, const ModelImage& image2);
+// The same from the two images' cam_from_world.
+Rigid3d RelativePoseInModel(const Rigid3d& cam1_from_world, const Rigid3d& cam2_from_world);
 
 // cam_from_world perturbed as the covariances of this file say: R' = Exp([dtheta]x) R,
 // t' = t + dt for delta = [dtheta; dt].
