@@ -211,11 +211,9 @@ class CompareReal : public ::testing::Test {
  protected:
   void SetUp() override {
     if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
-    const auto data = SharedDataDir();
-    if (!data || !fs::is_directory(*data + "/euroc_v1_01_stereo")) {
-      GTEST_SKIP() << "../shared/data/euroc_v1_01_stereo is absent";
-    }
-    euroc_ = *data + "/euroc_v1_01_stereo";
+    const auto euroc = SharedDataset("euroc_v1_01_stereo");
+    if (!euroc) GTEST_SKIP() << "../shared/data/euroc_v1_01_stereo is absent";
+    euroc_ = *euroc;
   }
   // Every `every`-th EuRoC frame pair matched into dir/db.db (MatchEuRoCSubset), and colmap mapper
   // on it into dir/sparse.
@@ -378,8 +376,7 @@ int TempleCount(const std::string& out, const std::string& label) {
 // is not deterministic), and compare judges varcal's covariances against the truth.
 TEST(CompareExample, TempleScriptRuns) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
-  const auto shared = SharedDataDir();
-  if (!shared || !std::filesystem::exists(*shared + "/middlebury_temple_sparse_ring")) {
+  if (!SharedDataset("middlebury_temple_sparse_ring")) {
     GTEST_SKIP() << "no ../shared/data/middlebury_temple_sparse_ring";
   }
   const std::string dir = CreateTestDir();

@@ -84,9 +84,9 @@ void ExpectBadImport(const std::string& arguments,
 }
 
 TEST(Import, RealEurocGivesTheSensorYamlCameras) {
-  const auto data = SharedDataDir();
-  const std::string euroc = data ? *data + "/euroc_v1_01_stereo" : "";
-  if (!data || !fs::is_directory(euroc)) GTEST_SKIP() << "../shared/data/euroc_v1_01_stereo absent";
+  const auto dataset = SharedDataset("euroc_v1_01_stereo");
+  if (!dataset) GTEST_SKIP() << "../shared/data/euroc_v1_01_stereo absent";
+  const std::string& euroc = *dataset;
   const std::string dir = CreateTestDir();
   const CommandResult result =
       RunVarcal("import --format euroc --input_path " + euroc + " --database_path " + dir +

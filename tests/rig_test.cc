@@ -360,10 +360,7 @@ TEST(Rig, MovingHeadKnotTable) {
 // Kalibr reference, within the systematic error the script states (see the script for why the
 // statistical covariance alone is far too small on this sequence).
 TEST(Rig, EuRoCScriptWithinTheStatedSystematicError) {
-  const auto shared = SharedDataDir();
-  if (!shared || !std::filesystem::exists(*shared + "/euroc_v1_01_stereo")) {
-    GTEST_SKIP() << "no ../shared/data/euroc_v1_01_stereo";
-  }
+  if (!SharedDataset("euroc_v1_01_stereo")) GTEST_SKIP() << "no ../shared/data/euroc_v1_01_stereo";
   const std::string dir = CreateTestDir();
   const CommandResult result = RunExample("euroc_rig.sh", dir + "/out");
   ASSERT_EQ(result.status, 0) << result.err.substr(
@@ -441,11 +438,9 @@ double ColmapNumberAfter(const std::string& out, const std::string& label) {
 // rig shows how far colmap's bundle adjustment moves it.
 TEST(Rig, ColmapRigBundleAdjusterUsesTheRigConfig) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
-  const auto shared = SharedDataDir();
-  if (!shared || !std::filesystem::exists(*shared + "/euroc_v1_01_stereo")) {
-    GTEST_SKIP() << "no ../shared/data/euroc_v1_01_stereo";
-  }
-  const std::string euroc = *shared + "/euroc_v1_01_stereo";
+  const auto dataset = SharedDataset("euroc_v1_01_stereo");
+  if (!dataset) GTEST_SKIP() << "no ../shared/data/euroc_v1_01_stereo";
+  const std::string& euroc = *dataset;
   const std::string dir = CreateTestDir();
   std::string error;
   const std::vector<std::pair<std::string, std::string>> pairs =

@@ -23,6 +23,12 @@ std::optional<std::string> SharedDataDir() {
   return std::string(env);
 }
 
+std::optional<std::string> SharedDataset(const std::string& name) {
+  const std::optional<std::string> shared = SharedDataDir();
+  if (!shared || !std::filesystem::is_directory(*shared + "/" + name)) return std::nullopt;
+  return *shared + "/" + name;
+}
+
 std::optional<std::string> OpenCVSampleDataDir() {
   const std::string dir = "/usr/share/doc/opencv-doc/examples/data";
   if (!std::filesystem::exists(dir + "/left01.jpg")) return std::nullopt;
