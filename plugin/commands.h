@@ -93,6 +93,12 @@ void AddCompareDefaultOptions(OptionManager* manager);
 int RunImport(int argc, char** argv);
 void AddImportDefaultOptions(OptionManager* manager);
 
+// varcal check: rotation loops of triplets and split halves of pairs against the covariances
+// (plugin/commands/check.cc, controllers/consistency_controller.h).
+struct ConsistencyControllerOptions;
+void AddCheckOptions(OptionManager* manager, ConsistencyControllerOptions* options);
+int RunCheck(int argc, char** argv);
+
 // varcal project_generator --output_path FILE: an INI preset with every option and its default.
 int RunProjectGenerator(int argc, char** argv);
 

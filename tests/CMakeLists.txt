@@ -17,7 +17,10 @@ varcal_add_test(NAME import_test SRCS import_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
 varcal_add_test(NAME compare_test SRCS compare_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
-foreach(test cli_test bad_input_test refine_export_test colmap_real_test import_test compare_test)
+varcal_add_test(NAME check_test SRCS check_test.cc
+  LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
+foreach(test cli_test bad_input_test refine_export_test colmap_real_test import_test compare_test
+        check_test)
   if(TARGET e2e_${test})
     add_dependencies(e2e_${test} varcal)
   endif()

@@ -1,6 +1,7 @@
 #include "plugin/commands.h"
 
 #include "plugin/option_manager.h"
+#include "varcal/controllers/consistency_controller.h"
 #include "varcal/util/logging.h"
 
 #include <fstream>
@@ -35,6 +36,10 @@ const std::vector<Command>& Commands() {
        "compare two-view estimates with a COLMAP sparse model (bundle adjustment)",
        &RunCompare,
        &AddCompareDefaultOptions},
+      {"check",
+       "check the covariances against the data: rotation loops of triplets, split halves",
+       &RunCheck,
+       &AddDefaults<ConsistencyControllerOptions, &AddCheckOptions>},
       {"import",
        "turn a stereo or multi-view dataset into a COLMAP database and a pairs file",
        &RunImport,

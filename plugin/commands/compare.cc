@@ -13,6 +13,7 @@
 #include "varcal/plot/plot.h"
 #include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
+#include "varcal/util/text_file.h"
 
 #include <algorithm>
 #include <cmath>
@@ -160,36 +161,6 @@ bool ComparePose(const Rigid3d& estimate,
   return true;
 }
 
-double Quantile(std::vector<double> values, double probability) {
-  if (values.empty()) return std::nan("");
-  std::sort(values.begin(), values.end());
-  const double position = probability * (values.size() - 1);
-  const size_t below = static_cast<size_t>(std::floor(position));
-  const size_t above = std::min(below + 1, values.size() - 1);
-  return values[below] + (position - below) * (values[above] - values[below]);
-}
-
-double ChiSquareDensity(double x, double dof) {
-  if (x <= 0) return 0;
-  return std::exp((dof / 2 - 1) * std::log(x) - x / 2 - dof / 2 * std::log(2.0) -
-                  std::lgamma(dof / 2));
-}
-
-std::string CsvField(const std::string& text) {
-  if (text.find_first_of(",\"\n") == std::string::npos) return text;
-  std::string quoted = "\"";
-  for (char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return quoted + "\"";
-}
-
-void WriteText(const std::string& path, const std::string& text) {
-  std::ofstream stream(path);
-  if (!stream) throw InputError("cannot write " + path + " (check --output_path)");
-  stream << text;
-  stream.close();
-  if (!stream) throw InputError("writing " + path + " failed");
-}
-
 std::string PairsCsv(const std::vector<PairComparison>& pairs, double gate) {
   std::ostringstream stream;
   stream << std::setprecision(10);
@@ -218,38 +189,11 @@ void WritePlots(const std::vector<PairComparison>& pairs, const std::string& out
     rotation.push_back(pair.rotation_diff_deg);
     translation.push_back(pair.translation_diff_deg);
   }
-  // Up to the 99.9 % point of chi-square(5) (further, to 40, when most of the data lie beyond);
-  // the rest is counted in the last bin.
-  const double x_max =
-      std::max(ChiSquareQuantile(0.999, kDof), std::min(1.2 * Quantile(distance2, 0.9), 40.0));
-  const int num_bins = std::clamp(
-      static_cast<int>(std::ceil(2 * std::sqrt(static_cast<double>(pairs.size())))), 10, 40);
-  const double width = x_max / num_bins;
-  PlotSeries histogram;
-  histogram.style = PlotSeries::Style::kBars;
-  histogram.label = "varcal pairs";
-  histogram.color = {70, 130, 180};
-  for (int k = 0; k < num_bins; ++k) {
-    histogram.x.push_back((k + 0.5) * width);
-    histogram.y.push_back(0);
-  }
-  for (double value : distance2) {
-    const int bin = std::min(num_bins - 1, static_cast<int>(value / width));
-    histogram.y[bin] += 1.0 / (pairs.size() * width);
-  }
-  PlotSeries density;
-  density.label = "chi-square, 5 dof";
-  density.color = {200, 60, 40};
-  for (int k = 0; k <= 200; ++k) {
-    density.x.push_back(x_max * k / 200);
-    density.y.push_back(ChiSquareDensity(density.x.back(), kDof));
-  }
-  PlotPanel distribution;
-  distribution.title =
-      "Squared Mahalanobis distance of the model's pose (covariance: varcal's + the model's)";
-  distribution.x_label = "distance^2 (last bin: all beyond)";
-  distribution.y_label = "density";
-  distribution.series = {histogram, density};
+  const PlotPanel distribution = ChiSquareHistogramPanel(
+      distance2,
+      kDof,
+      "Squared Mahalanobis distance of the model's pose (covariance: varcal's + the model's)",
+      "varcal pairs");
   WritePlot((fs::path(output_path) / "distance_distribution.png").string(), {distribution});
 
   const auto scatter = [&](const std::string& title,
@@ -367,7 +311,9 @@ int RunCompareImpl(const CompareOptions& options) {
   const size_t num_unjudged = all_pairs.size() - pairs.size();
   const double gate = ChiSquareQuantile(kGate, kDof);
   fs::create_directories(options.output_path);
-  WriteText((fs::path(options.output_path) / "pairs.csv").string(), PairsCsv(all_pairs, gate));
+  WriteTextFile((fs::path(options.output_path) / "pairs.csv").string(),
+                PairsCsv(all_pairs, gate),
+                "check --output_path");
   nlohmann::ordered_json summary;
   summary["database_path"] = options.database_path;
   summary["model_path"] = options.model_path;
@@ -382,7 +328,9 @@ int RunCompareImpl(const CompareOptions& options) {
   summary["not_judged_model_variance_ratio"] = Statistics(unjudged_ratio);
   summary["num_pairs"] = pairs.size();
   const auto write_summary = [&] {
-    WriteText((fs::path(options.output_path) / "summary.json").string(), summary.dump(2) + "\n");
+    WriteTextFile((fs::path(options.output_path) / "summary.json").string(),
+                  summary.dump(2) + "\n",
+                  "check --output_path");
   };
   if (pairs.empty()) {
     // A verdict of its own, not an input error: the model is no reference for these pairs.
@@ -421,8 +369,8 @@ int RunCompareImpl(const CompareOptions& options) {
   }
   const size_t m = std::min(n, pair_images.size() - 1);
   const auto interval = [&](size_t count) {
-    return std::pair{ChiSquareQuantile((1 - kInterval) / 2, kDof * count) / count,
-                     ChiSquareQuantile((1 + kInterval) / 2, kDof * count) / count};
+    const MeanInterval bounds = ChiSquareMeanInterval(kDof, static_cast<double>(count), kInterval);
+    return std::pair{bounds.low, bounds.high};
   };
   const auto [low, high] = interval(m);
   const auto [low_all, high_all] = interval(n);

@@ -5,6 +5,7 @@
 #include "plugin/pose_json.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/util/logging.h"
+#include "varcal/util/text_file.h"
 
 #include <algorithm>
 #include <fstream>
@@ -115,13 +116,6 @@ void WriteJson(const std::vector<Camera>& cameras,
     root["pairs"].push_back(std::move(entry));
   }
   stream << root.dump(2) << "\n";
-}
-
-std::string CsvField(const std::string& text) {
-  if (text.find_first_of(",\"\n") == std::string::npos) return text;
-  std::string quoted = "\"";
-  for (char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return quoted + "\"";
 }
 
 void WriteCsv(const std::vector<PairRecord>& pairs, std::ostream& stream) {

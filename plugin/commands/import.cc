@@ -7,6 +7,7 @@
 #include "varcal/colmap_io/database.h"
 #include "varcal/colmap_io/dataset_import.h"
 #include "varcal/util/logging.h"
+#include "varcal/util/text_file.h"
 
 #include <filesystem>
 #include <fstream>
@@ -106,14 +107,6 @@ std::string ClearDatabasePath(const ImportOptions& options) {
   return backup_path;
 }
 
-void WriteTextFile(const std::string& path, const std::string& option, const std::string& text) {
-  std::ofstream stream(path);
-  if (!stream) throw InputError("cannot write --" + option + " " + path);
-  stream << text;
-  stream.close();
-  if (!stream) throw InputError("writing --" + option + " " + path + " failed");
-}
-
 nlohmann::ordered_json ReferenceJson(const std::vector<Rigid3d>& reference_from_cam0) {
   nlohmann::ordered_json root;
   root["source"] = "T_BS of the cameras' sensor.yaml: camk_from_cam0 = inverse(T_BS_k) T_BS_0";
@@ -160,12 +153,12 @@ int RunImportImpl(const ImportOptions& options) {
     for (const auto& [i, j] : dataset.pairs) {
       text += dataset.images[i].name + " " + dataset.images[j].name + "\n";
     }
-    WriteTextFile(options.pairs_path, "pairs_path", text);
+    WriteTextFile(options.pairs_path, text, "--pairs_path");
   }
   if (!options.reference_path.empty()) {
     WriteTextFile(options.reference_path,
-                  "reference_path",
-                  ReferenceJson(dataset.reference_from_cam0).dump(2) + "\n");
+                  ReferenceJson(dataset.reference_from_cam0).dump(2) + "\n",
+                  "--reference_path");
   }
 
   std::cout << "imported " << dataset.cameras.size() << " cameras, " << dataset.images.size()

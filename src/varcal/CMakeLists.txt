@@ -1,5 +1,5 @@
 # Modules from the bottom layer up: util -> geometry -> features -> matching -> estimation ->
-# pipeline -> fusion -> colmap_io (-> plugin); plot beside them.
+# pipeline -> fusion, consistency -> colmap_io -> controllers (-> plugin); plot beside them.
 add_subdirectory(util)
 add_subdirectory(testing)
 add_subdirectory(geometry)
@@ -8,5 +8,7 @@ add_subdirectory(matching)
 add_subdirectory(estimation)
 add_subdirectory(pipeline)
 add_subdirectory(fusion)
+add_subdirectory(consistency)
 add_subdirectory(plot)
 add_subdirectory(colmap_io)
+add_subdirectory(controllers)

@@ -201,5 +201,54 @@ TEST(TrivediCost, FirstOrderErrorHasTheCramerRaoCovariance) {
   }
 }
 
+TEST(TrivediCost, InfluenceSumsToTheCovariance) {
+  std::mt19937_64 rng(18);
+  const Scene scene = MakeScene(&rng, 40, /*noise=*/1);
+  const std::vector<int> indices = AllIndices(40);
+  const auto influence = ComputeTrivediInfluence(scene.correspondences, indices, scene.pose);
+  ASSERT_EQ(influence.size(), indices.size());
+  Matrix5d sum = Matrix5d::Zero();
+  for (size_t k = 0; k < indices.size(); ++k) {
+    const TrivediCorrespondence& c = scene.correspondences[indices[k]];
+    sum += influence[k].point1 * c.cov1 * influence[k].point1.transpose() +
+           influence[k].point2 * c.cov2 * influence[k].point2.transpose();
+  }
+  const Matrix5d covariance =
+      ComputeTrivediInformation(scene.correspondences, indices, scene.pose).inverse();
+  EXPECT_LT((sum - covariance).norm(), 1e-9 * covariance.norm());
+}
+
+TEST(TrivediCost, InfluenceIsTheDerivativeOfTheMinimiser) {
+  // Central differences: move one coordinate of one point of a noise-free scene by +-h, refit,
+  // and compare the change of the minimiser with the influence column.
+  std::mt19937_64 rng(19);
+  const Scene scene = MakeScene(&rng, 30, /*noise=*/0);
+  const std::vector<int> indices = AllIndices(30);
+  const auto influence = ComputeTrivediInfluence(scene.correspondences, indices, scene.pose);
+  TrivediRefinementOptions options;
+  options.max_iterations = 200;
+  constexpr double kStep = 1e-6;  // normalized units (0.0008 px)
+  for (const int k : {0, 7, 29}) {
+    for (int side = 0; side < 2; ++side) {
+      for (int axis = 0; axis < 2; ++axis) {
+        Vector5d fits[2];
+        for (int sign = 0; sign < 2; ++sign) {
+          std::vector<TrivediCorrespondence> moved = scene.correspondences;
+          Eigen::Vector3d& x = side == 0 ? moved[k].x1 : moved[k].x2;
+          x(axis) += (sign == 0 ? -kStep : kStep);
+          Rigid3d fit = scene.pose;
+          ASSERT_TRUE(RefineRelativePoseTrivedi(moved, indices, options, &fit).success);
+          fits[sign] = RelativePoseMinus(fit, scene.pose);
+        }
+        const Vector5d numeric = (fits[1] - fits[0]) / (2 * kStep);
+        const Vector5d analytic =
+            side == 0 ? influence[k].point1.col(axis) : influence[k].point2.col(axis);
+        EXPECT_LT((numeric - analytic).norm(), 1e-4 * analytic.norm() + 1e-9)
+            << "point " << k << " side " << side << " axis " << axis;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace varcal

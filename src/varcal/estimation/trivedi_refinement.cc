@@ -195,4 +195,25 @@ Vector5d TrivediFirstOrderError(const std::vector<TrivediCorrespondence>& noise_
   return -ComputeTrivediInformation(noise_free, indices, cam2_from_cam1).ldlt().solve(gradient);
 }
 
+std::vector<TrivediPointInfluence> ComputeTrivediInfluence(
+    const std::vector<TrivediCorrespondence>& correspondences,
+    const std::vector<int>& indices,
+    const Rigid3d& cam2_from_cam1) {
+  const Eigen::Matrix3d essential = EssentialMatrixFromPose(cam2_from_cam1);
+  const Matrix32d basis = SphereTangentBasis(cam2_from_cam1.translation);
+  const Eigen::LDLT<Matrix5d> information(
+      ComputeTrivediInformation(correspondences, indices, cam2_from_cam1));
+  std::vector<TrivediPointInfluence> influence(indices.size());
+  for (size_t k = 0; k < indices.size(); ++k) {
+    const TrivediCorrespondence& c = correspondences[indices[k]];
+    const TrivediTerms terms = ComputeTrivediTerms(essential, c);
+    const Vector5d direction =
+        -information.solve(TrivediConstraintJacobian(cam2_from_cam1, basis, c).transpose()) /
+        terms.s2;
+    influence[k].point1 = direction * terms.g1.head<2>().transpose();
+    influence[k].point2 = direction * terms.g2.head<2>().transpose();
+  }
+  return influence;
+}
+
 }  // namespace varcal

@@ -68,4 +68,21 @@ Vector5d TrivediFirstOrderError(const std::vector<TrivediCorrespondence>& noise_
                                 const std::vector<TrivediCorrespondence>& observed,
                                 const Rigid3d& cam2_from_cam1);
 
+// The first-order influence of each point's error on the estimate at the minimiser:
+//   delta = sum_k point1_k dx1_k + point2_k dx2_k,
+//   point1_k = -H^-1 (dF_k/de)^T g1_k^T / s_k^2,  point2_k likewise with g2_k,
+// dx the normalized (x, y) errors of the points, H of ComputeTrivediInformation over `indices`
+// (one entry per index, in that order). It is exact for noise-free points (the derivative of the
+// minimiser with respect to the points), and sum_k point1_k S1_k point1_k^T + point2_k S2_k
+// point2_k^T = H^-1. Two estimates that share a point (the same corner of an image matched in two
+// pairs) are correlated through it by point_k S_k point'_k^T.
+struct TrivediPointInfluence {
+  Eigen::Matrix<double, 5, 2> point1 = Eigen::Matrix<double, 5, 2>::Zero();
+  Eigen::Matrix<double, 5, 2> point2 = Eigen::Matrix<double, 5, 2>::Zero();
+};
+std::vector<TrivediPointInfluence> ComputeTrivediInfluence(
+    const std::vector<TrivediCorrespondence>& correspondences,
+    const std::vector<int>& indices,
+    const Rigid3d& cam2_from_cam1);
+
 }  // namespace varcal

@@ -1,11 +1,13 @@
 #include "varcal/plot/plot.h"
 
+#include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -386,6 +388,45 @@ void WritePlot(const std::string& path,
     written = false;
   }
   if (!written) throw InputError("cannot write the plot " + path + " (check the folder exists)");
+}
+
+PlotPanel ChiSquareHistogramPanel(const std::vector<double>& values,
+                                  double dof,
+                                  const std::string& title,
+                                  const std::string& label) {
+  const double x_max =
+      std::max(ChiSquareQuantile(0.999, dof), std::min(1.2 * Quantile(values, 0.9), 40.0));
+  const int num_bins = std::clamp(
+      static_cast<int>(std::ceil(2 * std::sqrt(static_cast<double>(values.size())))), 10, 40);
+  const double width = x_max / num_bins;
+  PlotSeries histogram;
+  histogram.style = PlotSeries::Style::kBars;
+  histogram.label = label;
+  histogram.color = {70, 130, 180};
+  for (int k = 0; k < num_bins; ++k) {
+    histogram.x.push_back((k + 0.5) * width);
+    histogram.y.push_back(0);
+  }
+  for (const double value : values) {
+    if (!std::isfinite(value)) continue;
+    const int bin = std::min(num_bins - 1, static_cast<int>(std::max(value, 0.0) / width));
+    histogram.y[bin] += 1.0 / (values.size() * width);
+  }
+  PlotSeries density;
+  std::ostringstream density_label;
+  density_label << "chi-square, " << dof << " dof";
+  density.label = density_label.str();
+  density.color = {200, 60, 40};
+  for (int k = 0; k <= 200; ++k) {
+    density.x.push_back(x_max * k / 200);
+    density.y.push_back(ChiSquareDensity(density.x.back(), dof));
+  }
+  PlotPanel panel;
+  panel.title = title;
+  panel.x_label = "distance^2 (last bin: all beyond)";
+  panel.y_label = "density";
+  panel.series = {histogram, density};
+  return panel;
 }
 
 }  // namespace varcal

@@ -45,6 +45,14 @@ void WritePlot(const std::string& path,
                int panel_width = 900,
                int panel_height = 320);
 
+// A panel with the histogram of squared Mahalanobis distances `values` as a density, against the
+// chi-square density with `dof` degrees of freedom: up to its 99.9 % point (further, to 40, when
+// most of the data lie beyond), the rest counted in the last bin; 10 to 40 bins.
+PlotPanel ChiSquareHistogramPanel(const std::vector<double>& values,
+                                  double dof,
+                                  const std::string& title,
+                                  const std::string& label);
+
 namespace internal {
 
 // Where a panel's data land in its image (exposed for tests): the plot area in pixels (relative

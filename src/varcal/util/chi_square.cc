@@ -97,9 +97,7 @@ double ChiSquareQuantile(double probability, double dof) {
     } else {
       hi = x;
     }
-    const double log_density = (0.5 * dof - 1.0) * std::log(x) - 0.5 * x -
-                               0.5 * dof * std::log(2.0) - std::lgamma(0.5 * dof);
-    double next = x - error / std::exp(log_density);
+    double next = x - error / ChiSquareDensity(x, dof);
     if (!std::isfinite(next) || next <= lo || next >= hi) {
       next = std::isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * x + 1.0;
     }
@@ -107,6 +105,29 @@ double ChiSquareQuantile(double probability, double dof) {
     x = next;
   }
   return x;
+}
+
+double ChiSquareDensity(double x, double dof) {
+  if (x <= 0) return 0;
+  return std::exp((0.5 * dof - 1.0) * std::log(x) - 0.5 * x - 0.5 * dof * std::log(2.0) -
+                  std::lgamma(0.5 * dof));
+}
+
+MeanInterval ChiSquareMeanInterval(double dof, double count, double probability) {
+  THROW_CHECK_GT(count, 0.0);
+  THROW_CHECK_GT(probability, 0.0);
+  THROW_CHECK_LT(probability, 1.0);
+  return {ChiSquareQuantile((1 - probability) / 2, dof * count) / count,
+          ChiSquareQuantile((1 + probability) / 2, dof * count) / count};
+}
+
+double Quantile(std::vector<double> values, double probability) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(values.begin(), values.end());
+  const double position = probability * (values.size() - 1);
+  const size_t below = static_cast<size_t>(std::floor(position));
+  const size_t above = std::min(below + 1, values.size() - 1);
+  return values[below] + (position - below) * (values[above] - values[below]);
 }
 
 }  // namespace varcal

@@ -1,6 +1,7 @@
 #include "varcal/util/chi_square.h"
 
 #include <cmath>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -30,6 +31,43 @@ TEST(ChiSquare, CdfOfTwoDofIsExponential) {
   for (const double x : {0.0, 0.1, 1.0, 5.0, 40.0}) {
     EXPECT_NEAR(ChiSquareCdf(x, 2), 1 - std::exp(-x / 2), /*abs_error=*/1e-14);
   }
+}
+
+TEST(ChiSquare, DensityIsTheDerivativeOfTheCdf) {
+  for (const double dof : {1.0, 3.0, 5.0, 40.0}) {
+    for (const double x : {0.2, 1.0, 3.0, 11.0}) {
+      const double h = 1e-5 * x;
+      const double derivative = (ChiSquareCdf(x + h, dof) - ChiSquareCdf(x - h, dof)) / (2 * h);
+      EXPECT_NEAR(ChiSquareDensity(x, dof), derivative, /*abs_error=*/1e-8) << dof << " " << x;
+    }
+  }
+  EXPECT_EQ(ChiSquareDensity(-1, 3), 0);
+  // chi-square(2) is exponential with mean 2.
+  EXPECT_NEAR(ChiSquareDensity(3, 2), 0.5 * std::exp(-1.5), /*abs_error=*/1e-14);
+}
+
+TEST(ChiSquare, MeanIntervalCoversTheSampleMean) {
+  // The mean of 40 draws of chi-square(3) falls in its 95 % interval in about 95 % of 4000 runs.
+  std::mt19937_64 rng(7);
+  std::chi_squared_distribution<double> chi2(3);
+  const MeanInterval interval = ChiSquareMeanInterval(3, 40, 0.95);
+  EXPECT_LT(interval.low, 3);
+  EXPECT_GT(interval.high, 3);
+  int inside = 0;
+  constexpr int kRuns = 4000;
+  for (int run = 0; run < kRuns; ++run) {
+    double sum = 0;
+    for (int k = 0; k < 40; ++k) sum += chi2(rng);
+    inside += sum / 40 >= interval.low && sum / 40 <= interval.high;
+  }
+  EXPECT_NEAR(static_cast<double>(inside) / kRuns, 0.95, /*abs_error=*/0.012);
+}
+
+TEST(Quantile, InterpolatesOrderStatistics) {
+  EXPECT_DOUBLE_EQ(Quantile({3, 1, 2, 4}, 0.5), 2.5);
+  EXPECT_DOUBLE_EQ(Quantile({3, 1, 2, 4}, 1.0), 4);
+  EXPECT_DOUBLE_EQ(Quantile({5}, 0.9), 5);
+  EXPECT_TRUE(std::isnan(Quantile({}, 0.5)));
 }
 
 TEST(ChiSquare, RejectsBadArguments) {

@@ -1,0 +1,554 @@
+#include "varcal/consistency/consistency_check.h"
+
+#include "varcal/estimation/pose_manifold.h"
+#include "varcal/estimation/trivedi_refinement.h"
+#include "varcal/util/chi_square.h"
+#include "varcal/util/logging.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <set>
+
+#include <Eigen/Cholesky>
+
+namespace varcal {
+namespace {
+
+constexpr double kDegrees = 180.0 / M_PI;
+
+// The whitened influence of one corner on a pair's rotation: A[0:3] L, L L^T = S (the corner's
+// normalized covariance under the pair's noise model), so that the a-priori covariance of the
+// rotation is sum W W^T and the cross-covariance of two pairs through a shared corner W_P W_Q^T.
+struct CornerInfluence {
+  point2D_t keypoint = 0;
+  Eigen::Matrix<double, 3, 2> rotation = Eigen::Matrix<double, 3, 2>::Zero();
+};
+
+struct PairData {
+  // By keypoint index, for the corners of image 1 and image 2.
+  std::vector<CornerInfluence> side1;
+  std::vector<CornerInfluence> side2;
+  // The judged covariance's scale over the a-priori one (ratio of the rotation blocks' traces).
+  double scale = 1;
+  bool has_influence = false;
+};
+
+PairData ComputePairData(const std::map<image_t, ConsistencyView>& views,
+                         const ConsistencyPair& pair) {
+  const ConsistencyView& view1 = views.at(pair.image_id1);
+  const ConsistencyView& view2 = views.at(pair.image_id2);
+  std::vector<TrivediCorrespondence> correspondences;
+  std::vector<FeatureMatch> used;
+  for (const FeatureMatch& match : pair.inlier_matches) {
+    const TrivediCorrespondence c =
+        MakeTrivediCorrespondence(view1.camera,
+                                  view2.camera,
+                                  view1.keypoints.at(match.point2D_idx1),
+                                  view2.keypoints.at(match.point2D_idx2),
+                                  pair.trivedi);
+    if (!c.x1.allFinite() || !c.x2.allFinite() || !c.cov1.allFinite() || !c.cov2.allFinite() ||
+        c.cov1.determinant() <= 0 || c.cov2.determinant() <= 0) {
+      continue;
+    }
+    correspondences.push_back(c);
+    used.push_back(match);
+  }
+  PairData data;
+  if (correspondences.size() < 6) return data;
+  std::vector<int> indices(correspondences.size());
+  std::iota(indices.begin(), indices.end(), 0);
+  const auto influence = ComputeTrivediInfluence(correspondences, indices, pair.cam2_from_cam1);
+  Eigen::Matrix3d a_priori = Eigen::Matrix3d::Zero();
+  for (size_t k = 0; k < used.size(); ++k) {
+    const Eigen::Matrix2d l1 = correspondences[k].cov1.llt().matrixL();
+    const Eigen::Matrix2d l2 = correspondences[k].cov2.llt().matrixL();
+    CornerInfluence corner1{used[k].point2D_idx1, influence[k].point1.topRows<3>() * l1};
+    CornerInfluence corner2{used[k].point2D_idx2, influence[k].point2.topRows<3>() * l2};
+    a_priori += corner1.rotation * corner1.rotation.transpose() +
+                corner2.rotation * corner2.rotation.transpose();
+    data.side1.push_back(corner1);
+    data.side2.push_back(corner2);
+  }
+  if (!a_priori.allFinite() || a_priori.trace() <= 0) return data;
+  const auto by_keypoint = [](const CornerInfluence& a, const CornerInfluence& b) {
+    return a.keypoint < b.keypoint;
+  };
+  std::sort(data.side1.begin(), data.side1.end(), by_keypoint);
+  std::sort(data.side2.begin(), data.side2.end(), by_keypoint);
+  data.scale = pair.covariance.topLeftCorner<3, 3>().trace() / a_priori.trace();
+  data.has_influence = std::isfinite(data.scale) && data.scale > 0;
+  return data;
+}
+
+// sum over the corners both lists hold of W_a W_b^T, and how many they share.
+Eigen::Matrix3d SharedCornerCovariance(const std::vector<CornerInfluence>& a,
+                                       const std::vector<CornerInfluence>& b,
+                                       int* num_shared) {
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  auto ia = a.begin();
+  auto ib = b.begin();
+  while (ia != a.end() && ib != b.end()) {
+    if (ia->keypoint < ib->keypoint) {
+      ++ia;
+    } else if (ib->keypoint < ia->keypoint) {
+      ++ib;
+    } else {
+      sum.noalias() += ia->rotation * ib->rotation.transpose();
+      ++*num_shared;
+      ++ia;
+      ++ib;
+    }
+  }
+  return sum;
+}
+
+double Distance2(const Eigen::VectorXd& error, const Eigen::MatrixXd& covariance) {
+  const Eigen::LLT<Eigen::MatrixXd> llt(covariance);
+  if (llt.info() != Eigen::Success || !covariance.allFinite()) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  return error.dot(llt.solve(error));
+}
+
+// The triplets (i < j < k) whose three pairs are all in `index`.
+std::vector<std::array<size_t, 3>> FindTriplets(
+    const std::map<std::pair<image_t, image_t>, size_t>& index) {
+  std::map<image_t, std::vector<image_t>> neighbours;  // larger ids only, sorted
+  for (const auto& [ids, unused] : index) neighbours[ids.first].push_back(ids.second);
+  std::vector<std::array<size_t, 3>> triplets;
+  for (auto& [i, list] : neighbours) {
+    std::sort(list.begin(), list.end());
+    for (size_t a = 0; a < list.size(); ++a) {
+      for (size_t b = a + 1; b < list.size(); ++b) {
+        const auto jk = index.find({list[a], list[b]});
+        if (jk == index.end()) continue;
+        triplets.push_back({index.at({i, list[a]}), jk->second, index.at({i, list[b]})});
+      }
+    }
+  }
+  return triplets;
+}
+
+// E - V + C of the graph of the pairs used by the triplets: its number of independent loops.
+int NumIndependentLoops(const std::vector<ConsistencyPair>& pairs,
+                        const std::vector<std::array<size_t, 3>>& triplets) {
+  std::set<size_t> edges;
+  for (const auto& triplet : triplets) edges.insert(triplet.begin(), triplet.end());
+  std::map<image_t, image_t> parent;
+  const std::function<image_t(image_t)> find = [&](image_t x) {
+    while (parent.at(x) != x) x = parent[x] = parent.at(parent.at(x));
+    return x;
+  };
+  for (const size_t e : edges) {
+    parent.emplace(pairs[e].image_id1, pairs[e].image_id1);
+    parent.emplace(pairs[e].image_id2, pairs[e].image_id2);
+  }
+  int components = static_cast<int>(parent.size());
+  for (const size_t e : edges) {
+    const image_t a = find(pairs[e].image_id1);
+    const image_t b = find(pairs[e].image_id2);
+    if (a != b) {
+      parent[a] = b;
+      --components;
+    }
+  }
+  return static_cast<int>(edges.size()) - static_cast<int>(parent.size()) + components;
+}
+
+// How a triplet's loop error depends on its pairs' rotation errors, dr = sum_x m[x] dtheta_x, and
+// the inverses of the loop's covariance with and without the shared corners' correlation.
+struct TripletLinearization {
+  Eigen::Matrix3d m[3];
+  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d information_independent = Eigen::Matrix3d::Zero();
+};
+
+// Cov(dtheta_p, dtheta_q) of two pairs: the judged covariance for p = q, the shared corners' term
+// when they share an image (and correlated), else 0.
+Eigen::Matrix3d PairCrossCovariance(const std::vector<ConsistencyPair>& pairs,
+                                    const std::vector<PairData>& data,
+                                    size_t p,
+                                    size_t q,
+                                    bool correlated,
+                                    int* num_shared) {
+  if (p == q) return pairs[p].covariance.topLeftCorner<3, 3>();
+  if (!correlated || !data[p].has_influence || !data[q].has_influence) {
+    return Eigen::Matrix3d::Zero();
+  }
+  const ConsistencyPair& a = pairs[p];
+  const ConsistencyPair& b = pairs[q];
+  const auto side = [](const PairData& d, const ConsistencyPair& pair, image_t image) {
+    return image == pair.image_id1 ? &d.side1 : &d.side2;
+  };
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  for (const image_t image : {a.image_id1, a.image_id2}) {
+    if (image != b.image_id1 && image != b.image_id2) continue;
+    sum += SharedCornerCovariance(*side(data[p], a, image), *side(data[q], b, image), num_shared);
+  }
+  return std::sqrt(data[p].scale * data[q].scale) * sum;
+}
+
+// PairCrossCovariance cached, for p <= q.
+Eigen::Matrix3d CachedPairCrossCovariance(
+    const std::vector<ConsistencyPair>& pairs,
+    const std::vector<PairData>& data,
+    std::map<std::pair<size_t, size_t>, Eigen::Matrix3d>& cache,
+    size_t p,
+    size_t q,
+    bool correlated) {
+  const auto [it, inserted] = cache.try_emplace({p, q});
+  if (inserted) {
+    int num_shared = 0;
+    it->second = PairCrossCovariance(pairs, data, p, q, correlated, &num_shared);
+  }
+  return it->second;
+}
+
+// The number of independent chi-square(3) variables whose mean scatters as the triplets' mean
+// does, for Gaussian errors: T / (1 + (T - 1) rho), rho the mean correlation of two triplets' d^2,
+//   Cov(d_s^2, d_t^2) = 2 tr(I_s C_st I_t C_st^T),  C_st = sum_xy m_s[x] Cov(dtheta, dtheta')
+//   m_t[y]^T
+// (I the loops' information, Var(d^2) = 6). Triplets share pairs and corners, so their d^2 are far
+// from independent; rho is estimated on a random sample of at most kMaxSampledTriplets triplets.
+constexpr int kMaxSampledTriplets = 300;
+
+double EffectiveNumberOfTriplets(const std::vector<ConsistencyPair>& pairs,
+                                 const std::vector<PairData>& data,
+                                 const std::vector<std::array<size_t, 3>>& triplets,
+                                 const std::vector<TripletLinearization>& linearizations,
+                                 bool correlated,
+                                 uint64_t seed) {
+  const size_t count = triplets.size();
+  if (count < 2) return static_cast<double>(count);
+  std::vector<size_t> sample(count);
+  std::iota(sample.begin(), sample.end(), 0);
+  if (count > static_cast<size_t>(kMaxSampledTriplets)) {
+    std::mt19937_64 rng(seed);
+    std::shuffle(sample.begin(), sample.end(), rng);
+    sample.resize(kMaxSampledTriplets);
+  }
+  std::map<std::pair<size_t, size_t>, Eigen::Matrix3d> cache;
+  const auto cross = [&](size_t p, size_t q) -> Eigen::Matrix3d {
+    if (p > q) return CachedPairCrossCovariance(pairs, data, cache, q, p, correlated).transpose();
+    return CachedPairCrossCovariance(pairs, data, cache, p, q, correlated);
+  };
+  const auto images = [&](size_t t) {
+    return std::array<image_t, 3>{pairs[triplets[t][0]].image_id1,
+                                  pairs[triplets[t][0]].image_id2,
+                                  pairs[triplets[t][1]].image_id2};
+  };
+  double correlation_sum = 0;
+  for (size_t a = 0; a < sample.size(); ++a) {
+    const size_t s = sample[a];
+    const auto images_s = images(s);
+    for (size_t b = a + 1; b < sample.size(); ++b) {
+      const size_t t = sample[b];
+      const auto images_t = images(t);
+      const bool share = std::any_of(images_s.begin(), images_s.end(), [&](image_t image) {
+        return std::find(images_t.begin(), images_t.end(), image) != images_t.end();
+      });
+      if (!share) continue;
+      Eigen::Matrix3d c = Eigen::Matrix3d::Zero();
+      for (int x = 0; x < 3; ++x) {
+        for (int y = 0; y < 3; ++y) {
+          c += linearizations[s].m[x] * cross(triplets[s][x], triplets[t][y]) *
+               linearizations[t].m[y].transpose();
+        }
+      }
+      const Eigen::Matrix3d& info_s =
+          correlated ? linearizations[s].information : linearizations[s].information_independent;
+      const Eigen::Matrix3d& info_t =
+          correlated ? linearizations[t].information : linearizations[t].information_independent;
+      correlation_sum += 2 * (2 * (info_s * c * info_t * c.transpose()).trace()) / 6;
+    }
+  }
+  const double n = static_cast<double>(sample.size());
+  const double rho = correlation_sum / (n * (n - 1));
+  return std::clamp(count / (1 + (count - 1) * rho), 1.0, static_cast<double>(count));
+}
+
+TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
+                          const std::vector<PairData>& data,
+                          const std::array<size_t, 3>& triplet,
+                          bool correlated,
+                          TripletLinearization* linearization) {
+  const ConsistencyPair& ij = pairs[triplet[0]];
+  const ConsistencyPair& jk = pairs[triplet[1]];
+  const ConsistencyPair& ik = pairs[triplet[2]];
+  TripletCheck check;
+  check.image_id1 = ij.image_id1;
+  check.image_id2 = ij.image_id2;
+  check.image_id3 = jk.image_id2;
+  const Eigen::Matrix3d r_ij = ij.cam2_from_cam1.rotation.toRotationMatrix();
+  const Eigen::Matrix3d r_jk = jk.cam2_from_cam1.rotation.toRotationMatrix();
+  const Eigen::Matrix3d r_ik = ik.cam2_from_cam1.rotation.toRotationMatrix();
+  const Eigen::Matrix3d loop = r_jk * r_ij * r_ik.transpose();
+  check.loop_rad = RotationLog(loop);
+  check.loop_deg = check.loop_rad.norm() * kDegrees;
+  // dr = Jl^-1(r) (R_jk a + b - L c), Jl^-1(r) = Jr^-1(-r).
+  const Eigen::Matrix3d jl_inverse = RotationRightJacobianInverse(-check.loop_rad);
+  Eigen::Matrix3d* m = linearization->m;
+  m[0] = jl_inverse * r_jk;
+  m[1] = jl_inverse;
+  m[2] = -jl_inverse * loop;
+  Eigen::Matrix3d independent = Eigen::Matrix3d::Zero();
+  for (int x = 0; x < 3; ++x) {
+    independent += m[x] * pairs[triplet[x]].covariance.topLeftCorner<3, 3>() * m[x].transpose();
+  }
+  check.distance2_independent = Distance2(check.loop_rad, independent);
+  Eigen::Matrix3d covariance = independent;
+  for (int x = 0; x < 3; ++x) {
+    for (int y = x + 1; y < 3; ++y) {
+      const Eigen::Matrix3d term =
+          m[x] *
+          PairCrossCovariance(
+              pairs, data, triplet[x], triplet[y], correlated, &check.num_shared_corners) *
+          m[y].transpose();
+      covariance += term + term.transpose();
+    }
+  }
+  linearization->information = covariance.inverse();
+  linearization->information_independent = independent.inverse();
+  check.distance2 = Distance2(check.loop_rad, covariance);
+  check.loop_std_deg = std::sqrt(std::max(covariance.trace(), 0.0)) * kDegrees;
+  return check;
+}
+
+SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
+                                const ConsistencyPair& pair,
+                                const ConsistencyCheckOptions& options) {
+  SplitHalfCheck check;
+  check.image_id1 = pair.image_id1;
+  check.image_id2 = pair.image_id2;
+  check.num_inliers = static_cast<int>(pair.inlier_matches.size());
+  const ConsistencyView& view1 = views.at(pair.image_id1);
+  const ConsistencyView& view2 = views.at(pair.image_id2);
+  std::vector<size_t> order(pair.inlier_matches.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::mt19937_64 rng(options.random_seed ^
+                      (ImagePairToPairId(pair.image_id1, pair.image_id2) * 0x9E3779B97F4A7C15ULL));
+  std::shuffle(order.begin(), order.end(), rng);
+  RelativePoseOptions pose_options = options.split_pose;
+  pose_options.trivedi = pair.trivedi;
+  pose_options.prior_cam2_from_cam1 = pair.cam2_from_cam1;
+  pose_options.ransac.random_seed = rng();
+  RelativePoseResult halves[2];
+  for (int h = 0; h < 2; ++h) {
+    std::vector<Eigen::Vector2d> x1, x2;
+    for (size_t k = h * order.size() / 2; k < (h + 1) * order.size() / 2; ++k) {
+      const FeatureMatch& match = pair.inlier_matches[order[k]];
+      x1.push_back(view1.keypoints.at(match.point2D_idx1));
+      x2.push_back(view2.keypoints.at(match.point2D_idx2));
+    }
+    halves[h] = EstimateRelativePose(view1.camera, view2.camera, x1, x2, pose_options);
+    if (halves[h].status != RelativePoseStatus::kSuccess) {
+      check.message = "half " + std::to_string(h + 1) + ": " +
+                      RelativePoseStatusToString(halves[h].status) + " (" + halves[h].message + ")";
+      return check;
+    }
+  }
+  const Rigid3d& pose_b = halves[1].cam2_from_cam1;
+  const Vector5d difference = RelativePoseMinus(halves[0].cam2_from_cam1, pose_b);
+  const Matrix5d covariance = ProjectTangentCovariance(halves[0].covariance, pose_b.translation) +
+                              ProjectTangentCovariance(halves[1].covariance, pose_b.translation);
+  check.success = true;
+  check.rotation_diff_deg = difference.head<3>().norm() * kDegrees;
+  check.translation_diff_deg =
+      std::acos(
+          std::clamp(halves[0].cam2_from_cam1.translation.dot(pose_b.translation), -1.0, 1.0)) *
+      kDegrees;
+  check.distance2 = Distance2(difference, covariance);
+  return check;
+}
+
+}  // namespace
+
+bool ConsistencyCheckOptions::Check() const {
+  CHECK_OPTION_GT(max_triplets, 0);
+  CHECK_OPTION_GE(min_split_inliers, 2 * split_pose.min_num_inliers);
+  CHECK_OPTION_GT(gate_probability, 0.0);
+  CHECK_OPTION_LT(gate_probability, 1.0);
+  CHECK_OPTION_GT(interval_probability, 0.0);
+  CHECK_OPTION_LT(interval_probability, 1.0);
+  return split_pose.Check();
+}
+
+std::string ConsistencyVerdictToString(ConsistencyVerdict verdict) {
+  switch (verdict) {
+    case ConsistencyVerdict::kNotJudged:
+      return "not_judged";
+    case ConsistencyVerdict::kConsistent:
+      return "consistent";
+    case ConsistencyVerdict::kOverconfident:
+      return "overconfident";
+    case ConsistencyVerdict::kConservative:
+      return "conservative";
+  }
+  return "unknown";
+}
+
+ChiSquareTestSummary SummarizeChiSquareTest(const std::vector<double>& distance2,
+                                            double dof,
+                                            double num_independent,
+                                            double gate_probability,
+                                            double interval_probability) {
+  ChiSquareTestSummary summary;
+  summary.dof = dof;
+  summary.gate = ChiSquareQuantile(gate_probability, dof);
+  summary.interval_probability = interval_probability;
+  std::vector<double> values;
+  for (const double value : distance2) {
+    if (std::isfinite(value)) values.push_back(value);
+  }
+  summary.count = static_cast<int>(values.size());
+  if (values.empty()) return summary;
+  summary.num_independent = std::clamp(num_independent, 1.0, static_cast<double>(summary.count));
+  summary.mean = std::accumulate(values.begin(), values.end(), 0.0) / values.size();
+  summary.median = Quantile(values, 0.5);
+  summary.fraction_inside_gate =
+      static_cast<double>(std::count_if(
+          values.begin(), values.end(), [&](double value) { return value <= summary.gate; })) /
+      values.size();
+  const MeanInterval interval =
+      ChiSquareMeanInterval(dof, summary.num_independent, interval_probability);
+  summary.mean_low = interval.low;
+  summary.mean_high = interval.high;
+  summary.variance_factor = summary.mean / dof;
+  summary.variance_factor_median = summary.median / ChiSquareQuantile(0.5, dof);
+  summary.verdict = summary.mean > interval.high  ? ConsistencyVerdict::kOverconfident
+                    : summary.mean < interval.low ? ConsistencyVerdict::kConservative
+                                                  : ConsistencyVerdict::kConsistent;
+  return summary;
+}
+
+ConsistencyReport CheckConsistency(
+    const std::map<image_t, ConsistencyView>& views,
+    const std::vector<ConsistencyPair>& pairs,
+    const ConsistencyCheckOptions& options,
+    const std::function<void(const std::string& label, size_t done, size_t total)>& progress) {
+  THROW_CHECK(options.Check());
+  std::map<std::pair<image_t, image_t>, size_t> index;
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    const ConsistencyPair& pair = pairs[p];
+    THROW_CHECK_LT(pair.image_id1, pair.image_id2);
+    THROW_CHECK(views.count(pair.image_id1) && views.count(pair.image_id2));
+    THROW_CHECK(index.emplace(std::make_pair(pair.image_id1, pair.image_id2), p).second);
+    const size_t n1 = views.at(pair.image_id1).keypoints.size();
+    const size_t n2 = views.at(pair.image_id2).keypoints.size();
+    for (const FeatureMatch& match : pair.inlier_matches) {
+      THROW_CHECK_LT(match.point2D_idx1, n1);
+      THROW_CHECK_LT(match.point2D_idx2, n2);
+    }
+  }
+  const auto reporter = [&](const std::string& label) -> ProgressCallback {
+    if (!progress) return nullptr;
+    return [&progress, label](size_t done, size_t total) { progress(label, done, total); };
+  };
+
+  ConsistencyReport report;
+  if (options.check_split_halves) {
+    std::vector<size_t> splittable;
+    for (size_t p = 0; p < pairs.size(); ++p) {
+      if (static_cast<int>(pairs[p].inlier_matches.size()) >= options.min_split_inliers) {
+        splittable.push_back(p);
+      }
+    }
+    report.split_halves.resize(splittable.size());
+    ParallelFor(
+        splittable.size(),
+        options.num_threads,
+        [&](size_t k) {
+          report.split_halves[k] = CheckSplitHalves(views, pairs[splittable[k]], options);
+        },
+        reporter("split halves"));
+    std::vector<double> distance2;
+    for (const auto& check : report.split_halves) {
+      if (check.success) distance2.push_back(check.distance2);
+    }
+    report.split_summary = SummarizeChiSquareTest(distance2,
+                                                  5,
+                                                  static_cast<double>(distance2.size()),
+                                                  options.gate_probability,
+                                                  options.interval_probability);
+  }
+
+  if (options.check_triplets) {
+    std::vector<std::array<size_t, 3>> triplets = FindTriplets(index);
+    report.num_triplets_found = static_cast<int>(triplets.size());
+    if (static_cast<int>(triplets.size()) > options.max_triplets) {
+      std::mt19937_64 rng(options.random_seed);
+      std::shuffle(triplets.begin(), triplets.end(), rng);
+      triplets.resize(options.max_triplets);
+      std::sort(triplets.begin(), triplets.end());
+    }
+    std::vector<PairData> data(pairs.size());
+    if (options.shared_corner_correlation) {
+      std::vector<char> used(pairs.size(), 0);
+      for (const auto& triplet : triplets) {
+        for (const size_t p : triplet) used[p] = 1;
+      }
+      ParallelFor(
+          pairs.size(),
+          options.num_threads,
+          [&](size_t p) {
+            if (used[p]) data[p] = ComputePairData(views, pairs[p]);
+          },
+          reporter("corner influence"));
+    }
+    report.triplets.resize(triplets.size());
+    std::vector<TripletLinearization> linearizations(triplets.size());
+    ParallelFor(
+        triplets.size(),
+        options.num_threads,
+        [&](size_t t) {
+          report.triplets[t] = CheckTriplet(
+              pairs, data, triplets[t], options.shared_corner_correlation, &linearizations[t]);
+        },
+        reporter("triplets"));
+    // At most the number of independent loops of the graph, at most what the triplets' mutual
+    // correlation leaves.
+    const double num_loops = NumIndependentLoops(pairs, triplets);
+    const auto effective = [&](bool correlated) {
+      return std::min(num_loops,
+                      EffectiveNumberOfTriplets(
+                          pairs, data, triplets, linearizations, correlated, options.random_seed));
+    };
+    std::vector<double> distance2, distance2_independent;
+    for (const auto& check : report.triplets) {
+      distance2.push_back(check.distance2);
+      distance2_independent.push_back(check.distance2_independent);
+    }
+    report.triplet_summary = SummarizeChiSquareTest(distance2,
+                                                    3,
+                                                    effective(options.shared_corner_correlation),
+                                                    options.gate_probability,
+                                                    options.interval_probability);
+    report.triplet_summary_independent = SummarizeChiSquareTest(distance2_independent,
+                                                                3,
+                                                                effective(false),
+                                                                options.gate_probability,
+                                                                options.interval_probability);
+  }
+
+  const ConsistencyVerdict verdicts[2] = {report.triplet_summary.verdict,
+                                          report.split_summary.verdict};
+  const auto any = [&](ConsistencyVerdict verdict) {
+    return verdicts[0] == verdict || verdicts[1] == verdict;
+  };
+  report.verdict = any(ConsistencyVerdict::kOverconfident)  ? ConsistencyVerdict::kOverconfident
+                   : any(ConsistencyVerdict::kConservative) ? ConsistencyVerdict::kConservative
+                   : any(ConsistencyVerdict::kConsistent)   ? ConsistencyVerdict::kConsistent
+                                                            : ConsistencyVerdict::kNotJudged;
+  report.suggested_variance_factor =
+      report.triplet_summary.count > 0 ? report.triplet_summary.variance_factor
+      : report.split_summary.count > 0 ? report.split_summary.variance_factor
+                                       : 0;
+  return report;
+}
+
+}  // namespace varcal

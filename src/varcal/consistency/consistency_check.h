@@ -1,0 +1,164 @@
+#pragma once
+
+// Is a set of two-view covariances right? Two checks that need no ground truth, on the pairs of one
+// project (the images, their corners and cameras, and each pair's pose, covariance and inliers):
+//
+// - Rotation loops. For images i < j < k whose three pairs carry a pose, the loop
+//     r = Log(R_jk R_ij R_ik^T)
+//   is zero for exact poses. With the left perturbations of the covariance convention
+//   (R = Exp(dtheta) R_stored) it moves to first order by
+//     dr = Jl^-1(r) (R_jk dtheta_ij + dtheta_jk - L dtheta_ik),  L = R_jk R_ij R_ik^T,
+//   so d^2 = r^T Cov(dr)^-1 r is chi-square(3) when the covariances are right.
+//   Pairs that share an image share its corners, and their errors are correlated: a corner's error
+//   moves both poses, and in a loop such common motions largely cancel (noise that acted as a
+//   rotation of camera i would move R_ij and R_ik alike and leave the loop unchanged). Summing the
+//   three covariances as if independent overstates the loop's variance and lets an overconfident
+//   covariance pass. Cov(dr) therefore holds the cross-covariances of the three pairs, to first
+//   order, from the corners they share (the same keypoint index of the same image in both pairs'
+//   inliers): Cov(dtheta_P, dtheta_Q) = sqrt(k_P k_Q) sum_{shared p} A_P,p S_p A_Q,p^T, with A the
+//   corner's influence on the pose (ComputeTrivediInfluence), S_p its covariance under each pair's
+//   noise model, and k the scale of each judged covariance over its a-priori one (the ratio of
+//   the traces of their rotation blocks). Corners matched
+//   in only one pair, and errors outside the corner noise (intrinsics, a surface point that differs
+//   between views), enter the loop as independent.
+// - Split halves. A pair's inliers, split at random into two halves, give two independent
+//   estimates (each from the stored pose, refined as the pair was); their difference against the
+//   sum of their covariances is chi-square(5). It tests the per-correspondence noise model; it is
+//   blind to errors the two halves share (intrinsics, a common systematic shift).
+//
+// Both give a mean, a median and the fraction inside the 95 % gate, the interval that holds the
+// mean of that many independent chi-square variables (the number of independent loops of the view
+// graph for the triplets, E - V + C, since the triplets share pairs), and the variance factor that
+// would make the mean consistent (mean / dof).
+
+#include "varcal/estimation/relative_pose.h"
+#include "varcal/geometry/camera_models.h"
+#include "varcal/geometry/rigid3.h"
+#include "varcal/util/parallel.h"
+#include "varcal/util/types.h"
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace varcal {
+
+// One image: its camera and keypoints (COLMAP's pixel convention).
+struct ConsistencyView {
+  Camera camera;
+  std::vector<Eigen::Vector2d> keypoints;
+};
+
+// One pair with a pose and the covariance to judge, in canonical order (image_id1 < image_id2).
+struct ConsistencyPair {
+  image_t image_id1 = 0;
+  image_t image_id2 = 0;
+  Rigid3d cam2_from_cam1;  // |t| = 1
+  // The [dtheta; dt] covariance (colmap_io TwoViewCovariance convention).
+  Matrix6d covariance = Matrix6d::Zero();
+  // The noise model the pair was estimated with (sigma_px, aspect ratio, scaling): the halves are
+  // estimated with it, and the judged covariance's scale over the a-priori one of this model (the
+  // applied variance factor, k below) is measured against it.
+  TrivediOptions trivedi;
+  std::vector<FeatureMatch> inlier_matches;
+};
+
+struct ConsistencyCheckOptions {
+  bool check_triplets = true;
+  bool check_split_halves = true;
+  // Cross-covariances of pairs that share corners in the triplets (see the top of this file); off:
+  // the three pairs are taken as independent (the optimistic test, reported beside it anyway).
+  bool shared_corner_correlation = true;
+  // Triplets at most; beyond, a random sample of this many (with random_seed).
+  int max_triplets = 200000;
+  // Pairs with fewer inliers are not split (each half needs enough for a stable estimate).
+  int min_split_inliers = 40;
+  // The 95 % gate of each test, and the probability of the mean's interval.
+  double gate_probability = 0.95;
+  double interval_probability = 0.95;
+  uint64_t random_seed = 0;
+  int num_threads = -1;
+  // How the halves are estimated (the pair's own trivedi options replace `trivedi`; the start is
+  // the stored pose).
+  RelativePoseOptions split_pose;
+
+  bool Check() const;
+};
+
+struct TripletCheck {
+  image_t image_id1 = 0, image_id2 = 0, image_id3 = 0;  // increasing
+  Eigen::Vector3d loop_rad = Eigen::Vector3d::Zero();   // Log(R_jk R_ij R_ik^T)
+  double loop_deg = 0;                                  // its angle
+  double loop_std_deg = 0;           // sqrt(trace Cov(dr)) with the cross-covariances
+  double distance2 = 0;              // with the cross-covariances (if enabled)
+  double distance2_independent = 0;  // the three pairs taken as independent
+  int num_shared_corners = 0;        // corners shared by at least two of the three pairs
+};
+
+struct SplitHalfCheck {
+  image_t image_id1 = 0, image_id2 = 0;
+  int num_inliers = 0;
+  bool success = false;  // both halves estimated
+  std::string message;   // why not, when not
+  double rotation_diff_deg = 0;
+  double translation_diff_deg = 0;
+  double distance2 = 0;
+};
+
+enum class ConsistencyVerdict { kNotJudged, kConsistent, kOverconfident, kConservative };
+// "not_judged", "consistent", "overconfident", "conservative".
+std::string ConsistencyVerdictToString(ConsistencyVerdict verdict);
+
+// The statistics of one test's squared distances.
+struct ChiSquareTestSummary {
+  double dof = 0;
+  int count = 0;
+  // The number of independent values whose mean would scatter as much (for the mean's interval).
+  double num_independent = 0;
+  double mean = 0;
+  double median = 0;
+  double fraction_inside_gate = 0;  // distance2 <= chi2_dof(gate_probability)
+  double gate = 0;
+  double interval_probability = 0;
+  double mean_low = 0, mean_high = 0;  // interval of the mean for num_independent variables
+  double variance_factor = 0;          // mean / dof
+  double variance_factor_median = 0;   // median / median of chi-square(dof)
+  ConsistencyVerdict verdict = ConsistencyVerdict::kNotJudged;
+};
+// NaNs are left out. The verdict: kNotJudged without values, kOverconfident when the mean is above
+// its interval, kConservative below it, kConsistent inside it.
+ChiSquareTestSummary SummarizeChiSquareTest(const std::vector<double>& distance2,
+                                            double dof,
+                                            double num_independent,
+                                            double gate_probability,
+                                            double interval_probability);
+
+struct ConsistencyReport {
+  std::vector<TripletCheck> triplets;
+  std::vector<SplitHalfCheck> split_halves;
+  int num_triplets_found = 0;  // before sampling down to max_triplets
+  ChiSquareTestSummary triplet_summary;
+  // Over the same triplets with the pairs taken as independent (for comparison).
+  ChiSquareTestSummary triplet_summary_independent;
+  ChiSquareTestSummary split_summary;
+  // kOverconfident if either test is, else kConservative if either is, else kConsistent if any
+  // test was judged.
+  ConsistencyVerdict verdict = ConsistencyVerdict::kNotJudged;
+  // The variance factor that would make the covariances consistent: the triplets' (they see every
+  // error source), else the split halves'; 0 when neither was judged.
+  double suggested_variance_factor = 0;
+};
+
+// Runs the checks. Every pair's images must be in `views` (std::invalid_argument otherwise), and
+// every inlier match must index their keypoints. Progress (split halves, then triplets) goes to
+// `progress` with a label.
+ConsistencyReport CheckConsistency(
+    const std::map<image_t, ConsistencyView>& views,
+    const std::vector<ConsistencyPair>& pairs,
+    const ConsistencyCheckOptions& options,
+    const std::function<void(const std::string& label, size_t done, size_t total)>& progress =
+        nullptr);
+
+}  // namespace varcal

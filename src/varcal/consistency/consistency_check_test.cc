@@ -1,0 +1,239 @@
+#include "varcal/consistency/consistency_check.h"
+
+#include "varcal/util/chi_square.h"
+
+#include <iostream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace varcal {
+namespace {
+
+// A rigid scene seen by num_views cameras on an arc, every point in every view (one keypoint index
+// per point in all images, as corners detected once per image are), every pair estimated by
+// EstimateRelativePose with the claimed sigma and the given scaling.
+struct Scene {
+  std::map<image_t, ConsistencyView> views;
+  std::vector<ConsistencyPair> pairs;
+};
+
+Scene MakeScene(uint64_t seed,
+                int num_views,
+                double noise_px,
+                double claimed_sigma_px,
+                CovarianceScaling scaling = CovarianceScaling::kAPriori) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> box(-2, 2);
+  std::normal_distribution<double> noise(0, noise_px);
+  Camera camera;
+  camera.camera_id = 1;
+  camera.model_id = CameraModelId::kPinhole;
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {800, 800, 320, 240};
+  std::vector<Eigen::Vector3d> points(150);
+  for (auto& point : points) point = Eigen::Vector3d(box(rng), box(rng), box(rng));
+  std::vector<Rigid3d> cam_from_world;
+  Scene scene;
+  for (int v = 0; v < num_views; ++v) {
+    const double angle = (v - (num_views - 1) / 2.0) * 6 * M_PI / 180;
+    const Eigen::Vector3d center(
+        8 * std::sin(angle), 0.4 * std::sin(2.0 * v), -8 * std::cos(angle));
+    const Eigen::Vector3d z = (-center).normalized();
+    const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized();
+    Eigen::Matrix3d rotation;
+    rotation.row(0) = x;
+    rotation.row(1) = z.cross(x);
+    rotation.row(2) = z;
+    cam_from_world.emplace_back(Eigen::Quaterniond(rotation), -rotation * center);
+    ConsistencyView view;
+    view.camera = camera;
+    for (const auto& point : points) {
+      const Eigen::Vector2d px = camera.ImgFromCam((cam_from_world.back() * point).hnormalized());
+      view.keypoints.emplace_back(px.x() + noise(rng), px.y() + noise(rng));
+    }
+    scene.views[v + 1] = view;
+  }
+  RelativePoseOptions options;
+  options.trivedi.sigma_px = claimed_sigma_px;
+  options.trivedi.covariance_scaling = scaling;
+  for (int a = 0; a < num_views; ++a) {
+    for (int b = a + 1; b < num_views; ++b) {
+      const auto& points1 = scene.views[a + 1].keypoints;
+      const auto& points2 = scene.views[b + 1].keypoints;
+      options.ransac.random_seed = seed * 100 + a * 10 + b;
+      const RelativePoseResult result =
+          EstimateRelativePose(camera, camera, points1, points2, options);
+      EXPECT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
+      if (result.status != RelativePoseStatus::kSuccess) continue;
+      ConsistencyPair pair;
+      pair.image_id1 = a + 1;
+      pair.image_id2 = b + 1;
+      pair.cam2_from_cam1 = result.cam2_from_cam1;
+      pair.covariance = result.covariance;
+      pair.trivedi = options.trivedi;
+      for (size_t p = 0; p < points.size(); ++p) {
+        if (result.inlier_mask[p]) {
+          pair.inlier_matches.push_back({static_cast<point2D_t>(p), static_cast<point2D_t>(p)});
+        }
+      }
+      scene.pairs.push_back(pair);
+    }
+  }
+  return scene;
+}
+
+// The distances of several scenes pooled.
+struct Pooled {
+  std::vector<double> triplet, triplet_independent, split;
+  double num_independent = 0;
+  int num_triplets = 0;
+};
+
+Pooled RunScenes(int num_scenes, double noise_px, double claimed_sigma_px) {
+  Pooled pooled;
+  ConsistencyCheckOptions options;
+  options.num_threads = 2;
+  for (int s = 0; s < num_scenes; ++s) {
+    const Scene scene = MakeScene(100 + s, 7, noise_px, claimed_sigma_px);
+    const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+    for (const auto& t : report.triplets) {
+      pooled.triplet.push_back(t.distance2);
+      pooled.triplet_independent.push_back(t.distance2_independent);
+      EXPECT_GT(t.num_shared_corners, 100);
+    }
+    for (const auto& h : report.split_halves) {
+      EXPECT_TRUE(h.success) << h.message;
+      if (h.success) pooled.split.push_back(h.distance2);
+    }
+    pooled.num_independent += report.triplet_summary.num_independent;
+    pooled.num_triplets += static_cast<int>(report.triplets.size());
+  }
+  return pooled;
+}
+
+double Mean(const std::vector<double>& values) {
+  double sum = 0;
+  for (const double value : values) sum += value;
+  return sum / values.size();
+}
+
+TEST(CheckConsistency, RightCovariancesAreConsistent) {
+  // 12 scenes of 7 views: 35 triplets and 15 independent loops each, 21 split pairs.
+  const Pooled pooled = RunScenes(12, /*noise_px=*/0.5, /*claimed_sigma_px=*/0.5);
+  std::cout << "triplet mean d2 " << Mean(pooled.triplet) << " (as independent "
+            << Mean(pooled.triplet_independent) << "), split-half mean d2 " << Mean(pooled.split)
+            << "\n";
+  ASSERT_EQ(pooled.num_triplets, 12 * 35);
+  std::cout << "effective number of independent triplets " << pooled.num_independent << "\n";
+  // At most the 15 independent loops of each scene's graph.
+  EXPECT_LE(pooled.num_independent, 12 * 15);
+  const MeanInterval loops = ChiSquareMeanInterval(3, pooled.num_independent, 0.99);
+  EXPECT_GT(Mean(pooled.triplet), loops.low);
+  EXPECT_LT(Mean(pooled.triplet), loops.high);
+  const MeanInterval splits =
+      ChiSquareMeanInterval(5, static_cast<double>(pooled.split.size()), 0.99);
+  EXPECT_GT(Mean(pooled.split), splits.low);
+  EXPECT_LT(Mean(pooled.split), splits.high);
+  // Taken as independent, the pairs' shared corners make the loops look too good: the test would
+  // be blind to an overconfidence of about this factor.
+  EXPECT_LT(Mean(pooled.triplet_independent), 0.6 * Mean(pooled.triplet));
+}
+
+TEST(CheckConsistency, EffectiveNumberOfTripletsPredictsTheScatterOfTheMean) {
+  // Monte Carlo over 40 scenes of 6 views (20 triplets, 10 independent loops each): the scene's
+  // mean d^2 scatters about 3 with variance 6 / n_eff; the standardized squares average 1
+  // (chi-square(40) / 40: 95 % inside 0.60-1.48; the first-order model and the scene-to-scene
+  // bias of about 10 % in the mean widen it a little).
+  ConsistencyCheckOptions options;
+  options.check_split_halves = false;
+  double standardized = 0;
+  double sum_effective = 0;
+  constexpr int kScenes = 40;
+  for (int s = 0; s < kScenes; ++s) {
+    const Scene scene = MakeScene(300 + s, 6, 0.5, 0.5);
+    const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+    const ChiSquareTestSummary& summary = report.triplet_summary;
+    ASSERT_EQ(summary.count, 20);
+    standardized += std::pow(summary.mean - 3, 2) * summary.num_independent / 6 / kScenes;
+    sum_effective += summary.num_independent;
+  }
+  std::cout << "mean effective number " << sum_effective / kScenes
+            << ", standardized scatter of the mean " << standardized << "\n";
+  EXPECT_GT(standardized, 0.5);
+  EXPECT_LT(standardized, 1.8);
+  // Far fewer than the 20 triplets, and fewer than the 10 loops.
+  EXPECT_LT(sum_effective / kScenes, 8);
+}
+
+TEST(CheckConsistency, FlagsOverconfidentCovariances) {
+  // sigma_px claims a third less noise than there is: variances 2.25 times too small.
+  const Scene scene = MakeScene(7, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.4);
+  ConsistencyCheckOptions options;
+  const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+  EXPECT_EQ(report.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_EQ(report.triplet_summary.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_EQ(report.split_summary.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_NEAR(report.split_summary.variance_factor, 2.25, 0.9);
+  EXPECT_NEAR(report.suggested_variance_factor, 2.25, 1.1);
+}
+
+TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
+  // The a-posteriori variance factor repairs a wrong sigma_px on simulated data, and the check's
+  // cross-covariances follow the scale of the judged covariances.
+  ConsistencyCheckOptions options;
+  std::vector<double> triplet, split;
+  for (int s = 0; s < 6; ++s) {
+    const Scene scene = MakeScene(
+        200 + s, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.3, CovarianceScaling::kAPosteriori);
+    const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+    for (const auto& t : report.triplets) triplet.push_back(t.distance2);
+    for (const auto& h : report.split_halves) split.push_back(h.distance2);
+  }
+  const MeanInterval loops = ChiSquareMeanInterval(3, 6 * 15, 0.99);
+  EXPECT_GT(Mean(triplet), loops.low);
+  EXPECT_LT(Mean(triplet), loops.high);
+  const MeanInterval splits = ChiSquareMeanInterval(5, static_cast<double>(split.size()), 0.99);
+  EXPECT_GT(Mean(split), splits.low);
+  EXPECT_LT(Mean(split), splits.high);
+}
+
+TEST(CheckConsistency, NotJudgedWithoutTripletsOrSplittablePairs) {
+  Scene scene = MakeScene(9, 3, 0.5, 0.5);
+  scene.pairs.pop_back();  // two pairs: no triplet
+  ConsistencyCheckOptions options;
+  options.min_split_inliers = 1000;
+  const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+  EXPECT_TRUE(report.triplets.empty());
+  EXPECT_TRUE(report.split_halves.empty());
+  EXPECT_EQ(report.verdict, ConsistencyVerdict::kNotJudged);
+  EXPECT_EQ(report.suggested_variance_factor, 0);
+}
+
+TEST(CheckConsistency, RejectsPairsOutsideTheViews) {
+  Scene scene = MakeScene(10, 3, 0.5, 0.5);
+  scene.views.erase(3);
+  EXPECT_THROW(CheckConsistency(scene.views, scene.pairs, ConsistencyCheckOptions()),
+               std::invalid_argument);
+}
+
+TEST(SummarizeChiSquareTest, VerdictFollowsTheMeanInterval) {
+  const std::vector<double> values = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};
+  const ChiSquareTestSummary high = SummarizeChiSquareTest(values, 3, 12, 0.95, 0.95);
+  EXPECT_DOUBLE_EQ(high.mean, 6.5);
+  EXPECT_DOUBLE_EQ(high.median, 6.5);
+  EXPECT_DOUBLE_EQ(high.variance_factor, 6.5 / 3);
+  EXPECT_NEAR(high.gate, 7.8147, 1e-3);
+  EXPECT_DOUBLE_EQ(high.fraction_inside_gate, 7.0 / 12);
+  EXPECT_EQ(high.verdict, ConsistencyVerdict::kOverconfident);
+  // The same mean from fewer independent values has a wider interval.
+  EXPECT_EQ(SummarizeChiSquareTest({0.5, 0.7, 0.2}, 3, 3, 0.95, 0.95).verdict,
+            ConsistencyVerdict::kConservative);
+  EXPECT_EQ(SummarizeChiSquareTest({2, 4, 3, std::nan("")}, 3, 3, 0.95, 0.95).verdict,
+            ConsistencyVerdict::kConsistent);
+  EXPECT_EQ(SummarizeChiSquareTest({}, 3, 3, 0.95, 0.95).verdict, ConsistencyVerdict::kNotJudged);
+}
+
+}  // namespace
+}  // namespace varcal

@@ -1,0 +1,222 @@
+#include "varcal/controllers/consistency_controller.h"
+
+#include "varcal/colmap_io/database.h"
+#include "varcal/plot/plot.h"
+#include "varcal/util/logging.h"
+#include "varcal/util/text_file.h"
+
+#include <filesystem>
+#include <iomanip>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+namespace varcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string TripletsCsv(const ConsistencyReport& report,
+                        const std::map<image_t, std::string>& names) {
+  std::ostringstream stream;
+  stream << std::setprecision(10);
+  stream << "image_id1,image_id2,image_id3,name1,name2,name3,loop_deg,loop_std_deg,distance2,"
+            "distance2_independent,num_shared_corners,inside_gate\n";
+  for (const auto& t : report.triplets) {
+    stream << t.image_id1 << "," << t.image_id2 << "," << t.image_id3 << ","
+           << CsvField(names.at(t.image_id1)) << "," << CsvField(names.at(t.image_id2)) << ","
+           << CsvField(names.at(t.image_id3)) << "," << t.loop_deg << "," << t.loop_std_deg << ","
+           << t.distance2 << "," << t.distance2_independent << "," << t.num_shared_corners << ","
+           << (t.distance2 <= report.triplet_summary.gate ? 1 : 0) << "\n";
+  }
+  return stream.str();
+}
+
+std::string PairsCsv(const ConsistencyReport& report, const std::map<image_t, std::string>& names) {
+  std::ostringstream stream;
+  stream << std::setprecision(10);
+  stream << "image_id1,image_id2,name1,name2,num_inliers,split,rotation_diff_deg,"
+            "translation_diff_deg,distance2,inside_gate,message\n";
+  for (const auto& h : report.split_halves) {
+    stream << h.image_id1 << "," << h.image_id2 << "," << CsvField(names.at(h.image_id1)) << ","
+           << CsvField(names.at(h.image_id2)) << "," << h.num_inliers << "," << (h.success ? 1 : 0)
+           << ",";
+    if (h.success) {
+      stream << h.rotation_diff_deg << "," << h.translation_diff_deg << "," << h.distance2 << ","
+             << (h.distance2 <= report.split_summary.gate ? 1 : 0);
+    } else {
+      stream << ",,,";
+    }
+    stream << "," << CsvField(h.message) << "\n";
+  }
+  return stream.str();
+}
+
+nlohmann::ordered_json SummaryJson(const ChiSquareTestSummary& summary) {
+  nlohmann::ordered_json json;
+  json["count"] = summary.count;
+  json["num_independent"] = summary.num_independent;
+  json["dof"] = summary.dof;
+  json["mean"] = summary.mean;
+  json["median"] = summary.median;
+  json["gate"] = summary.gate;
+  json["fraction_inside_gate"] = summary.fraction_inside_gate;
+  json["mean_interval"] = {summary.mean_low, summary.mean_high};
+  json["variance_factor"] = summary.variance_factor;
+  json["variance_factor_median"] = summary.variance_factor_median;
+  json["verdict"] = ConsistencyVerdictToString(summary.verdict);
+  return json;
+}
+
+void WritePlots(const ConsistencyReport& report, const std::string& path) {
+  std::vector<PlotPanel> panels;
+  std::vector<double> triplets, splits;
+  for (const auto& t : report.triplets) triplets.push_back(t.distance2);
+  for (const auto& h : report.split_halves) {
+    if (h.success) splits.push_back(h.distance2);
+  }
+  if (!triplets.empty()) {
+    panels.push_back(ChiSquareHistogramPanel(
+        triplets,
+        3,
+        "Rotation loops of image triplets (shared corners' correlation included)",
+        "triplets"));
+  }
+  if (!splits.empty()) {
+    panels.push_back(ChiSquareHistogramPanel(
+        splits, 5, "Split halves: the two halves' poses against their covariances", "pairs"));
+  }
+  if (!panels.empty()) WritePlot(path, panels);
+}
+
+std::string Describe(const ChiSquareTestSummary& summary) {
+  std::ostringstream line;
+  line << std::fixed << std::setprecision(2) << "mean d^2 " << summary.mean << " ("
+       << std::setprecision(0) << summary.dof << " expected, " << std::setprecision(0)
+       << 100 * summary.interval_probability << " % interval " << std::setprecision(2)
+       << summary.mean_low << "-" << summary.mean_high << "), median " << summary.median << ", "
+       << std::setprecision(0) << 100 * summary.fraction_inside_gate << " % inside "
+       << std::setprecision(2) << summary.gate;
+  return line.str();
+}
+
+}  // namespace
+
+ConsistencyControllerResult RunConsistencyController(
+    const ConsistencyControllerOptions& options,
+    const std::function<void(const std::string& label, size_t done, size_t total)>& progress) {
+  THROW_CHECK(options.check.Check());
+  const Database database(options.database_path, Database::OpenMode::kReadOnly);
+  std::map<camera_t, Camera> cameras;
+  for (const auto& camera : database.ReadAllCameras()) cameras[camera.camera_id] = camera;
+  std::map<image_t, Image> images;
+  std::map<image_t, std::string> names;
+  for (const auto& image : database.ReadAllImages()) {
+    images[image.image_id] = image;
+    names[image.image_id] = image.name;
+  }
+
+  std::vector<ConsistencyPair> pairs;
+  std::set<image_t> used;
+  if (database.HasCovarianceTable()) {
+    for (const auto& [id1, id2] : database.ReadTwoViewGeometryPairs()) {
+      const auto geometry = database.ReadTwoViewGeometry(id1, id2);
+      if (!geometry || !geometry->cam2_from_cam1 || geometry->inlier_matches.empty()) continue;
+      const auto covariance = database.ReadTwoViewCovariance(id1, id2);
+      if (!covariance) continue;
+      ConsistencyPair pair;
+      pair.image_id1 = id1;
+      pair.image_id2 = id2;
+      pair.cam2_from_cam1 = *geometry->cam2_from_cam1;
+      pair.covariance = covariance->covariance;
+      pair.inlier_matches = geometry->inlier_matches;
+      pair.trivedi = options.check.split_pose.trivedi;
+      pair.trivedi.sigma_px = covariance->sigma_px;
+      if (!CovarianceScalingFromString(covariance->scaling, &pair.trivedi.covariance_scaling)) {
+        throw InputError("varcal_two_view_covariances: pair " + names.at(id1) + " " +
+                         names.at(id2) + " has the unknown scaling '" + covariance->scaling +
+                         "'; re-run varcal refine on the database");
+      }
+      if (!(pair.trivedi.sigma_px > 0)) {
+        throw InputError("varcal_two_view_covariances: pair " + names.at(id1) + " " +
+                         names.at(id2) + " has sigma_px " + std::to_string(covariance->sigma_px) +
+                         "; re-run varcal refine on the database");
+      }
+      used.insert(id1);
+      used.insert(id2);
+      pairs.push_back(std::move(pair));
+    }
+  }
+  std::map<image_t, ConsistencyView> views;
+  for (const image_t image_id : used) {
+    ConsistencyView& view = views[image_id];
+    view.camera = cameras.at(images.at(image_id).camera_id);
+    view.camera.CheckSupported();
+    view.keypoints = database.ReadKeypoints(image_id);
+  }
+
+  ConsistencyControllerResult result;
+  result.num_pairs = static_cast<int>(pairs.size());
+  result.num_images = static_cast<int>(views.size());
+  result.report = CheckConsistency(views, pairs, options.check, progress);
+  const ConsistencyReport& report = result.report;
+
+  std::error_code error;
+  fs::create_directories(options.output_path, error);
+  if (error) {
+    throw InputError("cannot create " + options.output_path + " (" + error.message() +
+                     "; check --output_path)");
+  }
+  const fs::path folder(options.output_path);
+  const std::string hint = "check --output_path";
+  WriteTextFile((folder / "triplets.csv").string(), TripletsCsv(report, names), hint);
+  WriteTextFile((folder / "pairs.csv").string(), PairsCsv(report, names), hint);
+  nlohmann::ordered_json summary;
+  summary["database_path"] = options.database_path;
+  summary["num_pairs"] = result.num_pairs;
+  summary["num_images"] = result.num_images;
+  summary["verdict"] = ConsistencyVerdictToString(report.verdict);
+  summary["suggested_variance_factor"] = report.suggested_variance_factor;
+  summary["triplets"] = SummaryJson(report.triplet_summary);
+  summary["triplets"]["num_found"] = report.num_triplets_found;
+  summary["triplets"]["shared_corner_correlation"] = options.check.shared_corner_correlation;
+  summary["triplets"]["pairs_taken_as_independent"] =
+      SummaryJson(report.triplet_summary_independent);
+  summary["split_halves"] = SummaryJson(report.split_summary);
+  summary["split_halves"]["num_tried"] = static_cast<int>(report.split_halves.size());
+  summary["split_halves"]["min_inliers"] = options.check.min_split_inliers;
+  WriteTextFile((folder / "summary.json").string(), summary.dump(2) + "\n", hint);
+  WritePlots(report, (folder / "consistency.png").string());
+  return result;
+}
+
+std::string ConsistencyVerdictLine(const ConsistencyControllerResult& result) {
+  const ConsistencyReport& report = result.report;
+  std::string verdict = ConsistencyVerdictToString(report.verdict);
+  for (char& c : verdict) c = c == '_' ? ' ' : static_cast<char>(std::toupper(c));
+  std::ostringstream line;
+  line << verdict << ": ";
+  if (report.verdict == ConsistencyVerdict::kNotJudged) {
+    line << result.num_pairs << " pairs with a varcal covariance, no triplet of them and none with "
+         << "enough inliers to split";
+    return line.str();
+  }
+  bool first = true;
+  if (report.triplet_summary.count > 0) {
+    line << "rotation loops of " << report.triplet_summary.count
+         << " triplets: " << Describe(report.triplet_summary);
+    first = false;
+  }
+  if (report.split_summary.count > 0) {
+    line << (first ? "" : "; ") << "split halves of " << report.split_summary.count
+         << " pairs: " << Describe(report.split_summary);
+  }
+  if (report.verdict != ConsistencyVerdict::kConsistent) {
+    line << std::fixed << std::setprecision(2) << "; a variance factor of "
+         << report.suggested_variance_factor << " would make them consistent";
+  }
+  return line.str();
+}
+
+}  // namespace varcal

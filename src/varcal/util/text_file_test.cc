@@ -1,0 +1,39 @@
+#include "varcal/util/text_file.h"
+
+#include "varcal/util/logging.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace varcal {
+namespace {
+
+TEST(CsvField, QuotesOnlyWhenNeeded) {
+  EXPECT_EQ(CsvField("left/frame1.png"), "left/frame1.png");
+  EXPECT_EQ(CsvField("a,b"), "\"a,b\"");
+  EXPECT_EQ(CsvField("say \"hi\""), "\"say \"\"hi\"\"\"");
+}
+
+TEST(WriteTextFile, WritesAndNamesTheHintOnFailure) {
+  const std::string path =
+      (std::filesystem::temp_directory_path() / "varcal_text_file_test.txt").string();
+  WriteTextFile(path, "one\ntwo\n");
+  std::ifstream stream(path);
+  std::stringstream text;
+  text << stream.rdbuf();
+  EXPECT_EQ(text.str(), "one\ntwo\n");
+  std::filesystem::remove(path);
+  try {
+    WriteTextFile("/nonexistent-folder/x.csv", "x", "check --output_path");
+    FAIL() << "no error";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("/nonexistent-folder/x.csv"), std::string::npos);
+    EXPECT_NE(std::string(error.what()).find("check --output_path"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace varcal
