@@ -179,6 +179,7 @@ void PoseFusion::ApplyFloor() {
 }
 
 void PoseFusion::Restart(const std::vector<Gaussian>& run) {
+  fused_innovations_.clear();
   estimate_ = run.front();
   has_estimate_ = true;
   num_measurements_ = 1;
@@ -215,6 +216,7 @@ PoseFusionStep PoseFusion::Add(const PoseMeasurement& measurement) {
       inconsistent_run_.clear();
       run_length_ = 0;
       Fuse(gaussian);
+      fused_innovations_.push_back(distance2);
     } else {
       ++run_length_;
       if (restart) inconsistent_run_.push_back(gaussian);
@@ -228,7 +230,10 @@ PoseFusionStep PoseFusion::Add(const PoseMeasurement& measurement) {
           step.restarted = true;
         }
       }
-      if (!restart && std::isfinite(distance2)) Fuse(gaussian);
+      if (!restart && std::isfinite(distance2)) {
+        Fuse(gaussian);
+        fused_innovations_.push_back(distance2);
+      }
     }
   }
   covariance6_ = EmbedTangentCovariance(estimate_.covariance, estimate_.pose.translation);
@@ -252,6 +257,24 @@ const Matrix6d& PoseFusion::Covariance() const {
 int PoseFusion::NumMeasurements() const { return num_measurements_; }
 
 const std::vector<int>& PoseFusion::Changes() const { return changes_; }
+
+FusionDispersion PoseFusion::Dispersion() const {
+  return ComputeFusionDispersion(fused_innovations_);
+}
+
+FusionDispersion ComputeFusionDispersion(const std::vector<double>& innovation_distance2) {
+  FusionDispersion dispersion;
+  for (const double distance2 : innovation_distance2) {
+    if (!std::isfinite(distance2)) continue;
+    dispersion.chi2 += distance2;
+    dispersion.dof += 5;
+  }
+  if (dispersion.dof > 0) {
+    dispersion.birge_ratio2 = dispersion.chi2 / dispersion.dof;
+    dispersion.p_value = 1 - ChiSquareCdf(dispersion.chi2, dispersion.dof);
+  }
+  return dispersion;
+}
 
 // ------------------------------------------------------------------------------------------------
 // The pooled reference.
@@ -336,6 +359,7 @@ double VergenceCalibration::Add(double angle_deg, const PoseMeasurement& measure
   const Vector5d innovation = measured - h * knots_;
   const Matrix5d innovation_covariance = measurement_covariance + h * covariance_ * h.transpose();
   const double distance2 = innovation.dot(innovation_covariance.ldlt().solve(innovation));
+  if (num_measurements_ > 0) innovations_.push_back(distance2);
 
   // C_g^-1 <- C_g^-1 + H^T R^-1 H,  g <- g + C_g H^T R^-1 (e - H g)   (method.md section 5).
   const Matrix5d measurement_information = Inverse(measurement_covariance);
@@ -372,6 +396,10 @@ std::vector<PoseMeasurement> VergenceCalibration::Knots() const {
   std::vector<PoseMeasurement> knots;
   for (const double angle : options_.knot_angles_deg) knots.push_back(At(angle));
   return knots;
+}
+
+FusionDispersion VergenceCalibration::Dispersion() const {
+  return ComputeFusionDispersion(innovations_);
 }
 
 int VergenceCalibration::NumMeasurements() const { return num_measurements_; }

@@ -57,6 +57,23 @@ struct PoseFusionOptions {
   bool Check() const;
 };
 
+// How far the fused measurements disagree beyond their covariances: the sum of the squared
+// Mahalanobis distances of their innovations (each chi-square(5) and independent of the others
+// when the covariances are right: the normalized-innovation-squared test of a Kalman filter) and
+// the Birge ratio R^2 = chi2 / dof. Pairs that see the same scene share errors that the filter
+// cannot average out; when they disagree (R^2 > 1) the fused covariance claims too much, and
+// scaling it by R^2 (Birge 1932) makes it cover the scatter that the pairs show.
+struct FusionDispersion {
+  double chi2 = 0;
+  int dof = 0;              // 5 per innovation
+  double birge_ratio2 = 1;  // chi2 / dof (1 without innovations)
+  double p_value = 1;       // P(chi-square(dof) >= chi2)
+  // max(1, birge_ratio2): never below the covariances the pairs state.
+  double Factor() const { return birge_ratio2 > 1 ? birge_ratio2 : 1; }
+};
+// From the innovations' squared distances (non-finite ones left out).
+FusionDispersion ComputeFusionDispersion(const std::vector<double>& innovation_distance2);
+
 // What one update did.
 struct PoseFusionStep {
   Rigid3d estimate;                        // after the update
@@ -99,6 +116,9 @@ class PoseFusion {
   const Matrix6d& Covariance() const;       // requires HasEstimate()
   int NumMeasurements() const;              // used in the current estimate (since the last restart)
   const std::vector<int>& Changes() const;  // indices (0-based, in Add order) of declared changes
+  // The innovations of the measurements fused into the current estimate after its first (those
+  // held back or dropped are not), since the last restart.
+  FusionDispersion Dispersion() const;
 
  private:
   struct Gaussian {
@@ -123,6 +143,7 @@ class PoseFusion {
   // length; a run declares at most one change.
   std::vector<Gaussian> inconsistent_run_;
   int run_length_ = 0;
+  std::vector<double> fused_innovations_;
 };
 
 // The pooled reference of method.md section 4: one Trivedi fit sharing one pose over the
@@ -171,6 +192,9 @@ class VergenceCalibration {
   const std::vector<double>& KnotAngles() const;
   std::vector<PoseMeasurement> Knots() const;
   int NumMeasurements() const;
+  // The innovations of every measurement but the first (the first ones mostly test the weak
+  // prior, which only lowers the ratio).
+  FusionDispersion Dispersion() const;
 
  private:
   VergenceCalibrationOptions options_;
@@ -180,6 +204,7 @@ class VergenceCalibration {
   Eigen::MatrixXd covariance_;   // C_g
   int num_measurements_ = 0;
   int num_inliers_ = 0;
+  std::vector<double> innovations_;
 };
 
 }  // namespace varcal

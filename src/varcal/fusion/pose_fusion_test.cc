@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <stdexcept>
@@ -211,6 +212,72 @@ TEST(PoseFusion, FusedCovarianceIsConsistent) {
     EXPECT_GT(mean, low) << "K = " << k;
     EXPECT_LT(mean, high) << "K = " << k;
   }
+}
+
+TEST(PoseFusion, DispersionIsChiSquareOnTheRealPool) {
+  // Right covariances: the innovations of K = 16 pairs sum to chi-square(75); the mean Birge ratio
+  // over the 100 blocks is 1 within its standard error sqrt(2 / 75 / 100) = 0.016 (4 of them).
+  const std::vector<MeasuredPair>& pool = RealPool();
+  constexpr int kBlock = 16;
+  const int num_blocks = static_cast<int>(pool.size()) / kBlock;
+  double sum = 0;
+  for (int b = 0; b < num_blocks; ++b) {
+    PoseFusion fusion{PoseFusionOptions()};
+    for (int i = 0; i < kBlock; ++i) fusion.Add(pool[b * kBlock + i].measurement);
+    const FusionDispersion dispersion = fusion.Dispersion();
+    EXPECT_EQ(dispersion.dof, 5 * (fusion.NumMeasurements() - 1));
+    sum += dispersion.birge_ratio2;
+  }
+  EXPECT_NEAR(sum / num_blocks, 1.0, 4 * std::sqrt(2.0 / 75 / num_blocks));
+}
+
+TEST(PoseFusion, BirgeFactorRestoresConsistencyOfOverdispersedPairs) {
+  // Pairs scattered twice as widely as their covariances say (a common error the covariance does
+  // not hold): the fused covariance alone gives a mean NEES of about 20; scaled by the Birge
+  // factor about 5 (a factor from 12 pairs scatters, so the interval is wide).
+  std::mt19937_64 rng(31);
+  const Rigid3d truth = StereoRigTruth();
+  Matrix5d stated = Matrix5d::Zero();
+  stated.diagonal() << 1e-6, 2e-6, 1e-6, 4e-6, 3e-6;
+  constexpr int kRuns = 400;
+  double nees_plain = 0, nees_scaled = 0, factor_sum = 0;
+  for (int run = 0; run < kRuns; ++run) {
+    // Every pair fused (under kRestart the widest ones would be held back as changes).
+    PoseFusionOptions flag;
+    flag.change_policy = ChangePolicy::kFlag;
+    PoseFusion fusion_flag{flag};
+    for (int i = 0; i < 12; ++i) {
+      PoseMeasurement measurement = SampleMeasurement(truth, 4 * stated, &rng);
+      // Stated covariance: the quarter of the scatter.
+      measurement.covariance =
+          EmbedTangentCovariance(stated, measurement.cam2_from_cam1.translation);
+      fusion_flag.Add(measurement);
+    }
+    const double factor = fusion_flag.Dispersion().Factor();
+    factor_sum += factor;
+    nees_plain += RelativePoseNees(fusion_flag.Estimate(), fusion_flag.Covariance(), truth) / kRuns;
+    nees_scaled +=
+        RelativePoseNees(fusion_flag.Estimate(), factor * fusion_flag.Covariance(), truth) / kRuns;
+  }
+  std::cout << "mean Birge factor " << factor_sum / kRuns << ", NEES " << nees_plain << " plain, "
+            << nees_scaled << " scaled\n";
+  EXPECT_NEAR(factor_sum / kRuns, 4.0, 0.4);
+  EXPECT_GT(nees_plain, 15);
+  EXPECT_NEAR(nees_scaled, 5.0, 1.0);
+}
+
+TEST(FusionDispersion, ChiSquareOfTheInnovations) {
+  const FusionDispersion none = ComputeFusionDispersion({});
+  EXPECT_EQ(none.dof, 0);
+  EXPECT_EQ(none.Factor(), 1);
+  const FusionDispersion some =
+      ComputeFusionDispersion({4, 6, std::numeric_limits<double>::infinity(), 20});
+  EXPECT_EQ(some.dof, 15);
+  EXPECT_DOUBLE_EQ(some.chi2, 30);
+  EXPECT_DOUBLE_EQ(some.birge_ratio2, 2);
+  EXPECT_DOUBLE_EQ(some.Factor(), 2);
+  EXPECT_NEAR(some.p_value, 1 - ChiSquareCdf(30, 15), 1e-12);
+  EXPECT_EQ(ComputeFusionDispersion({1, 2}).Factor(), 1);  // never below 1
 }
 
 TEST(PoseFusion, CombinedEqualsPooledFit) {
