@@ -6,6 +6,7 @@ varcal_add_library(NAME varcal_estimation
     nelder_mead.h nelder_mead.cc
     pose_manifold.h trivedi_cost.h
     trivedi_refinement.h trivedi_refinement.cc
+    intrinsics_uncertainty.h intrinsics_uncertainty.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres Threads::Threads)
 varcal_add_test(NAME relative_pose_ransac_test SRCS relative_pose_ransac_test.cc
   LINK_LIBS varcal_estimation varcal_testing)
@@ -20,3 +21,5 @@ varcal_add_test(NAME trivedi_cost_test SRCS trivedi_cost_test.cc LINK_LIBS varca
 # Accuracy, consistency and speed against OpenCV on simulated pairs (a program, not a test).
 varcal_add_benchmark(NAME relative_pose_bench SRCS relative_pose_bench.cc
   LINK_LIBS varcal_estimation varcal_testing ${OpenCV_LIBS})
+varcal_add_test(NAME intrinsics_uncertainty_test SRCS intrinsics_uncertainty_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)

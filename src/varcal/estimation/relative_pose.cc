@@ -1,5 +1,6 @@
 #include "varcal/estimation/relative_pose.h"
 
+#include "varcal/estimation/intrinsics_uncertainty.h"
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/trivedi_cost.h"
 #include "varcal/estimation/trivedi_refinement.h"
@@ -612,6 +613,8 @@ std::string CovarianceScalingToString(CovarianceScaling scaling) {
       return "a_priori";
     case CovarianceScaling::kConservative:
       return "conservative";
+    case CovarianceScaling::kEmpirical:
+      return "empirical";
   }
   return "unknown";
 }
@@ -621,7 +624,8 @@ bool CovarianceScalingFromString(const std::string& name, CovarianceScaling* sca
   return EnumFromString(name,
                         {CovarianceScaling::kAPosteriori,
                          CovarianceScaling::kAPriori,
-                         CovarianceScaling::kConservative},
+                         CovarianceScaling::kConservative,
+                         CovarianceScaling::kEmpirical},
                         &CovarianceScalingToString,
                         scaling);
 }
@@ -664,6 +668,13 @@ bool RelativePoseOptions::Check() const {
   CHECK_OPTION_GE(min_num_inliers, 6);
   if (prior_cam2_from_cam1) {
     CHECK_OPTION_GT(prior_cam2_from_cam1->translation.norm(), 0.0);
+  }
+  for (const Eigen::MatrixXd* covariance :
+       {&camera1_params_covariance, &camera2_params_covariance}) {
+    if (covariance->size() == 0) continue;
+    CHECK_OPTION_EQ(covariance->rows(), covariance->cols());
+    CHECK_OPTION(covariance->allFinite());
+    CHECK_OPTION(covariance->isApprox(covariance->transpose()));
   }
   return true;
 }
@@ -759,6 +770,12 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   THROW_CHECK_EQ(points1_px.size(), points2_px.size());
   camera1.CheckSupported();
   camera2.CheckSupported();
+  for (const auto& [covariance, camera] :
+       {std::pair{&options.camera1_params_covariance, &camera1},
+        std::pair{&options.camera2_params_covariance, &camera2}}) {
+    THROW_CHECK(covariance->size() == 0 ||
+                covariance->rows() == static_cast<Eigen::Index>(camera->params.size()));
+  }
   const TrivediOptions& trivedi = options.trivedi;
   const int num_points = static_cast<int>(points1_px.size());
 
@@ -1144,8 +1161,28 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
       result.covariance = result.covariance_a_priori;
       break;
     case CovarianceScaling::kConservative:
+    case CovarianceScaling::kEmpirical:
       result.covariance = result.covariance_a_priori * std::max(1.0, result.variance_factor);
       break;
+  }
+  if (options.camera1_params_covariance.size() > 0 ||
+      options.camera2_params_covariance.size() > 0) {
+    std::vector<Eigen::Vector2d> inlier_points1, inlier_points2;
+    std::vector<TrivediCorrespondence> inlier_correspondences;
+    for (const int i : indices) {
+      inlier_points1.push_back(points1_px[i]);
+      inlier_points2.push_back(points2_px[i]);
+      inlier_correspondences.push_back(correspondences[i]);
+    }
+    const IntrinsicsPoseJacobian jacobian = ComputeIntrinsicsPoseJacobian(
+        camera1, camera2, inlier_points1, inlier_points2, inlier_correspondences, pose);
+    result.covariance_intrinsics =
+        EmbedTangentCovariance(IntrinsicsPoseCovariance(jacobian,
+                                                        options.camera1_params_covariance,
+                                                        options.camera2_params_covariance,
+                                                        options.same_camera),
+                               pose.translation);
+    result.covariance += result.covariance_intrinsics;
   }
   if (!result.covariance.allFinite()) {
     std::ostringstream message;

@@ -20,14 +20,21 @@
 namespace varcal {
 
 enum class TrivediMinimizer { kLevenbergMarquardt, kNelderMead };
-// kAPosteriori: a priori * variance factor; kAPriori: from sigma_px alone; kConservative: a priori
-// * max(1, variance factor), never more confident than the stated corner accuracy (for real data,
-// where a variance factor below 1 more often means correlated or systematic corner errors than a
-// pessimistic sigma_px).
-enum class CovarianceScaling { kAPosteriori, kAPriori, kConservative };
+// kAPosteriori: a priori * variance factor; kAPriori: from sigma_px alone; kConservative (the
+// default): a priori * max(1, variance factor), never more confident than the stated corner
+// accuracy. On real photographs the variance factor of good pairs is below 1 (0.35-0.8), yet the
+// split halves of `varcal check` find the a-priori covariance right and the a-posteriori one too
+// small (EuRoC: mean d^2 4.6 against 8.8, 5 expected; opencv-doc 5.2 against 9.7; temple 6.5
+// against 7.1): the epipolar residuals understate the error of the pose, so a variance factor
+// below 1 is not evidence of a pessimistic sigma_px.
+// kEmpirical: kConservative here; the command that estimates a set of pairs then scales them all
+// by the variance factor that their own rotation loops and split halves call for
+// (consistency/consistency_check.h, ApplyEmpiricalVarianceFactor): a floor for the error that the
+// noise model leaves out, measured on the project itself.
+enum class CovarianceScaling { kAPosteriori, kAPriori, kConservative, kEmpirical };
 
 // "levenberg_marquardt" / "nelder_mead"; "a_posteriori" / "a_priori" /
-// "conservative". The parsers return false for
+// "conservative" / "empirical". The parsers return false for
 // an unknown name.
 std::string TrivediMinimizerToString(TrivediMinimizer minimizer);
 bool TrivediMinimizerFromString(const std::string& name, TrivediMinimizer* minimizer);
@@ -39,7 +46,7 @@ struct TrivediOptions {
   double sigma_px = 0.3;
   double aspect_ratio = 1.0;
   TrivediMinimizer minimizer = TrivediMinimizer::kLevenbergMarquardt;
-  CovarianceScaling covariance_scaling = CovarianceScaling::kAPosteriori;
+  CovarianceScaling covariance_scaling = CovarianceScaling::kConservative;
   // Iteration cap of one minimisation (LM iterations or Nelder-Mead evaluations / 100).
   int max_iterations = 100;
   // A correspondence is a rogue point when its normalized error e_i exceeds the chi-square
@@ -67,6 +74,14 @@ struct RelativePoseOptions {
   int min_num_inliers = 15;
   // Start from this pose instead of RANSAC (e.g. R = I, t along x for side-by-side stereo).
   std::optional<Rigid3d> prior_cam2_from_cam1;
+  // Covariances of the cameras' intrinsic parameters, in the order of the camera model's params
+  // (empty: taken as exact). Their first-order effect on the pose (intrinsics_uncertainty.h) is
+  // added to the covariance and also reported alone (covariance_intrinsics). With same_camera,
+  // both images were taken with one camera and camera1_params_covariance is its (one error,
+  // common to both).
+  Eigen::MatrixXd camera1_params_covariance;
+  Eigen::MatrixXd camera2_params_covariance;
+  bool same_camera = false;
 
   RelativePoseOptions() { ransac.local_optimization = false; }
   bool Check() const;
@@ -132,8 +147,11 @@ struct RelativePoseResult {
   // Inverse of the 5x5 information matrix in the [dtheta; dt] convention of the covariance table,
   // embedded in 6x6 (rank 5, t in the null space of the dt block): a priori, and scaled as
   // options.trivedi.covariance_scaling says.
+  // Plus, in covariance (not in covariance_a_priori), the effect of the intrinsics' covariances
+  // when the options give them; that part alone in covariance_intrinsics.
   Matrix6d covariance_a_priori = Matrix6d::Zero();
   Matrix6d covariance = Matrix6d::Zero();
+  Matrix6d covariance_intrinsics = Matrix6d::Zero();
   int num_iterations = 0;  // of the final minimisation
   int num_rogue_rounds = 0;
   // The robust noise scale of the rogue-point test (>= 1): median of e_i over the inliers against
