@@ -47,6 +47,8 @@ echo "demo: varcal match (Harris corners, correlation matching, Trivedi pose) on
 build/varcal match --database_path "$out/database.db" --image_path "$out/images" \
   --Trivedi.sigma_px 0.5 --report_path "$out/match_report.csv" --debug_path "$out/debug"
 build/varcal export --database_path "$out/database.db" --output_path "$out/export.json"
+echo "demo: varcal check (rotation loops of triplets, split halves of pairs: are the covariances right?)" >&2
+build/varcal check --database_path "$out/database.db" --output_path "$out/check"
 
 echo "demo: the 13 stereo pairs are one fixed rig (rotation about x, y, z; azimuth, elevation; degrees):"
 python3 - "$out/match_report.csv" <<'PY'

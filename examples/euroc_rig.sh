@@ -16,6 +16,13 @@
 # no number of pairs of the same scene averages out. That spread, rounded up (0.12 deg per
 # rotation component, 2.5 deg on the direction), is the systematic error stated here.
 #
+# The physical model of that error is the lens model's own uncertainty: the third run refines a
+# copy of the database with --ImageReader.camera_params_std (0.5 px on the focal lengths and the
+# principal point, 0.001 on k1 and k2, 0.0001 on p1 and p2, the size of the corner residuals
+# above; EuRoC publishes no uncertainty for its intrinsics), so that every pair's covariance holds
+# the first-order effect of the intrinsics, which `varcal rig` adds to the fused covariance
+# without averaging it over the pairs (all of them share it).
+#
 # Usage: examples/euroc_rig.sh [output folder (default out/euroc_rig)]; VARCAL=path/to/varcal to
 # use another build than build/varcal.
 set -euo pipefail
@@ -44,6 +51,9 @@ mkdir -p "$out"
   --Matching.disparity_offset_x_px -55 --Matching.max_disparity_y_px 20 --Trivedi.sigma_px 0.3 \
   --report_path "$out/match_report.csv"
 
+echo "== varcal check: split halves of the 95 pairs (stereo pairs only: no triplets)"
+"$varcal" check --database_path "$out/database.db" --output_path "$out/check" 2> "$out/check.log"
+
 # The reference cam1_from_cam0 and the baseline length from reference.json.
 reference=$(tr -d ' \n' < "$out/reference.json")
 field() { echo "$reference" | grep -o "\"$1\":[^]}]*" | head -1 | sed 's/^[^:]*:\[*//'; }
@@ -63,5 +73,15 @@ rig "$out/rig_statistical"
 echo
 echo "== the same with the systematic error (0.12 deg per rotation component, 2.5 deg direction)"
 rig "$out/rig" --Rig.systematic_rotation_std_deg 0.12 --Rig.systematic_direction_std_deg 2.5
+echo
+echo "== the statistical covariance with the intrinsics' uncertainty instead of a systematic error"
+cp "$out/database.db" "$out/intrinsics.db"
+"$varcal" refine --database_path "$out/intrinsics.db" --overwrite 1 --backup 0 \
+  --Trivedi.sigma_px 0.3 --ImageReader.camera_params_std 0.5,0.5,0.5,0.5,0.001,0.001,0.0001,0.0001 \
+  > "$out/intrinsics_refine.log" 2>&1
+mkdir -p "$out/rig_intrinsics"
+"$varcal" rig --database_path "$out/intrinsics.db" --pairs_path "$out/pairs.txt" \
+  --output_path "$out/rig_intrinsics" --baseline_m "$baseline" --reference_qvec "$qvec" \
+  --reference_tvec "$tvec" 2> "$out/rig_intrinsics.log"
 echo
 echo "euroc_rig: results in $out/rig (calibration.json, trajectory.csv, trajectory.png, rig_config.json)"

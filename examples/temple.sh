@@ -81,3 +81,5 @@ python3 examples/two_view_ground_truth.py "$out/colmap.db" "$data/templeSR_par.t
 echo "== varcal compare against the ground truth"
 "$varcal" compare --database_path "$out/varcal.db" --model_path "$out/ground_truth" \
   --output_path "$out/compare"
+echo "== varcal check: the covariances against the data alone (rotation loops, split halves)"
+"$varcal" check --database_path "$out/varcal.db" --output_path "$out/check"

@@ -47,6 +47,9 @@ struct RefineOptions {
   std::string prior = "none";
   std::vector<double> prior_qvec = {1, 0, 0, 0};
   std::vector<double> prior_tvec = {-1, 0, 0};
+  // Standard deviations of every camera's parameters (empty: the stored
+  // varcal_camera_covariances rows, if any); recorded in that table.
+  std::vector<double> camera_params_std;
   RelativePoseOptions relative_pose;
 };
 void AddRefineOptions(OptionManager* manager, RefineOptions* options);
@@ -69,6 +72,9 @@ struct MatchOptions {
   // Cameras of images registered into a new database, as colmap feature_extractor does.
   std::string camera_model = "SIMPLE_RADIAL";
   std::string camera_params;  // comma-separated; empty: f = 1.2 max(w, h), centre, no distortion
+  // Standard deviations of every camera's parameters (empty: the stored
+  // varcal_camera_covariances rows, if any); recorded in that table.
+  std::vector<double> camera_params_std;
   bool single_camera = false;
   bool single_camera_per_folder = false;
   TwoViewMatchingOptions matching;

@@ -67,9 +67,11 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
   trivedi_scaling_ = CovarianceScalingToString(trivedi.covariance_scaling);
   AddDefaultOption("Trivedi.covariance_scaling",
                    &trivedi_scaling_,
-                   "Stored covariance: scaled by the variance factor, a priori, or "
-                   "conservative (scaled by max(1, variance factor))")
-      ->check(CLI::IsMember({"a_posteriori", "a_priori", "conservative"}));
+                   "Stored covariance: conservative (a priori scaled by max(1, variance "
+                   "factor)), a_posteriori (scaled by the variance factor), a_priori, or "
+                   "empirical (conservative, then all pairs scaled by the factor their rotation "
+                   "loops and split halves call for, if above 1)")
+      ->check(CLI::IsMember({"a_posteriori", "a_priori", "conservative", "empirical"}));
   AddDefaultOption(
       "Trivedi.max_iterations", &trivedi.max_iterations, "Iterations of one minimisation at most");
   AddDefaultOption("Trivedi.rogue_probability",

@@ -1,9 +1,13 @@
 #include "plugin/two_view_results.h"
 
+#include "plugin/progress.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
+#include <iomanip>
+#include <memory>
 #include <sstream>
 
 namespace varcal {
@@ -55,6 +59,7 @@ void WriteTwoViewResult(image_t image_id1,
 
   TwoViewCovariance covariance;
   covariance.covariance = result.covariance;
+  covariance.covariance_intrinsics = result.covariance_intrinsics;
   covariance.num_inliers = result.num_inliers;
   covariance.chi2 = result.chi2;
   covariance.variance_factor = result.variance_factor;
@@ -117,6 +122,61 @@ std::string SummarizeTwoViewResults(const std::string& verb,
     stream << "; median epipolar RMS " << rms[rms.size() / 2] << " px";
   }
   return stream.str();
+}
+
+Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
+                                       const std::vector<double>& params_std,
+                                       const std::optional<Eigen::MatrixXd>& stored) {
+  if (params_std.empty()) return stored ? *stored : Eigen::MatrixXd();
+  if (params_std.size() != camera.params.size()) {
+    throw InputError("--ImageReader.camera_params_std gives " + std::to_string(params_std.size()) +
+                     " standard deviations, camera " + std::to_string(camera.camera_id) + " (" +
+                     CameraModelIdToName(camera.model_id) + ") has " +
+                     std::to_string(camera.params.size()) + " parameters");
+  }
+  Eigen::VectorXd variances(params_std.size());
+  for (size_t p = 0; p < params_std.size(); ++p) {
+    if (!(params_std[p] >= 0) || !std::isfinite(params_std[p])) {
+      throw InputError("--ImageReader.camera_params_std: standard deviations must be >= 0");
+    }
+    variances[p] = params_std[p] * params_std[p];
+  }
+  return variances.asDiagonal();
+}
+
+std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
+                                  const std::vector<EstimatedPair>& pairs,
+                                  const RelativePoseOptions& options,
+                                  int num_threads) {
+  ConsistencyCheckOptions check;
+  check.num_threads = num_threads;
+  check.split_pose = options;
+  check.split_pose.prior_cam2_from_cam1.reset();
+  check.split_pose.camera1_params_covariance.resize(0, 0);
+  check.split_pose.camera2_params_covariance.resize(0, 0);
+  std::unique_ptr<Progress> progress;
+  std::string current;
+  double factor = 1;
+  const ConsistencyReport report = ApplyEmpiricalVarianceFactor(
+      views,
+      pairs,
+      options.trivedi,
+      check,
+      &factor,
+      [&](const std::string& label, size_t done, size_t total) {
+        if (label != current) {
+          progress = std::make_unique<Progress>("empirical scaling: " + label, total);
+          current = label;
+        }
+        progress->Update(done);
+      });
+  std::ostringstream line;
+  line << std::setprecision(3) << "empirical variance factor " << factor
+       << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of "
+       << report.triplet_summary.count << " triplets: mean d^2 " << report.triplet_summary.mean
+       << ", 3 expected; split halves of " << report.split_summary.count << " pairs: mean d^2 "
+       << report.split_summary.mean << ", 5 expected)";
+  return line.str();
 }
 
 }  // namespace varcal

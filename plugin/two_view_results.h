@@ -3,9 +3,11 @@
 // Writing a pair's estimate into a COLMAP database, shared by `varcal refine` and `varcal match`.
 
 #include "varcal/colmap_io/database.h"
+#include "varcal/consistency/consistency_check.h"
 #include "varcal/estimation/relative_pose.h"
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +33,23 @@ void WriteTwoViewResult(image_t image_id1,
                         const RelativePoseResult& result,
                         const TrivediOptions& trivedi_options,
                         Database* database);
+
+// How well a camera's parameters are known, for the pose covariances: from
+// --ImageReader.camera_params_std (one standard deviation per parameter of the camera's model,
+// for every camera: a diagonal covariance; InputError naming the camera when the count differs),
+// else its stored varcal_camera_covariances row, else none (an empty matrix).
+Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
+                                       const std::vector<double>& params_std,
+                                       const std::optional<Eigen::MatrixXd>& stored);
+
+// --Trivedi.covariance_scaling empirical for refine and match: ApplyEmpiricalVarianceFactor with
+// progress on stderr; returns the line that says what was applied, e.g. "empirical variance
+// factor 1.8 applied (rotation loops of 56 triplets: mean d^2 5.4; split halves of 28 pairs: mean
+// d^2 7.1)".
+std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
+                                  const std::vector<EstimatedPair>& pairs,
+                                  const RelativePoseOptions& options,
+                                  int num_threads);
 
 // One CSV row a pair of the per-pair report (--report_path).
 struct TwoViewReportRow {

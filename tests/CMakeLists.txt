@@ -31,7 +31,8 @@ if(TARGET e2e_rig_test)
   add_dependencies(e2e_rig_test varcal)
 endif()
 varcal_add_test(NAME match_sequence_test SRCS match_sequence_test.cc
-  LINK_LIBS varcal_e2e_support varcal_matching_evaluation varcal_estimation)
+  LINK_LIBS varcal_e2e_support varcal_matching_evaluation varcal_estimation
+    nlohmann_json::nlohmann_json)
 if(TARGET e2e_match_sequence_test)
   add_dependencies(e2e_match_sequence_test varcal)
 endif()

@@ -93,6 +93,29 @@ TEST(Check, FlagsOverconfidentCovariances) {
   EXPECT_GT(summary["suggested_variance_factor"].get<double>(), 1.5);
 }
 
+TEST(Check, EmpiricalScalingIsAppliedAndReported) {
+  // refine --Trivedi.covariance_scaling empirical on the overconfident set-up (sigma_px 0.3 for
+  // 0.5 px of noise): each pair is first scaled up by its own variance factor (conservative), then
+  // all by the factor their loops still call for, if above 1. The factor is printed, and the check
+  // of the database reads the loops back no worse than 3: the factor was applied to what is
+  // stored.
+  const std::string dir = CreateTestDir();
+  const std::string database = RefinedScene(dir, 4, /*claimed_sigma_px=*/0.3);
+  const CommandResult refine =
+      RunVarcal("refine --database_path " + database +
+                " --overwrite 1 --backup 0 --Trivedi.sigma_px 0.3 --Trivedi.covariance_scaling "
+                "empirical");
+  ASSERT_EQ(refine.status, 0) << refine.err;
+  EXPECT_NE(refine.out.find("empirical variance factor"), std::string::npos) << refine.out;
+  EXPECT_NE(refine.out.find("(rotation loops of 56 triplets"), std::string::npos) << refine.out;
+  const CommandResult run = RunVarcal("check --database_path " + database + " --output_path " +
+                                      dir + "/check --Check.split_halves 0");
+  ASSERT_EQ(run.status, 0) << run.err;
+  const nlohmann::json summary = ReadSummary(dir + "/check");
+  EXPECT_LE(summary["triplets"]["mean"].get<double>(), 3.05);
+  EXPECT_NE(summary["triplets"]["verdict"], "overconfident");
+}
+
 TEST(Check, NotJudgedWithoutCovariancesAndClearErrors) {
   const std::string dir = CreateTestDir();
   SyntheticSceneOptions options;

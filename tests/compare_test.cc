@@ -278,7 +278,14 @@ TEST_F(CompareReal, MapperRegistersEveryImageAndAgreesWithTheCovariance) {
   ASSERT_EQ(compare.status, 0) << compare.err;
   const auto summary = ReadSummary(dir + "/out");
   EXPECT_GE(summary["num_pairs"].get<int>(), 20) << compare.out;
-  EXPECT_TRUE(summary["consistent"].get<bool>()) << compare.out;
+  // The mapper adjusted varcal's own matches, so the model shares varcal's errors and its
+  // distance understates them: only the upper side of the interval tests the covariance. Measured
+  // 1.97 with the conservative default (3.6 with a_posteriori, whose covariance varcal check
+  // finds too small on EuRoC's split halves).
+  EXPECT_LE(summary["mean_distance2"].get<double>(),
+            summary["mean_distance2_interval_95"][1].get<double>())
+      << compare.out;
+  EXPECT_GE(summary["mean_distance2"].get<double>(), 1.0) << compare.out;
   EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.85) << compare.out;
   EXPECT_LT(summary["rotation_diff_deg"]["median"].get<double>(), 0.1) << compare.out;
   EXPECT_LT(summary["translation_diff_deg"]["median"].get<double>(), 2.0) << compare.out;
@@ -313,7 +320,11 @@ TEST_F(CompareReal, PairsTheModelKnowsLessWellAreNotJudged) {
   EXPECT_GE(num_unjudged, 8) << compare.out;
   EXPECT_LE(num_unjudged, 10) << compare.out;
   EXPECT_EQ(summary["num_pairs"].get<int>() + num_unjudged, exact_summary["num_pairs"].get<int>());
-  EXPECT_TRUE(summary["consistent"].get<bool>()) << compare.out;
+  // As above, only the upper side tests the covariance (measured 2.29).
+  EXPECT_LE(summary["mean_distance2"].get<double>(),
+            summary["mean_distance2_interval_95"][1].get<double>())
+      << compare.out;
+  EXPECT_GE(summary["mean_distance2"].get<double>(), 1.0) << compare.out;
   EXPECT_GE(summary["fraction_inside_gate_95"].get<double>(), 0.9) << compare.out;
   int num_large = 0;
   for (const auto& row : ReadPairsCsv(dir + "/out/pairs.csv")) {
@@ -391,6 +402,15 @@ TEST(CompareExample, TempleScriptRuns) {
       << result.out;
   const auto summary = ReadSummary(dir + "/out/compare");
   EXPECT_GE(summary["num_pairs"].get<int>(), 18) << result.out;
+  // varcal check on the same database (measured with the conservative default: rotation loops of
+  // 4 triplets, mean d^2 3.25, all inside the gate; split halves of 18 pairs, mean 6.1; 3 and 5
+  // expected): the targets of the covariance issue.
+  const auto check = ReadSummary(dir + "/out/check");
+  EXPECT_GE(check["triplets"]["mean"].get<double>(), 2.0);
+  EXPECT_LE(check["triplets"]["mean"].get<double>(), 4.5);
+  EXPECT_GE(check["triplets"]["fraction_inside_gate"].get<double>(), 0.88);
+  EXPECT_GE(check["split_halves"]["mean"].get<double>(), 3.5);
+  EXPECT_LE(check["split_halves"]["mean"].get<double>(), 7.0);
 }
 
 TEST(Compare, BadInputs) {

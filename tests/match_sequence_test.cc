@@ -14,12 +14,15 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 namespace varcal {
 namespace {
@@ -273,6 +276,54 @@ TEST_F(ChessboardRigTest, PairsComeOutRightOrFail) {
   std::cout << "chessboard rig, stored matches: " << stored.num_matches / 13.0 << " per pair, "
             << 100 * stored.Precision() << " %\n";
   EXPECT_TRUE(rotations[1]) << "left02";
+
+  // The verified pairs fused by varcal rig against the chessboards' stereoCalibrate (taken as
+  // exact): the 13 pairs see one board in a room, and their disagreement shows in the Birge ratio.
+  const Rigid3d& reference = board->rig.cam2_from_cam1;
+  std::ostringstream reference_args;
+  reference_args << std::setprecision(17) << " --reference_qvec " << reference.rotation.w() << ","
+                 << reference.rotation.x() << "," << reference.rotation.y() << ","
+                 << reference.rotation.z() << " --reference_tvec " << reference.translation.x()
+                 << "," << reference.translation.y() << "," << reference.translation.z();
+  const CommandResult fused =
+      RunVarcal("rig --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --output_path " + dir + "/rig" + reference_args.str());
+  ASSERT_EQ(fused.status, 0) << fused.err;
+  std::cout << fused.out;
+  const auto calibration = nlohmann::json::parse(ReadFileBytes(dir + "/rig/calibration.json"));
+  const double birge = calibration["dispersion"]["birge_ratio2"].get<double>();
+  EXPECT_DOUBLE_EQ(calibration["dispersion"]["factor_applied"].get<double>(), std::max(1.0, birge));
+
+  // The same pairs with each camera's intrinsics uncertainty from its chessboard calibration
+  // (cv::calibrateCamera's standard deviations, in varcal_camera_covariances), refined again:
+  // the intrinsics' part is added to every pair and, shared by all, to the fused covariance.
+  {
+    Database database(database_path, Database::OpenMode::kReadWrite);
+    Database::Transaction transaction(&database);
+    for (const auto& [camera_id, params_std] :
+         {std::pair{camera_t{1}, board->params_std1}, std::pair{camera_t{2}, board->params_std2}}) {
+      const Eigen::VectorXd std = Eigen::Map<const Eigen::VectorXd>(params_std.data(), 8);
+      database.WriteCameraCovariance(camera_id, std.cwiseAbs2().asDiagonal());
+    }
+    transaction.Commit();
+  }
+  const CommandResult refined =
+      RunVarcal("refine --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --Trivedi.sigma_px 0.5 --overwrite 1");
+  ASSERT_EQ(refined.status, 0) << refined.err;
+  const CommandResult with_intrinsics =
+      RunVarcal("rig --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --output_path " + dir + "/rig_intrinsics" + reference_args.str());
+  ASSERT_EQ(with_intrinsics.status, 0) << with_intrinsics.err;
+  std::cout << with_intrinsics.out;
+  const auto intrinsics_calibration =
+      nlohmann::json::parse(ReadFileBytes(dir + "/rig_intrinsics/calibration.json"));
+  EXPECT_TRUE(intrinsics_calibration.contains("intrinsics_covariance"));
+  // Measured: d^2 242 without the intrinsics, 0.62 with them (stereoCalibrate used the same
+  // intrinsics, so the reference shares part of their error).
+  EXPECT_LT(intrinsics_calibration["reference"]["mahalanobis_distance2"].get<double>(),
+            calibration["reference"]["mahalanobis_distance2"].get<double>());
+  EXPECT_LT(intrinsics_calibration["reference"]["mahalanobis_distance2"].get<double>(), 11.07);
 }
 
 // The other way in, on the same rig: colmap's SIFT matches of the 13 stereo pairs, verified by

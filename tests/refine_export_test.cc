@@ -75,7 +75,7 @@ TEST(Refine, WritesCorrectPosesAndConsistentCovariances) {
 
     const auto covariance = database.ReadTwoViewCovariance(truth.image_id1, truth.image_id2);
     ASSERT_TRUE(covariance);
-    EXPECT_EQ(covariance->scaling, "a_posteriori");
+    EXPECT_EQ(covariance->scaling, "conservative");
     EXPECT_EQ(covariance->method, "trivedi_lm");
     EXPECT_DOUBLE_EQ(covariance->sigma_px, 0.5);
     EXPECT_EQ(covariance->num_inliers, static_cast<int>(geometry->inlier_matches.size()));
@@ -209,7 +209,7 @@ TEST(Export, JsonAndCsvListEveryImageAndPair) {
     EXPECT_EQ(pair["covariance"][0].size(), 6u);
     EXPECT_GT(pair["rotation_angle_std_deg"].get<double>(), 0);
     EXPECT_GT(pair["azimuth_std_deg"].get<double>(), 0);
-    EXPECT_EQ(pair["scaling"], "a_posteriori");
+    EXPECT_EQ(pair["scaling"], "conservative");
   }
   const std::string csv_path = fixture.dir + "/export.csv";
   ASSERT_EQ(

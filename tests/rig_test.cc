@@ -378,9 +378,25 @@ TEST(Rig, EuRoCScriptWithinTheStatedSystematicError) {
   // statistical covariance alone is far from the reference.
   EXPECT_LT(statistical["rotation_std_deg"][0].get<double>(), 0.01);
   EXPECT_GT(statistical["reference"]["mahalanobis_distance2"].get<double>(), kGate5);
+  // The pairs agree with each other better than their covariances say (they see one scene, and
+  // share its errors): the Birge ratio is below 1 and scales nothing (measured 0.37).
+  EXPECT_LT(statistical["dispersion"]["birge_ratio2"].get<double>(), 1);
+  EXPECT_EQ(statistical["dispersion"]["factor_applied"].get<double>(), 1);
+  // With the intrinsics' uncertainty in every pair's covariance, and not averaged by the fusion,
+  // the statistical covariance covers the difference from Kalibr (measured: d^2 8.9).
+  const json intrinsics = ReadJson(dir + "/out/rig_intrinsics/calibration.json");
+  EXPECT_TRUE(intrinsics.contains("intrinsics_covariance"));
+  EXPECT_LT(intrinsics["reference"]["mahalanobis_distance2"].get<double>(), kGate5);
+  EXPECT_GT(intrinsics["rotation_std_deg"][0].get<double>(), 0.05);
   for (const std::string file : {"trajectory.csv", "trajectory.png", "rig_config.json"}) {
     EXPECT_TRUE(std::filesystem::exists(dir + "/out/rig/" + file)) << file;
   }
+  // varcal check's split halves of the 95 pairs (measured 4.6 with the conservative default, 8.8
+  // with a_posteriori; 5 expected).
+  const json check = ReadJson(dir + "/out/check/summary.json");
+  EXPECT_EQ(check["split_halves"]["count"].get<int>(), 95);
+  EXPECT_GE(check["split_halves"]["mean"].get<double>(), 3.5);
+  EXPECT_LE(check["split_halves"]["mean"].get<double>(), 7.0);
 }
 
 TEST(Rig, BadInputIsOneLine) {

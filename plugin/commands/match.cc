@@ -245,6 +245,13 @@ int RunMatchImpl(const MatchOptions& options) {
   const size_t num_unguided =
       options.matching.temporal ? MatchTemporalLoops(left_right, entries, options, &tasks) : 0;
 
+  std::vector<Eigen::MatrixXd> camera_covariances;
+  for (const auto& camera : cameras) {
+    camera_covariances.push_back(CameraParamsCovariance(
+        camera,
+        options.camera_params_std,
+        register_images ? std::nullopt : database.ReadCameraCovariance(camera.camera_id)));
+  }
   if (!options.debug_path.empty()) fs::create_directories(options.debug_path);
   ParallelFor(tasks.size(), options.num_threads, "match", [&](size_t index) {
     PairTask& task = tasks[index];
@@ -257,6 +264,9 @@ int RunMatchImpl(const MatchOptions& options) {
                  entry2.image.image_id);
     const Camera& camera1 = cameras[entry1.camera_index];
     const Camera& camera2 = cameras[entry2.camera_index];
+    pair_options.relative_pose.camera1_params_covariance = camera_covariances[entry1.camera_index];
+    pair_options.relative_pose.camera2_params_covariance = camera_covariances[entry2.camera_index];
+    pair_options.relative_pose.same_camera = entry1.camera_index == entry2.camera_index;
     task.result =
         task.initial_matches
             ? MatchTwoView(camera1,
@@ -276,13 +286,32 @@ int RunMatchImpl(const MatchOptions& options) {
           task.result);
     }
   });
+  std::string empirical_line;
+  if (options.matching.relative_pose.trivedi.covariance_scaling == CovarianceScaling::kEmpirical) {
+    std::map<image_t, ConsistencyView> views;
+    for (const auto& entry : entries) {
+      ConsistencyView& view = views[entry.image.image_id];
+      view.camera = cameras[entry.camera_index];
+      view.params_covariance = camera_covariances[entry.camera_index];
+      for (const auto& corner : entry.features.corners) view.keypoints.push_back(corner.xy_px);
+    }
+    std::vector<EstimatedPair> estimated;
+    for (auto& task : tasks) {
+      estimated.push_back({entries[task.index1].image.image_id,
+                           entries[task.index2].image.image_id,
+                           &task.result.matches,
+                           &task.result.pose});
+    }
+    empirical_line = ApplyEmpiricalScaling(
+        views, estimated, options.matching.relative_pose, options.num_threads);
+  }
 
   std::string backup_path;
   if (!is_new && options.backup && database.HoldsResults()) backup_path = database.Backup();
   {
     Database::Transaction transaction(&database);
+    std::vector<camera_t> camera_ids;
     if (register_images) {
-      std::vector<camera_t> camera_ids;
       for (const auto& camera : cameras) camera_ids.push_back(database.WriteCamera(camera));
       for (auto& entry : entries) {
         entry.image.camera_id = camera_ids[entry.camera_index];
@@ -290,6 +319,12 @@ int RunMatchImpl(const MatchOptions& options) {
       }
     } else {
       database.DeleteAllMatchesAndGeometries();
+    }
+    if (!options.camera_params_std.empty()) {
+      for (size_t c = 0; c < cameras.size(); ++c) {
+        const camera_t camera_id = register_images ? camera_ids[c] : cameras[c].camera_id;
+        database.WriteCameraCovariance(camera_id, camera_covariances[c]);
+      }
     }
     for (const auto& entry : entries) {
       std::vector<Eigen::Vector2d> keypoints;
@@ -334,6 +369,7 @@ int RunMatchImpl(const MatchOptions& options) {
   std::cout << entries.size() << " images, " << num_corners / std::max<size_t>(1, entries.size())
             << " corners per image on average; " << SummarizeTwoViewResults("matched", results)
             << "\n";
+  if (!empirical_line.empty()) std::cout << empirical_line << "\n";
   if (options.matching.image_rotations_deg.size() > 1) {
     std::map<int, int> num_pairs_by_rotation;
     for (const int rotation_deg : options.matching.image_rotations_deg) {
@@ -382,6 +418,12 @@ void AddMatchOptions(OptionManager* manager, MatchOptions* options) {
   manager->AddDefaultOption("ImageReader.camera_params",
                             &options->camera_params,
                             "Camera parameters, comma-separated (default: guessed, uncalibrated)");
+  manager
+      ->AddDefaultOption("ImageReader.camera_params_std",
+                         &options->camera_params_std,
+                         "Standard deviations of every camera's parameters, comma-separated, added "
+                         "to the pose covariances (default: varcal_camera_covariances, if any)")
+      ->delimiter(',');
   manager->AddDefaultOption(
       "ImageReader.single_camera", &options->single_camera, "One camera for all images, 0 or 1");
   manager->AddDefaultOption("ImageReader.single_camera_per_folder",

@@ -45,6 +45,7 @@ std::optional<Rigid3d> PriorPose(const RefineOptions& options) {
 void EstimateAll(const RefineOptions& options,
                  const std::map<image_t, Image>& images,
                  const std::map<camera_t, Camera>& cameras,
+                 const std::map<camera_t, Eigen::MatrixXd>& camera_covariances,
                  const std::map<image_t, std::vector<Eigen::Vector2d>>& keypoints,
                  std::vector<PairTask>* tasks) {
   RelativePoseOptions pose_options = options.relative_pose;
@@ -63,6 +64,11 @@ void EstimateAll(const RefineOptions& options,
     RelativePoseOptions pair_options = pose_options;
     pair_options.ransac.random_seed =
         PairSeed(options.relative_pose.ransac.random_seed, task.image_id1, task.image_id2);
+    const camera_t camera_id1 = images.at(task.image_id1).camera_id;
+    const camera_t camera_id2 = images.at(task.image_id2).camera_id;
+    pair_options.camera1_params_covariance = camera_covariances.at(camera_id1);
+    pair_options.camera2_params_covariance = camera_covariances.at(camera_id2);
+    pair_options.same_camera = camera_id1 == camera_id2;
     task.result = EstimateRelativePose(cameras.at(images.at(task.image_id1).camera_id),
                                        cameras.at(images.at(task.image_id2).camera_id),
                                        x1,
@@ -116,12 +122,30 @@ int RunRefineImpl(const RefineOptions& options) {
                      "); pass --overwrite 1 to replace them (the database is backed up first)");
   }
   std::map<image_t, std::vector<Eigen::Vector2d>> keypoints;
+  std::map<camera_t, Eigen::MatrixXd> camera_covariances;
   for (image_t image_id : used_images) {
-    cameras.at(images.at(image_id).camera_id).CheckSupported();
+    const Camera& camera = cameras.at(images.at(image_id).camera_id);
+    camera.CheckSupported();
     keypoints[image_id] = database.ReadKeypoints(image_id);
+    camera_covariances[camera.camera_id] = CameraParamsCovariance(
+        camera, options.camera_params_std, database.ReadCameraCovariance(camera.camera_id));
   }
 
-  EstimateAll(options, images, cameras, keypoints, &tasks);
+  EstimateAll(options, images, cameras, camera_covariances, keypoints, &tasks);
+  std::string empirical_line;
+  if (options.relative_pose.trivedi.covariance_scaling == CovarianceScaling::kEmpirical) {
+    std::map<image_t, ConsistencyView> views;
+    for (const auto& [image_id, points] : keypoints) {
+      const Camera& camera = cameras.at(images.at(image_id).camera_id);
+      views[image_id] = {camera, points, camera_covariances.at(camera.camera_id)};
+    }
+    std::vector<EstimatedPair> estimated;
+    for (auto& task : tasks) {
+      estimated.push_back({task.image_id1, task.image_id2, &task.matches, &task.result});
+    }
+    empirical_line =
+        ApplyEmpiricalScaling(views, estimated, options.relative_pose, options.num_threads);
+  }
 
   std::string backup_path;
   if (options.backup && database.HoldsResults() && !existing.empty()) {
@@ -129,6 +153,11 @@ int RunRefineImpl(const RefineOptions& options) {
   }
   {
     Database::Transaction transaction(&database);
+    if (!options.camera_params_std.empty()) {
+      for (const auto& [camera_id, covariance] : camera_covariances) {
+        database.WriteCameraCovariance(camera_id, covariance);
+      }
+    }
     for (const auto& task : tasks) {
       WriteTwoViewResult(task.image_id1,
                          task.image_id2,
@@ -152,6 +181,7 @@ int RunRefineImpl(const RefineOptions& options) {
   }
   if (!options.report_path.empty()) WriteTwoViewReport(options.report_path, rows);
   std::cout << SummarizeTwoViewResults("refined", results) << "\n";
+  if (!empirical_line.empty()) std::cout << empirical_line << "\n";
   if (!backup_path.empty()) std::cout << "backup of the database: " << backup_path << "\n";
   const int num_failed =
       static_cast<int>(std::count_if(tasks.begin(), tasks.end(), [](const PairTask& task) {
@@ -186,6 +216,12 @@ void AddRefineOptions(OptionManager* options_manager, RefineOptions* options_ptr
       .AddDefaultOption("Refine.prior_tvec",
                         &options.prior_tvec,
                         "Given start translation x,y,z (cam2_from_cam1)")
+      ->delimiter(',');
+  manager
+      .AddDefaultOption("ImageReader.camera_params_std",
+                        &options.camera_params_std,
+                        "Standard deviations of every camera's parameters, comma-separated, added "
+                        "to the pose covariances (default: varcal_camera_covariances, if any)")
       ->delimiter(',');
   manager.AddRelativePoseOptions(&options.relative_pose);
 }

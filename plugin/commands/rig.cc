@@ -63,6 +63,9 @@ struct RigOptions {
   // does not reduce it.
   double systematic_rotation_std_deg = 0;
   double systematic_direction_std_deg = 0;
+  // Scale the fused covariance by the Birge ratio of the innovations when the pairs disagree
+  // beyond their covariances (FusionDispersion).
+  bool dispersion_scaling = true;
   PoseFusionOptions fusion;
   std::string change_policy = ChangePolicyToString(PoseFusionOptions().change_policy);
   // Moving head (pairs file with angles): knots at these angles, or num_knots evenly over the
@@ -79,7 +82,10 @@ struct RigPair {
   std::string left;
   std::string right;
   std::optional<double> angle_deg;
+  // The pair's estimate, with the covariance of its own data (the stored one less the
+  // intrinsics' part, which every pair of the rig shares).
   std::optional<PoseMeasurement> measurement;
+  Matrix6d intrinsics_covariance = Matrix6d::Zero();
   std::string skip_reason;  // why a pair without a measurement is left out
 };
 
@@ -167,9 +173,10 @@ std::vector<const RigPair*> ReadMeasurements(const Database& database,
     }
     PoseMeasurement measurement;
     measurement.cam2_from_cam1 = *geometry->cam2_from_cam1;
-    measurement.covariance = covariance->covariance;
+    measurement.covariance = covariance->covariance - covariance->covariance_intrinsics;
     measurement.num_inliers = covariance->num_inliers;
     pair.measurement = measurement;
+    pair.intrinsics_covariance = covariance->covariance_intrinsics;
   }
   return missing;
 }
@@ -261,6 +268,8 @@ struct FusionOutcome {
   Matrix6d covariance = Matrix6d::Zero();
   int num_in_estimate = 0;
   std::vector<int> change_rows;  // indices into rows
+  // How far the fused pairs disagree beyond their covariances.
+  FusionDispersion dispersion;
   // Moving head only.
   std::optional<double> angle_deg;  // where the calibration above is given (the last pair's)
   std::vector<double> knot_angles;
@@ -291,6 +300,7 @@ FusionOutcome FuseFixedRig(const RigOptions& options, const std::vector<RigPair>
   outcome.estimate = fusion.Estimate();
   outcome.covariance = fusion.Covariance();
   outcome.num_in_estimate = fusion.NumMeasurements();
+  outcome.dispersion = fusion.Dispersion();
   return outcome;
 }
 
@@ -348,6 +358,7 @@ FusionOutcome FuseMovingHead(const RigOptions& options, const std::vector<RigPai
   outcome.estimate = outcome.rows.back().estimate;
   outcome.covariance = outcome.rows.back().covariance;
   outcome.num_in_estimate = calibration.NumMeasurements();
+  outcome.dispersion = calibration.Dispersion();
   outcome.knot_angles = calibration.KnotAngles();
   outcome.knots = calibration.Knots();
   return outcome;
@@ -667,12 +678,30 @@ void RunRigImpl(RigOptions options) {
   // calibration.json
   int num_correspondences = 0;
   for (const auto& row : outcome.rows) num_correspondences += row.pair->measurement->num_inliers;
-  // The reported covariance: the filter's plus the systematic error.
+  // The reported covariance: the filter's, scaled by the Birge factor of the pairs' disagreement
+  // (--Fusion.dispersion_scaling); plus the intrinsics' part, which all pairs share and fusion
+  // cannot average (the mean of the fused pairs' parts: exact when they see the same scene, as
+  // every pair's error is then the same G times the cameras' error); plus the systematic error.
+  const double dispersion_factor = options.dispersion_scaling ? outcome.dispersion.Factor() : 1.0;
+  Matrix6d intrinsics_covariance = Matrix6d::Zero();
+  for (const auto& row : outcome.rows) {
+    intrinsics_covariance += row.pair->intrinsics_covariance / outcome.rows.size();
+  }
+  const Matrix6d statistical_covariance =
+      dispersion_factor * outcome.covariance + intrinsics_covariance;
   const Matrix6d covariance =
-      outcome.covariance + SystematicCovariance(options, outcome.estimate.translation);
+      statistical_covariance + SystematicCovariance(options, outcome.estimate.translation);
   json calibration = PoseJson(outcome.estimate, covariance);
+  calibration["dispersion"] = {{"chi2", outcome.dispersion.chi2},
+                               {"dof", outcome.dispersion.dof},
+                               {"birge_ratio2", outcome.dispersion.birge_ratio2},
+                               {"p_value", outcome.dispersion.p_value},
+                               {"factor_applied", dispersion_factor}};
+  if (!intrinsics_covariance.isZero()) {
+    calibration["intrinsics_covariance"] = CovarianceJson(intrinsics_covariance);
+  }
   if (options.systematic_rotation_std_deg > 0 || options.systematic_direction_std_deg > 0) {
-    json statistical = PoseJson(outcome.estimate, outcome.covariance);
+    json statistical = PoseJson(outcome.estimate, statistical_covariance);
     calibration["statistical"] = {{"covariance", statistical["covariance"]},
                                   {"rotation_std_deg", statistical["rotation_std_deg"]},
                                   {"azimuth_std_deg", statistical["azimuth_std_deg"]},
@@ -702,9 +731,9 @@ void RunRigImpl(RigOptions options) {
       json knot;
       knot["angle_deg"] = outcome.knot_angles[k];
       const Rigid3d& knot_pose = outcome.knots[k].cam2_from_cam1;
-      json pose = PoseJson(
-          knot_pose,
-          outcome.knots[k].covariance + SystematicCovariance(options, knot_pose.translation));
+      json pose = PoseJson(knot_pose,
+                           dispersion_factor * outcome.knots[k].covariance + intrinsics_covariance +
+                               SystematicCovariance(options, knot_pose.translation));
       knot.update(pose);
       knots.push_back(knot);
     }
@@ -756,6 +785,11 @@ void RunRigImpl(RigOptions options) {
             << " changes detected"
             << (calibration.contains("statistical") ? " (std with the systematic error)" : "")
             << "\n";
+  std::cout << "pairs' disagreement: innovations chi2 " << Format(outcome.dispersion.chi2, 1)
+            << " over " << outcome.dispersion.dof << " dof, Birge ratio^2 "
+            << Format(outcome.dispersion.birge_ratio2, 2)
+            << (dispersion_factor > 1 ? "; covariance scaled by it" : "; covariance not scaled")
+            << "\n";
   if (reference) {
     const json& difference = calibration["reference"];
     std::cout << "difference from the reference: rotation "
@@ -805,6 +839,10 @@ void AddRigOptions(OptionManager* options_manager, RigOptions* options_ptr) {
                         &options.reference_tvec,
                         "Reference translation x,y,z to compare with (direction)")
       ->delimiter(',');
+  manager.AddDefaultOption("Fusion.dispersion_scaling",
+                           &options.dispersion_scaling,
+                           "Scale the fused covariance by the pairs' Birge ratio (innovations' "
+                           "chi-square over its dof) when above 1, 0 or 1");
   manager.AddDefaultOption("Rig.systematic_rotation_std_deg",
                            &options.systematic_rotation_std_deg,
                            "Systematic error of each rotation component (std), degrees, reported");

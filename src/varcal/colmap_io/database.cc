@@ -101,8 +101,12 @@ constexpr const char* kCreateCovarianceTableSql =
     "CREATE TABLE IF NOT EXISTS varcal_two_view_covariances (pair_id INTEGER PRIMARY KEY NOT NULL, "
     "rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL, num_inliers INTEGER NOT "
     "NULL, chi2 REAL NOT NULL, variance_factor REAL NOT NULL, sigma_px REAL NOT NULL, scaling TEXT "
-    "NOT NULL, method TEXT NOT NULL);";
+    "NOT NULL, method TEXT NOT NULL, intrinsics_data BLOB);";
 constexpr const char* kCovarianceTable = "varcal_two_view_covariances";
+constexpr const char* kCreateCameraCovarianceTableSql =
+    "CREATE TABLE IF NOT EXISTS varcal_camera_covariances (camera_id INTEGER PRIMARY KEY NOT "
+    "NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL);";
+constexpr const char* kCameraCovarianceTable = "varcal_camera_covariances";
 
 // The tables and the columns that varcal reads or writes; anything else may be present.
 struct RequiredTable {
@@ -620,8 +624,12 @@ TwoViewCovariance TwoViewCovariance::Inverted(const Rigid3d& cam2_from_cam1) con
       -rotation_transposed * CrossProductMatrix(cam2_from_cam1.translation);
   jacobian.bottomRightCorner<3, 3>() = -rotation_transposed;
   TwoViewCovariance inverted = *this;
-  const Matrix6d transformed = jacobian * covariance * jacobian.transpose();
-  inverted.covariance = 0.5 * (transformed + transformed.transpose());
+  const auto transform = [&](const Matrix6d& matrix) -> Matrix6d {
+    const Matrix6d transformed = jacobian * matrix * jacobian.transpose();
+    return 0.5 * (transformed + transformed.transpose());
+  };
+  inverted.covariance = transform(covariance);
+  inverted.covariance_intrinsics = transform(covariance_intrinsics);
   return inverted;
 }
 
@@ -1172,14 +1180,71 @@ void Database::DeleteTwoViewGeometry(image_t image_id1, image_t image_id2) {
 
 bool Database::HasCovarianceTable() const { return TableExists(db_, kCovarianceTable); }
 
+std::optional<Eigen::MatrixXd> Database::ReadCameraCovariance(camera_t camera_id) const {
+  if (!TableExists(db_, kCameraCovarianceTable)) return std::nullopt;
+  Statement stmt(db_, "SELECT rows, cols, data FROM varcal_camera_covariances WHERE camera_id = ?");
+  stmt.BindInt64(1, camera_id);
+  if (!stmt.Step()) return std::nullopt;
+  const std::string label =
+      std::string(kCameraCovarianceTable) + " camera_id=" + std::to_string(camera_id);
+  const std::optional<Camera> camera = ReadCamera(camera_id);
+  if (!camera) throw InputError(label + ": no such camera in the cameras table");
+  const int64_t rows = stmt.ColumnInt64(0);
+  const int64_t cols = stmt.ColumnInt64(1);
+  const int64_t num_params = static_cast<int64_t>(camera->params.size());
+  if (rows != num_params || cols != num_params) {
+    throw InputError(label + ": rows x cols = " + std::to_string(rows) + " x " +
+                     std::to_string(cols) + ", expected " + std::to_string(num_params) + " x " +
+                     std::to_string(num_params) + " (the camera's parameters)");
+  }
+  const BlobView blob = stmt.ColumnBlob(2);
+  CheckBlobSize(label, blob, rows, cols, sizeof(double));
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> row_major(rows, cols);
+  std::memcpy(row_major.data(), blob.data, blob.num_bytes);
+  const Eigen::MatrixXd covariance = row_major;
+  if (!covariance.allFinite() || !covariance.isApprox(covariance.transpose())) {
+    throw InputError(label + ": the covariance is not finite and symmetric");
+  }
+  return covariance;
+}
+
+void Database::WriteCameraCovariance(camera_t camera_id, const Eigen::MatrixXd& covariance) {
+  CheckInTransaction(db_, "WriteCameraCovariance");
+  const std::optional<Camera> camera = ReadCamera(camera_id);
+  if (!camera) {
+    throw std::invalid_argument("WriteCameraCovariance: no camera " + std::to_string(camera_id));
+  }
+  const Eigen::Index num_params = static_cast<Eigen::Index>(camera->params.size());
+  if (covariance.rows() != num_params || covariance.cols() != num_params ||
+      !covariance.allFinite()) {
+    throw std::invalid_argument("WriteCameraCovariance: a finite " + std::to_string(num_params) +
+                                " x " + std::to_string(num_params) + " matrix is needed");
+  }
+  Exec(db_, kCreateCameraCovarianceTableSql);
+  Statement stmt(db_,
+                 "INSERT OR REPLACE INTO varcal_camera_covariances(camera_id, rows, cols, data) "
+                 "VALUES(?, ?, ?, ?)");
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> row_major =
+      covariance;
+  stmt.BindInt64(1, camera_id);
+  stmt.BindInt64(2, num_params);
+  stmt.BindInt64(3, num_params);
+  stmt.BindBlob(4, row_major.data(), row_major.size() * sizeof(double));
+  stmt.Run();
+}
+
 std::optional<TwoViewCovariance> Database::ReadTwoViewCovariance(image_t image_id1,
                                                                  image_t image_id2) const {
   CheckImagePair(image_id1, image_id2);
   if (!HasCovarianceTable()) return std::nullopt;
   const pair_t pair_id = ImagePairToPairId(image_id1, image_id2);
-  Statement stmt(db_,
-                 "SELECT rows, cols, data, num_inliers, chi2, variance_factor, sigma_px, scaling, "
-                 "method FROM varcal_two_view_covariances WHERE pair_id = ?");
+  Statement stmt(
+      db_,
+      std::string("SELECT rows, cols, data, num_inliers, chi2, variance_factor, "
+                  "sigma_px, scaling, method, ") +
+          (HasColumn(TableColumns(db_, kCovarianceTable), "intrinsics_data") ? "intrinsics_data"
+                                                                             : "NULL") +
+          " FROM varcal_two_view_covariances WHERE pair_id = ?");
   stmt.BindInt64(1, static_cast<int64_t>(pair_id));
   if (!stmt.Step()) return std::nullopt;
   const std::string label = PairRowLabel(kCovarianceTable, pair_id);
@@ -1202,6 +1267,13 @@ std::optional<TwoViewCovariance> Database::ReadTwoViewCovariance(image_t image_i
   covariance.sigma_px = stmt.ColumnDouble(6);
   covariance.scaling = stmt.ColumnText(7);
   covariance.method = stmt.ColumnText(8);
+  const BlobView intrinsics = stmt.ColumnBlob(9);
+  if (intrinsics.num_bytes > 0) {
+    CheckBlobSize(label + " intrinsics_data", intrinsics, 6, 6, sizeof(double));
+    RowMajorMatrix6d intrinsics_row_major;
+    std::memcpy(intrinsics_row_major.data(), intrinsics.data, intrinsics.num_bytes);
+    covariance.covariance_intrinsics = intrinsics_row_major;
+  }
   if (!ShouldSwapImagePair(image_id1, image_id2)) return covariance;
 
   // Expressing it for (id2_canonical, id1_canonical) needs the pose it is about.
@@ -1253,10 +1325,14 @@ void Database::WriteTwoViewCovariance(image_t image_id1,
   }
 
   Exec(db_, kCreateCovarianceTableSql);
+  // Tables written before the column existed gain it (NULL in their rows: no intrinsics part).
+  if (!HasColumn(TableColumns(db_, kCovarianceTable), "intrinsics_data")) {
+    Exec(db_, "ALTER TABLE varcal_two_view_covariances ADD COLUMN intrinsics_data BLOB");
+  }
   Statement stmt(db_,
                  "INSERT OR REPLACE INTO varcal_two_view_covariances(pair_id, rows, cols, data, "
-                 "num_inliers, chi2, variance_factor, sigma_px, scaling, method) "
-                 "VALUES(?, 6, 6, ?, ?, ?, ?, ?, ?, ?)");
+                 "num_inliers, chi2, variance_factor, sigma_px, scaling, method, intrinsics_data) "
+                 "VALUES(?, 6, 6, ?, ?, ?, ?, ?, ?, ?, ?)");
   const RowMajorMatrix6d row_major = canonical.covariance;
   stmt.BindInt64(1, static_cast<int64_t>(pair_id));
   stmt.BindBlob(2, row_major.data(), 36 * sizeof(double));
@@ -1266,6 +1342,12 @@ void Database::WriteTwoViewCovariance(image_t image_id1,
   stmt.BindDouble(6, canonical.sigma_px);
   stmt.BindText(7, canonical.scaling);
   stmt.BindText(8, canonical.method);
+  const RowMajorMatrix6d intrinsics_row_major = canonical.covariance_intrinsics;
+  if (canonical.covariance_intrinsics.isZero()) {
+    stmt.BindNull(9);
+  } else {
+    stmt.BindBlob(9, intrinsics_row_major.data(), 36 * sizeof(double));
+  }
   stmt.Run();
 }
 

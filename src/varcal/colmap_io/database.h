@@ -54,6 +54,10 @@ struct TwoViewGeometry {
 // with dt orthogonal to t (rank 5).
 struct TwoViewCovariance {
   Matrix6d covariance = Matrix6d::Zero();
+  // The part of `covariance` that comes from the cameras' intrinsics (column intrinsics_data,
+  // NULL when zero): an error that every pair of the same cameras shares, which fusion must not
+  // average away.
+  Matrix6d covariance_intrinsics = Matrix6d::Zero();
   int num_inliers = 0;
   double chi2 = 0;
   double variance_factor = 1;
@@ -64,7 +68,8 @@ struct TwoViewCovariance {
   // The covariance of the inverse pair (image_id2, image_id1), about the inverse pose
   // (R^T, -R^T t), where cam2_from_cam1 = (R, t) is the pose this covariance is about. Linearised:
   //   dtheta' = -R^T dtheta,  dt' = -R^T [t]x dtheta - R^T dt,
-  // i.e. C' = J C J^T with J = [[-R^T, 0], [-R^T [t]x, -R^T]]. Other fields are copied.
+  // i.e. C' = J C J^T with J = [[-R^T, 0], [-R^T [t]x, -R^T]] (also for covariance_intrinsics).
+  // Other fields are copied.
   TwoViewCovariance Inverted(const Rigid3d& cam2_from_cam1) const;
 };
 
@@ -184,6 +189,14 @@ class Database {
                               const Rigid3d& cam2_from_cam1,
                               const TwoViewCovariance& covariance);
   void DeleteTwoViewCovariance(image_t image_id1, image_t image_id2);
+
+  // --- varcal_camera_covariances (created when first written) ---
+  // The covariance of a camera's parameters (n x n, n the number of its model's parameters, in
+  // their order; float64 row-major): how well its intrinsics are known. InputError for a row of
+  // another size, a blob of the wrong length, or a matrix that is not finite and symmetric.
+  std::optional<Eigen::MatrixXd> ReadCameraCovariance(camera_t camera_id) const;
+  // Inserts or replaces; the camera must exist and the size fit its model (std::invalid_argument).
+  void WriteCameraCovariance(camera_t camera_id, const Eigen::MatrixXd& covariance);
 
   // Deletes the descriptors of an image (stale once its keypoints are replaced).
   void DeleteDescriptors(image_t image_id);

@@ -1306,6 +1306,35 @@ TEST(TwoViewCovariance, InvertedRoundTripAndNullSpace) {
   }
 }
 
+TEST(Database, CameraCovarianceRoundTripAndValidation) {
+  const std::string path = CreateDatabaseWithImages(CreateTestDir(), 1);
+  Eigen::MatrixXd covariance = Eigen::MatrixXd::Zero(4, 4);
+  covariance.diagonal() << 4, 4, 1, 1;
+  covariance(0, 1) = covariance(1, 0) = 2;
+  {
+    Database database(path, Database::OpenMode::kReadWrite);
+    EXPECT_FALSE(database.ReadCameraCovariance(1).has_value());
+    Database::Transaction transaction(&database);
+    database.WriteCameraCovariance(1, covariance);
+    EXPECT_THROW(database.WriteCameraCovariance(1, Eigen::MatrixXd::Identity(3, 3)),
+                 std::invalid_argument);
+    EXPECT_THROW(database.WriteCameraCovariance(7, covariance), std::invalid_argument);
+    transaction.Commit();
+  }
+  {
+    const Database database(path, Database::OpenMode::kReadOnly);
+    const auto read = database.ReadCameraCovariance(1);
+    ASSERT_TRUE(read.has_value());
+    EXPECT_EQ(*read, covariance);
+  }
+  RawDatabase raw(path);
+  raw.Exec("UPDATE varcal_camera_covariances SET rows = 3, cols = 3");
+  const Database database(path, Database::OpenMode::kReadOnly);
+  EXPECT_THAT(
+      InputErrorMessage([&] { database.ReadCameraCovariance(1); }),
+      HasSubstr("varcal_camera_covariances camera_id=1: rows x cols = 3 x 3, expected 4 x 4"));
+}
+
 TEST(Database, CovarianceTableRoundTripInBothOrders) {
   const std::string path = CreateDatabaseWithImages(CreateTestDir(), 3);
   Database database(path, Database::OpenMode::kReadWrite);
@@ -1341,13 +1370,17 @@ TEST(Database, CovarianceTableRoundTripInBothOrders) {
                                       "variance_factor",
                                       "sigma_px",
                                       "scaling",
-                                      "method"}));
+                                      "method",
+                                      "intrinsics_data"}));
   EXPECT_EQ(raw.QueryText("SELECT sql FROM sqlite_master WHERE name = "
                           "'varcal_two_view_covariances'"),
             "CREATE TABLE varcal_two_view_covariances (pair_id INTEGER PRIMARY KEY NOT NULL, rows "
             "INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL, num_inliers INTEGER NOT "
             "NULL, chi2 REAL NOT NULL, variance_factor REAL NOT NULL, sigma_px REAL NOT NULL, "
-            "scaling TEXT NOT NULL, method TEXT NOT NULL)");
+            "scaling TEXT NOT NULL, method TEXT NOT NULL, intrinsics_data BLOB)");
+  EXPECT_EQ(raw.QueryInt("SELECT COUNT(*) FROM varcal_two_view_covariances WHERE intrinsics_data "
+                         "IS NULL"),
+            2);
   const std::string where12 = " FROM varcal_two_view_covariances WHERE pair_id = 2147483649";
   EXPECT_EQ(raw.QueryInt("SELECT rows" + where12), 6);
   EXPECT_EQ(raw.QueryInt("SELECT cols" + where12), 6);
@@ -1386,6 +1419,39 @@ TEST(Database, CovarianceTableRoundTripInBothOrders) {
   Database::Transaction transaction(&database);
   database.DeleteTwoViewCovariance(2, 1);
   EXPECT_FALSE(database.ReadTwoViewCovariance(1, 2).has_value());
+}
+
+TEST(Database, CovarianceIntrinsicsPartRoundTripsAndOldTablesGainTheColumn) {
+  const std::string path = CreateDatabaseWithImages(CreateTestDir(), 3);
+  {
+    // A table as varcal wrote it before the intrinsics part existed.
+    RawDatabase raw(path);
+    raw.Exec(
+        "CREATE TABLE varcal_two_view_covariances (pair_id INTEGER PRIMARY KEY NOT NULL, rows "
+        "INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL, num_inliers INTEGER NOT "
+        "NULL, chi2 REAL NOT NULL, variance_factor REAL NOT NULL, sigma_px REAL NOT NULL, "
+        "scaling TEXT NOT NULL, method TEXT NOT NULL)");
+  }
+  std::mt19937 rng(3);
+  const Rigid3d pose = MakePose(0.2, {0, 1, 0.1}, {-1, 0, 0.1});
+  TwoViewCovariance covariance = MakeCovariance(pose.translation, &rng);
+  covariance.covariance_intrinsics = 0.25 * covariance.covariance;
+  Database database(path, Database::OpenMode::kReadWrite);
+  {
+    Database::Transaction transaction(&database);
+    TwoViewGeometry geometry;
+    geometry.cam2_from_cam1 = pose;
+    database.WriteTwoViewGeometry(1, 2, geometry);
+    database.WriteTwoViewCovariance(1, 2, pose, covariance);
+    transaction.Commit();
+  }
+  const auto read = database.ReadTwoViewCovariance(1, 2);
+  ASSERT_TRUE(read.has_value());
+  EXPECT_TRUE(read->covariance_intrinsics.isApprox(covariance.covariance_intrinsics));
+  // The other order: both parts inverted alike.
+  const auto inverted = database.ReadTwoViewCovariance(2, 1);
+  ASSERT_TRUE(inverted.has_value());
+  EXPECT_TRUE(inverted->covariance_intrinsics.isApprox(0.25 * inverted->covariance, 1e-9));
 }
 
 TEST(Database, CovarianceChecksAgainstTheStoredPose) {

@@ -1,5 +1,6 @@
 #include "varcal/consistency/consistency_check.h"
 
+#include "varcal/estimation/intrinsics_uncertainty.h"
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/trivedi_refinement.h"
 #include "varcal/util/chi_square.h"
@@ -29,10 +30,18 @@ struct CornerInfluence {
   Eigen::Matrix<double, 3, 2> rotation = Eigen::Matrix<double, 3, 2>::Zero();
 };
 
+// The first-order effect of one camera's parameters on a pair's rotation, and their covariance.
+struct CameraInfluence {
+  Eigen::Matrix<double, 3, Eigen::Dynamic> rotation;
+  Eigen::MatrixXd params_covariance;
+};
+
 struct PairData {
   // By keypoint index, for the corners of image 1 and image 2.
   std::vector<CornerInfluence> side1;
   std::vector<CornerInfluence> side2;
+  // By camera, for the cameras with a parameter covariance.
+  std::map<camera_t, CameraInfluence> cameras;
   // The judged covariance's scale over the a-priori one (ratio of the rotation blocks' traces).
   double scale = 1;
   bool has_influence = false;
@@ -75,12 +84,38 @@ PairData ComputePairData(const std::map<image_t, ConsistencyView>& views,
     data.side2.push_back(corner2);
   }
   if (!a_priori.allFinite() || a_priori.trace() <= 0) return data;
+  // The intrinsics' part of the judged covariance, and each camera's influence for the cross terms.
+  Eigen::Matrix3d intrinsics = Eigen::Matrix3d::Zero();
+  if (view1.params_covariance.size() > 0 || view2.params_covariance.size() > 0) {
+    std::vector<Eigen::Vector2d> points1, points2;
+    for (const FeatureMatch& match : used) {
+      points1.push_back(view1.keypoints[match.point2D_idx1]);
+      points2.push_back(view2.keypoints[match.point2D_idx2]);
+    }
+    const IntrinsicsPoseJacobian jacobian = ComputeIntrinsicsPoseJacobian(
+        view1.camera, view2.camera, points1, points2, correspondences, pair.cam2_from_cam1);
+    const auto add = [&](const ConsistencyView& view, const Matrix5Xd& g) {
+      if (view.params_covariance.size() == 0) return;
+      CameraInfluence& camera = data.cameras[view.camera.camera_id];
+      if (camera.rotation.size() == 0) {
+        camera.rotation = g.topRows<3>();
+        camera.params_covariance = view.params_covariance;
+      } else {
+        camera.rotation += g.topRows<3>();  // both images of one camera
+      }
+    };
+    add(view1, jacobian.camera1);
+    add(view2, jacobian.camera2);
+    for (const auto& [unused, camera] : data.cameras) {
+      intrinsics += camera.rotation * camera.params_covariance * camera.rotation.transpose();
+    }
+  }
   const auto by_keypoint = [](const CornerInfluence& a, const CornerInfluence& b) {
     return a.keypoint < b.keypoint;
   };
   std::sort(data.side1.begin(), data.side1.end(), by_keypoint);
   std::sort(data.side2.begin(), data.side2.end(), by_keypoint);
-  data.scale = pair.covariance.topLeftCorner<3, 3>().trace() / a_priori.trace();
+  data.scale = (pair.covariance.topLeftCorner<3, 3>() - intrinsics).trace() / a_priori.trace();
   data.has_influence = std::isfinite(data.scale) && data.scale > 0;
   return data;
 }
@@ -168,8 +203,8 @@ struct TripletLinearization {
   Eigen::Matrix3d information_independent = Eigen::Matrix3d::Zero();
 };
 
-// Cov(dtheta_p, dtheta_q) of two pairs: the judged covariance for p = q, the shared corners' term
-// when they share an image (and correlated), else 0.
+// Cov(dtheta_p, dtheta_q) of two pairs: the judged covariance for p = q; otherwise the shared
+// corners' term when they share an image (and correlated) plus the shared cameras' term.
 Eigen::Matrix3d PairCrossCovariance(const std::vector<ConsistencyPair>& pairs,
                                     const std::vector<PairData>& data,
                                     size_t p,
@@ -177,9 +212,13 @@ Eigen::Matrix3d PairCrossCovariance(const std::vector<ConsistencyPair>& pairs,
                                     bool correlated,
                                     int* num_shared) {
   if (p == q) return pairs[p].covariance.topLeftCorner<3, 3>();
-  if (!correlated || !data[p].has_influence || !data[q].has_influence) {
-    return Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d cameras = Eigen::Matrix3d::Zero();
+  for (const auto& [camera_id, camera] : data[p].cameras) {
+    const auto other = data[q].cameras.find(camera_id);
+    if (other == data[q].cameras.end()) continue;
+    cameras += camera.rotation * camera.params_covariance * other->second.rotation.transpose();
   }
+  if (!correlated || !data[p].has_influence || !data[q].has_influence) return cameras;
   const ConsistencyPair& a = pairs[p];
   const ConsistencyPair& b = pairs[q];
   const auto side = [](const PairData& d, const ConsistencyPair& pair, image_t image) {
@@ -190,7 +229,7 @@ Eigen::Matrix3d PairCrossCovariance(const std::vector<ConsistencyPair>& pairs,
     if (image != b.image_id1 && image != b.image_id2) continue;
     sum += SharedCornerCovariance(*side(data[p], a, image), *side(data[q], b, image), num_shared);
   }
-  return std::sqrt(data[p].scale * data[q].scale) * sum;
+  return std::sqrt(data[p].scale * data[q].scale) * sum + cameras;
 }
 
 // PairCrossCovariance cached, for p <= q.
@@ -487,19 +526,17 @@ ConsistencyReport CheckConsistency(
       std::sort(triplets.begin(), triplets.end());
     }
     std::vector<PairData> data(pairs.size());
-    if (options.shared_corner_correlation) {
-      std::vector<char> used(pairs.size(), 0);
-      for (const auto& triplet : triplets) {
-        for (const size_t p : triplet) used[p] = 1;
-      }
-      ParallelFor(
-          pairs.size(),
-          options.num_threads,
-          [&](size_t p) {
-            if (used[p]) data[p] = ComputePairData(views, pairs[p]);
-          },
-          reporter("corner influence"));
+    std::vector<char> used(pairs.size(), 0);
+    for (const auto& triplet : triplets) {
+      for (const size_t p : triplet) used[p] = 1;
     }
+    ParallelFor(
+        pairs.size(),
+        options.num_threads,
+        [&](size_t p) {
+          if (used[p]) data[p] = ComputePairData(views, pairs[p]);
+        },
+        reporter("corner influence"));
     report.triplets.resize(triplets.size());
     std::vector<TripletLinearization> linearizations(triplets.size());
     ParallelFor(
@@ -548,6 +585,41 @@ ConsistencyReport CheckConsistency(
       report.triplet_summary.count > 0 ? report.triplet_summary.variance_factor
       : report.split_summary.count > 0 ? report.split_summary.variance_factor
                                        : 0;
+  return report;
+}
+
+ConsistencyReport ApplyEmpiricalVarianceFactor(
+    const std::map<image_t, ConsistencyView>& views,
+    const std::vector<EstimatedPair>& pairs,
+    const TrivediOptions& trivedi,
+    const ConsistencyCheckOptions& options,
+    double* factor,
+    const std::function<void(const std::string& label, size_t done, size_t total)>& progress) {
+  THROW_CHECK(factor != nullptr);
+  std::vector<ConsistencyPair> checked;
+  std::vector<RelativePoseResult*> scaled;
+  for (const EstimatedPair& pair : pairs) {
+    if (pair.result->status != RelativePoseStatus::kSuccess) continue;
+    THROW_CHECK_EQ(pair.matches->size(), pair.result->inlier_mask.size());
+    ConsistencyPair entry;
+    entry.image_id1 = pair.image_id1;
+    entry.image_id2 = pair.image_id2;
+    entry.cam2_from_cam1 = pair.result->cam2_from_cam1;
+    entry.covariance = pair.result->covariance;
+    entry.trivedi = trivedi;
+    entry.trivedi.covariance_scaling = CovarianceScaling::kConservative;
+    for (size_t k = 0; k < pair.matches->size(); ++k) {
+      if (pair.result->inlier_mask[k]) entry.inlier_matches.push_back((*pair.matches)[k]);
+    }
+    checked.push_back(std::move(entry));
+    scaled.push_back(pair.result);
+  }
+  const ConsistencyReport report = CheckConsistency(views, checked, options, progress);
+  *factor = std::max(1.0, report.suggested_variance_factor);
+  for (RelativePoseResult* result : scaled) {
+    result->covariance = *factor * (result->covariance - result->covariance_intrinsics) +
+                         result->covariance_intrinsics;
+  }
   return report;
 }
 

@@ -19,8 +19,11 @@
 //   corner's influence on the pose (ComputeTrivediInfluence), S_p its covariance under each pair's
 //   noise model, and k the scale of each judged covariance over its a-priori one (the ratio of
 //   the traces of their rotation blocks). Corners matched
-//   in only one pair, and errors outside the corner noise (intrinsics, a surface point that differs
-//   between views), enter the loop as independent.
+//   in only one pair enter the loop as independent. When the cameras' parameters have a covariance
+//   (ConsistencyView::params_covariance), pairs of one camera also share its error: G_P S G_Q^T.
+//   A camera's error common to all images largely cancels in a rotation loop, as a common rotation
+//   would: the loops are nearly blind to it (simulated: 3.5 with it modelled, 3.7 as if the camera
+//   were exact, for covariances that it nearly doubles), and only ground truth shows it.
 // - Split halves. A pair's inliers, split at random into two halves, give two independent
 //   estimates (each from the stored pose, refined as the pair was); their difference against the
 //   sum of their covariances is chi-square(5). It tests the per-correspondence noise model; it is
@@ -45,10 +48,14 @@
 
 namespace varcal {
 
-// One image: its camera and keypoints (COLMAP's pixel convention).
+// One image: its camera and keypoints (COLMAP's pixel convention), and the covariance of the
+// camera's parameters when the pairs' covariances include it (empty: exact). Pairs whose images
+// share a camera share its error: the triplets' cross-covariances hold G_P S G_Q^T for it
+// (intrinsics_uncertainty.h), and the scale k of a pair is measured without its part.
 struct ConsistencyView {
   Camera camera;
   std::vector<Eigen::Vector2d> keypoints;
+  Eigen::MatrixXd params_covariance;
 };
 
 // One pair with a pose and the covariance to judge, in canonical order (image_id1 < image_id2).
@@ -158,6 +165,27 @@ ConsistencyReport CheckConsistency(
     const std::map<image_t, ConsistencyView>& views,
     const std::vector<ConsistencyPair>& pairs,
     const ConsistencyCheckOptions& options,
+    const std::function<void(const std::string& label, size_t done, size_t total)>& progress =
+        nullptr);
+
+// --Trivedi.covariance_scaling empirical: the pairs just estimated (image_id1 < image_id2; the
+// result's inlier_mask goes with `matches`) are checked as CheckConsistency does, and the part of
+// every successful pair's covariance that comes from its own data (covariance less
+// covariance_intrinsics) is multiplied by max(1, suggested_variance_factor): never below the
+// per-pair covariances. trivedi is the noise model they were estimated with. Returns the report;
+// *factor receives the factor applied.
+struct EstimatedPair {
+  image_t image_id1 = 0;
+  image_t image_id2 = 0;
+  const std::vector<FeatureMatch>* matches = nullptr;
+  RelativePoseResult* result = nullptr;
+};
+ConsistencyReport ApplyEmpiricalVarianceFactor(
+    const std::map<image_t, ConsistencyView>& views,
+    const std::vector<EstimatedPair>& pairs,
+    const TrivediOptions& trivedi,
+    const ConsistencyCheckOptions& options,
+    double* factor,
     const std::function<void(const std::string& label, size_t done, size_t total)>& progress =
         nullptr);
 

@@ -18,11 +18,17 @@ struct Scene {
   std::vector<ConsistencyPair> pairs;
 };
 
+// With params_std, the images are taken with a camera whose parameters are off by one draw from
+// those standard deviations, and the pairs are estimated with the nominal camera, and with that
+// covariance when claim_intrinsics.
 Scene MakeScene(uint64_t seed,
                 int num_views,
                 double noise_px,
                 double claimed_sigma_px,
-                CovarianceScaling scaling = CovarianceScaling::kAPriori) {
+                CovarianceScaling scaling = CovarianceScaling::kAPriori,
+                const Eigen::Vector4d& params_std = Eigen::Vector4d::Zero(),
+                bool claim_intrinsics = true) {
+  const bool intrinsics = claim_intrinsics && !params_std.isZero();
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> box(-2, 2);
   std::normal_distribution<double> noise(0, noise_px);
@@ -32,6 +38,9 @@ Scene MakeScene(uint64_t seed,
   camera.width = 640;
   camera.height = 480;
   camera.params = {800, 800, 320, 240};
+  Camera true_camera = camera;
+  std::normal_distribution<double> unit;
+  for (int p = 0; p < 4; ++p) true_camera.params[p] += params_std[p] * unit(rng);
   std::vector<Eigen::Vector3d> points(150);
   for (auto& point : points) point = Eigen::Vector3d(box(rng), box(rng), box(rng));
   std::vector<Rigid3d> cam_from_world;
@@ -49,8 +58,10 @@ Scene MakeScene(uint64_t seed,
     cam_from_world.emplace_back(Eigen::Quaterniond(rotation), -rotation * center);
     ConsistencyView view;
     view.camera = camera;
+    if (intrinsics) view.params_covariance = params_std.cwiseAbs2().asDiagonal();
     for (const auto& point : points) {
-      const Eigen::Vector2d px = camera.ImgFromCam((cam_from_world.back() * point).hnormalized());
+      const Eigen::Vector2d px =
+          true_camera.ImgFromCam((cam_from_world.back() * point).hnormalized());
       view.keypoints.emplace_back(px.x() + noise(rng), px.y() + noise(rng));
     }
     scene.views[v + 1] = view;
@@ -58,6 +69,10 @@ Scene MakeScene(uint64_t seed,
   RelativePoseOptions options;
   options.trivedi.sigma_px = claimed_sigma_px;
   options.trivedi.covariance_scaling = scaling;
+  if (intrinsics) {
+    options.camera1_params_covariance = params_std.cwiseAbs2().asDiagonal();
+    options.same_camera = true;
+  }
   for (int a = 0; a < num_views; ++a) {
     for (int b = a + 1; b < num_views; ++b) {
       const auto& points1 = scene.views[a + 1].keypoints;
@@ -167,6 +182,48 @@ TEST(CheckConsistency, EffectiveNumberOfTripletsPredictsTheScatterOfTheMean) {
   EXPECT_LT(sum_effective / kScenes, 8);
 }
 
+TEST(CheckConsistency, SharedCameraErrorIsModelled) {
+  // Every scene's camera is off by a draw of 6 px in the focal lengths and 4 px in the principal
+  // point (one camera for all images), and the pairs' covariances include that (estimated with
+  // the nominal camera and its covariance): each pair's rotation covariance nearly doubles.
+  // A camera's error shared by all images largely cancels in a rotation loop, and the cameras'
+  // cross-covariances say so: the loops stay consistent (taken as independent, the grown
+  // covariances would drive d^2 far below 3). Judged as if the camera were exact, the loops are
+  // consistent too: they are blind to such an error, which only ground truth or the split of
+  // the data between cameras can show.
+  const Eigen::Vector4d params_std(6, 6, 4, 4);
+  ConsistencyCheckOptions options;
+  options.check_split_halves = false;
+  std::vector<double> with, without;
+  double independent_with = 0, growth = 0;
+  int num_pairs = 0;
+  for (int s = 0; s < 12; ++s) {
+    const Scene scene = MakeScene(400 + s, 7, 0.5, 0.5, CovarianceScaling::kAPriori, params_std);
+    const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+    for (const auto& t : report.triplets) with.push_back(t.distance2);
+    independent_with += report.triplet_summary.num_independent;
+    const Scene exact = MakeScene(
+        400 + s, 7, 0.5, 0.5, CovarianceScaling::kAPriori, params_std, /*claim_intrinsics=*/false);
+    for (const auto& t : CheckConsistency(exact.views, exact.pairs, options).triplets) {
+      without.push_back(t.distance2);
+    }
+    for (size_t p = 0; p < scene.pairs.size(); ++p) {
+      growth += scene.pairs[p].covariance.topLeftCorner<3, 3>().trace() /
+                exact.pairs[p].covariance.topLeftCorner<3, 3>().trace();
+      ++num_pairs;
+    }
+  }
+  growth /= num_pairs;
+  std::cout << "rotation covariance grown " << growth << " times by the camera's; loops mean d2 "
+            << Mean(with) << " (" << independent_with << " independent), as if exact "
+            << Mean(without) << "\n";
+  EXPECT_GT(growth, 1.5);
+  const MeanInterval loops = ChiSquareMeanInterval(3, independent_with, 0.99);
+  EXPECT_GT(Mean(with), loops.low);
+  EXPECT_LT(Mean(with), loops.high);
+  EXPECT_GT(Mean(without), loops.low);
+}
+
 TEST(CheckConsistency, FlagsOverconfidentCovariances) {
   // sigma_px claims a third less noise than there is: variances 2.25 times too small.
   const Scene scene = MakeScene(7, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.4);
@@ -184,19 +241,63 @@ TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
   // cross-covariances follow the scale of the judged covariances.
   ConsistencyCheckOptions options;
   std::vector<double> triplet, split;
+  double num_independent = 0;
   for (int s = 0; s < 6; ++s) {
     const Scene scene = MakeScene(
         200 + s, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.3, CovarianceScaling::kAPosteriori);
     const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
     for (const auto& t : report.triplets) triplet.push_back(t.distance2);
     for (const auto& h : report.split_halves) split.push_back(h.distance2);
+    num_independent += report.triplet_summary.num_independent;
   }
-  const MeanInterval loops = ChiSquareMeanInterval(3, 6 * 15, 0.99);
+  // Each pair's variance factor is itself a random variable (n - 5 of about 140): a little more
+  // scatter than the a-priori covariances give; the 99.9 % interval.
+  const MeanInterval loops = ChiSquareMeanInterval(3, num_independent, 0.999);
   EXPECT_GT(Mean(triplet), loops.low);
   EXPECT_LT(Mean(triplet), loops.high);
   const MeanInterval splits = ChiSquareMeanInterval(5, static_cast<double>(split.size()), 0.99);
   EXPECT_GT(Mean(split), splits.low);
   EXPECT_LT(Mean(split), splits.high);
+}
+
+TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
+  // The scene's pairs claim sigma 0.4 px for noise of 0.6 px, a priori (variances 2.25 times too
+  // small): the factor found on the project itself, applied to every pair, makes its loops
+  // consistent.
+  const Eigen::Vector4d no_std = Eigen::Vector4d::Zero();
+  Scene scene = MakeScene(
+      7, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.4, CovarianceScaling::kAPriori, no_std);
+  // The same pairs as estimation results (inlier masks over all 150 point matches).
+  std::vector<FeatureMatch> all;
+  for (point2D_t p = 0; p < 150; ++p) all.push_back({p, p});
+  std::vector<RelativePoseResult> results(scene.pairs.size());
+  std::vector<EstimatedPair> estimated;
+  for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    RelativePoseResult& result = results[p];
+    result.status = RelativePoseStatus::kSuccess;
+    result.cam2_from_cam1 = scene.pairs[p].cam2_from_cam1;
+    result.covariance = scene.pairs[p].covariance;
+    result.inlier_mask.assign(150, 0);
+    for (const FeatureMatch& match : scene.pairs[p].inlier_matches) {
+      result.inlier_mask[match.point2D_idx1] = 1;
+    }
+    estimated.push_back({scene.pairs[p].image_id1, scene.pairs[p].image_id2, &all, &results[p]});
+  }
+  ConsistencyCheckOptions options;
+  double factor = 0;
+  const ConsistencyReport before = ApplyEmpiricalVarianceFactor(
+      scene.views, estimated, scene.pairs[0].trivedi, options, &factor);
+  EXPECT_EQ(before.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_DOUBLE_EQ(factor, before.suggested_variance_factor);
+  EXPECT_GT(factor, 1.3);
+  for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    EXPECT_TRUE(results[p].covariance.isApprox(factor * scene.pairs[p].covariance));
+    scene.pairs[p].covariance = results[p].covariance;
+  }
+  options.check_split_halves = false;  // the halves judge the per-pair noise model, not the factor
+  const ConsistencyReport after = CheckConsistency(scene.views, scene.pairs, options);
+  EXPECT_NEAR(after.triplet_summary.mean, 3, 0.05);
+  EXPECT_EQ(after.verdict, ConsistencyVerdict::kConsistent);
 }
 
 TEST(CheckConsistency, NotJudgedWithoutTripletsOrSplittablePairs) {

@@ -154,6 +154,9 @@ ConsistencyControllerResult RunConsistencyController(
     view.camera = cameras.at(images.at(image_id).camera_id);
     view.camera.CheckSupported();
     view.keypoints = database.ReadKeypoints(image_id);
+    if (const auto covariance = database.ReadCameraCovariance(view.camera.camera_id)) {
+      view.params_covariance = *covariance;
+    }
   }
 
   ConsistencyControllerResult result;

@@ -227,9 +227,34 @@ std::optional<ChessboardRig> CalibrateOpenCVChessboardRig(const std::string& ope
   if (objects.size() < 5) return std::nullopt;
   cv::Mat k_left, d_left, k_right, d_right;
   std::vector<cv::Mat> rvecs, tvecs;
-  cv::calibrateCamera(objects, points_left, size, k_left, d_left, rvecs, tvecs, cv::CALIB_FIX_K3);
-  cv::calibrateCamera(
-      objects, points_right, size, k_right, d_right, rvecs, tvecs, cv::CALIB_FIX_K3);
+  cv::Mat std_left, std_right, std_extrinsics, per_view_errors;
+  cv::calibrateCamera(objects,
+                      points_left,
+                      size,
+                      k_left,
+                      d_left,
+                      rvecs,
+                      tvecs,
+                      std_left,
+                      std_extrinsics,
+                      per_view_errors,
+                      cv::CALIB_FIX_K3);
+  cv::calibrateCamera(objects,
+                      points_right,
+                      size,
+                      k_right,
+                      d_right,
+                      rvecs,
+                      tvecs,
+                      std_right,
+                      std_extrinsics,
+                      per_view_errors,
+                      cv::CALIB_FIX_K3);
+  // OpenCV's order fx, fy, cx, cy, k1, k2, p1, p2 is the OPENCV camera model's.
+  for (int p = 0; p < 8; ++p) {
+    result.params_std1.push_back(std_left.at<double>(p));
+    result.params_std2.push_back(std_right.at<double>(p));
+  }
   cv::Mat r, t, e, f;
   result.rms_reprojection_error_px = cv::stereoCalibrate(objects,
                                                          points_left,

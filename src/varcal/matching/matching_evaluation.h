@@ -55,9 +55,13 @@ std::vector<std::pair<std::string, std::string>> EuRoCStereoPairs(const std::str
 
 // The opencv-doc chessboard rig (left01..14.jpg / right01..14.jpg, no 10): the 13 pairs and the
 // rig's calibration from their chessboards (cv::calibrateCamera per camera with k3 = 0, then
-// cv::stereoCalibrate with the intrinsics fixed), as OPENCV cameras. nullopt when absent.
+// cv::stereoCalibrate with the intrinsics fixed), as OPENCV cameras with their parameters'
+// standard deviations. nullopt when absent.
 struct ChessboardRig {
   StereoRig rig;
+  // The standard deviations of each camera's 8 parameters (cv::calibrateCamera's).
+  std::vector<double> params_std1;
+  std::vector<double> params_std2;
   double rms_reprojection_error_px = 0.0;
   std::vector<std::pair<std::string, std::string>> pairs;
 };
