@@ -17,7 +17,7 @@
 // translation block, of (J^T J)^-1 with J the whitened residual Jacobian at the TRUE pose on the
 // TRUE inliers at their noise-free positions (where F = 0, so the information of
 // ComputeTrivediInformation is exactly J^T J). NEES = e^T C^-1 e of the 5-DoF error under the
-// reported covariance (a posteriori, the default scaling; the a-priori one is printed too); its
+// reported covariance (conservative, the default scaling; the a-priori one is printed too); its
 // mean is 5 and 95 % of it lies under chi2_5(0.95) = 11.07 for a consistent estimator.
 //
 // The oracle columns give the same efficiencies for the Trivedi fit started at the true pose on the
@@ -451,7 +451,8 @@ int main(int argc, char** argv) {
       "sum(error^2 - first-order error^2) / sum(CRB), the expectation of eff without the sample's "
       "scatter (the targets' reading); effR', efft': mean over pairs of squared error / CRB "
       "variance; orc_R, orc_t: eff_R, eff_t of the oracle (Trivedi from the true pose on the true "
-      "inliers). NEES: 5-DoF, reported (a posteriori) covariance; NEES_ap: a priori; NEEScv, "
+      "inliers). NEES: 5-DoF, reported covariance (default scaling, conservative); NEES_ap: a "
+      "priori; NEEScv, "
       "<11cv: "
       "NEES and its fraction under 11.07 by the same control variate (5 + mean(NEES - "
       "first-order error's NEES), 0.95 + the difference of the fractions).\n"
