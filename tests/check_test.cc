@@ -133,6 +133,14 @@ TEST(Check, NotJudgedWithoutCovariancesAndClearErrors) {
   EXPECT_EQ(missing.status, 2);
   EXPECT_NE(missing.err.find("none.db"), std::string::npos) << missing.err;
 
+  // A list of standard deviations that does not fit the camera model, named with the camera.
+  const CommandResult bad_std =
+      RunVarcal("refine --database_path " + dir + "/raw.db --ImageReader.camera_params_std 1,2,3");
+  EXPECT_EQ(bad_std.status, 2);
+  EXPECT_NE(bad_std.err.find("gives 3 standard deviations, camera 1 (PINHOLE) has 4 parameters"),
+            std::string::npos)
+      << bad_std.err;
+
   const CommandResult bad_option =
       RunVarcal("check --database_path " + dir + "/raw.db --output_path " + dir +
                 "/check --Check.max_triplets 0");
