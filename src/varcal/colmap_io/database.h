@@ -62,7 +62,7 @@ struct TwoViewCovariance {
   double chi2 = 0;
   double variance_factor = 1;
   double sigma_px = 0;
-  std::string scaling;  // "a_priori", "a_posteriori" or "conservative"
+  std::string scaling;  // "a_priori", "a_posteriori", "conservative" or "empirical"
   std::string method;   // e.g. "trivedi_lm"
 
   // The covariance of the inverse pair (image_id2, image_id1), about the inverse pose

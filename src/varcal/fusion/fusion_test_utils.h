@@ -26,10 +26,10 @@ Rigid3d StereoRigTruth();
 // baselines (a rigid baseline), seen by a rig with the given cam2_from_cam1.
 SyntheticTwoViewOptions RigSceneOptions(const Rigid3d& cam2_from_cam1);
 
-// EstimateRelativePose with sigma_px = 0.5 (a-posteriori covariance).
+// EstimateRelativePose with sigma_px = 0.5 (the default, conservative covariance).
 RelativePoseOptions RigEstimatorOptions();
 
-// One pair measured by the real estimator: the measurement (a-posteriori covariance), its
+// One pair measured by the real estimator: the measurement (conservative covariance), its
 // a-priori covariance, and its inlier correspondences in normalized coordinates with S from
 // sigma_px (as the estimator builds them), for the pooled fit.
 struct MeasuredPair {
