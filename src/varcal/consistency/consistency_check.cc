@@ -303,12 +303,17 @@ double EffectiveNumberOfTriplets(const std::vector<ConsistencyPair>& pairs,
           correlated ? linearizations[s].information : linearizations[s].information_independent;
       const Eigen::Matrix3d& info_t =
           correlated ? linearizations[t].information : linearizations[t].information_independent;
+      if (!info_s.allFinite() || !info_t.allFinite() || !c.allFinite()) continue;
+      // Both orders (s, t) and (t, s): 2 * Cov(d_s^2, d_t^2) / Var(d^2).
       correlation_sum += 2 * (2 * (info_s * c * info_t * c.transpose()).trace()) / 6;
     }
   }
   const double n = static_cast<double>(sample.size());
   const double rho = correlation_sum / (n * (n - 1));
-  return std::clamp(count / (1 + (count - 1) * rho), 1.0, static_cast<double>(count));
+  const double effective = count / (1 + (count - 1) * rho);
+  // A degenerate loop (no finite information) leaves the count as it is.
+  if (!std::isfinite(effective)) return static_cast<double>(count);
+  return std::clamp(effective, 1.0, static_cast<double>(count));
 }
 
 TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
@@ -446,7 +451,10 @@ ChiSquareTestSummary SummarizeChiSquareTest(const std::vector<double>& distance2
   }
   summary.count = static_cast<int>(values.size());
   if (values.empty()) return summary;
-  summary.num_independent = std::clamp(num_independent, 1.0, static_cast<double>(summary.count));
+  summary.num_independent =
+      std::isfinite(num_independent)
+          ? std::clamp(num_independent, 1.0, static_cast<double>(summary.count))
+          : static_cast<double>(summary.count);
   summary.mean = std::accumulate(values.begin(), values.end(), 0.0) / values.size();
   summary.median = Quantile(values, 0.5);
   summary.fraction_inside_gate =

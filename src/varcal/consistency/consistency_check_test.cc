@@ -3,6 +3,7 @@
 #include "varcal/util/chi_square.h"
 
 #include <iostream>
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -310,6 +311,23 @@ TEST(CheckConsistency, NotJudgedWithoutTripletsOrSplittablePairs) {
   EXPECT_TRUE(report.split_halves.empty());
   EXPECT_EQ(report.verdict, ConsistencyVerdict::kNotJudged);
   EXPECT_EQ(report.suggested_variance_factor, 0);
+}
+
+TEST(CheckConsistency, DegenerateCovarianceLeavesItsTripletsOut) {
+  // A pair whose covariance is not finite: its loops have no distance and are left out of the
+  // statistics (and of the effective number), the others still judged.
+  Scene scene = MakeScene(11, 5, 0.5, 0.5);
+  scene.pairs[0].covariance.setConstant(std::numeric_limits<double>::quiet_NaN());
+  ConsistencyCheckOptions options;
+  options.check_split_halves = false;
+  const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+  ASSERT_EQ(report.triplets.size(), 10u);
+  int num_nan = 0;
+  for (const auto& t : report.triplets) num_nan += std::isnan(t.distance2);
+  EXPECT_EQ(num_nan, 3);  // the three triplets of images 1 and 2
+  EXPECT_EQ(report.triplet_summary.count, 7);
+  EXPECT_TRUE(std::isfinite(report.triplet_summary.num_independent));
+  EXPECT_NE(report.verdict, ConsistencyVerdict::kNotJudged);
 }
 
 TEST(CheckConsistency, RejectsPairsOutsideTheViews) {
