@@ -18,9 +18,9 @@
 //   inliers): Cov(dtheta_P, dtheta_Q) = sqrt(k_P k_Q) sum_{shared p} A_P,p S_p A_Q,p^T, with A the
 //   corner's influence on the pose (ComputeTrivediInfluence), S_p its covariance under each pair's
 //   noise model, and k the scale of each judged covariance over its a-priori one (the ratio of
-//   the traces of their rotation blocks). Corners matched
-//   in only one pair enter the loop as independent. When the cameras' parameters have a covariance
-//   (ConsistencyView::params_covariance), pairs of one camera also share its error: G_P S G_Q^T.
+//   the traces of their rotation blocks). Corners matched in only one pair enter the loop as
+//   independent. When the cameras' parameters have a covariance (ConsistencyView::
+//   params_covariance), pairs of one camera also share its error: G_P S G_Q^T.
 //   A camera's error common to all images largely cancels in a rotation loop, as a common rotation
 //   would: the loops are nearly blind to it (simulated: 3.5 with it modelled, 3.7 as if the camera
 //   were exact, for covariances that it nearly doubles), and only ground truth shows it.
@@ -30,9 +30,12 @@
 //   blind to errors the two halves share (intrinsics, a common systematic shift).
 //
 // Both give a mean, a median and the fraction inside the 95 % gate, the interval that holds the
-// mean of that many independent chi-square variables (the number of independent loops of the view
-// graph for the triplets, E - V + C, since the triplets share pairs), and the variance factor that
-// would make the mean consistent (mean / dof).
+// mean of that many independent chi-square variables, and the variance factor that would make the
+// mean consistent (mean / dof). Triplets share pairs and corners, so their distances are far from
+// independent: their number of independent values is T / (1 + (T - 1) rho), rho the mean
+// correlation of two triplets' d^2 under the same first-order model, and at most the number of
+// independent loops of the view graph (E - V + C). The split halves of different pairs are taken
+// as independent.
 
 #include "varcal/estimation/relative_pose.h"
 #include "varcal/geometry/camera_models.h"
