@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <memory>
 #include <string>
 
 namespace varcal {
@@ -30,6 +31,26 @@ class Progress {
   size_t total_;
   Clock::time_point start_;
   Clock::time_point last_;
+};
+
+// Progress of work in labelled stages, as the library's controllers report it (label, done,
+// total): one Progress under "prefix: label" per stage. Pass it as std::ref(progress).
+class StagedProgress {
+ public:
+  explicit StagedProgress(std::string prefix) : prefix_(std::move(prefix)) {}
+
+  void operator()(const std::string& label, size_t done, size_t total) {
+    if (!progress_ || label != label_) {
+      progress_ = std::make_unique<Progress>(prefix_ + ": " + label, total);
+      label_ = label;
+    }
+    progress_->Update(done);
+  }
+
+ private:
+  std::string prefix_;
+  std::string label_;
+  std::unique_ptr<Progress> progress_;
 };
 
 }  // namespace varcal

@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <iomanip>
-#include <memory>
 #include <sstream>
 
 namespace varcal {
@@ -154,22 +154,10 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
   check.split_pose.prior_cam2_from_cam1.reset();
   check.split_pose.camera1_params_covariance.resize(0, 0);
   check.split_pose.camera2_params_covariance.resize(0, 0);
-  std::unique_ptr<Progress> progress;
-  std::string current;
+  StagedProgress progress("empirical scaling");
   double factor = 1;
   const ConsistencyReport report = ApplyEmpiricalVarianceFactor(
-      views,
-      pairs,
-      options.trivedi,
-      check,
-      &factor,
-      [&](const std::string& label, size_t done, size_t total) {
-        if (label != current) {
-          progress = std::make_unique<Progress>("empirical scaling: " + label, total);
-          current = label;
-        }
-        progress->Update(done);
-      });
+      views, pairs, options.trivedi, check, &factor, std::ref(progress));
   std::ostringstream line;
   line << std::setprecision(3) << "empirical variance factor " << factor
        << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of "

@@ -8,8 +8,8 @@
 #include "varcal/controllers/consistency_controller.h"
 #include "varcal/util/logging.h"
 
+#include <functional>
 #include <iostream>
-#include <memory>
 
 namespace varcal {
 
@@ -49,16 +49,8 @@ int RunCheck(int argc, char** argv) {
   if (!options.check.Check()) {
     throw InputError("invalid --Check option: " + TakeOptionFailure());
   }
-  std::unique_ptr<Progress> progress;
-  std::string current;
-  const ConsistencyControllerResult result =
-      RunConsistencyController(options, [&](const std::string& label, size_t done, size_t total) {
-        if (label != current) {
-          progress = std::make_unique<Progress>("check: " + label, total);
-          current = label;
-        }
-        progress->Update(done);
-      });
+  StagedProgress progress("check");
+  const ConsistencyControllerResult result = RunConsistencyController(options, std::ref(progress));
   std::cout << "checked " << result.num_pairs << " pairs of " << result.num_images
             << " images; reports in " << options.output_path << "\n"
             << ConsistencyVerdictLine(result) << "\n";

@@ -150,6 +150,16 @@ double Distance2(const Eigen::VectorXd& error, const Eigen::MatrixXd& covariance
   return error.dot(llt.solve(error));
 }
 
+// The inverse of a loop's covariance, NaN when it is not positive definite (the distance is then
+// NaN and the loop left out).
+Eigen::Matrix3d Information(const Eigen::Matrix3d& covariance) {
+  const Eigen::LLT<Eigen::Matrix3d> llt(covariance);
+  if (llt.info() != Eigen::Success || !covariance.allFinite()) {
+    return Eigen::Matrix3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  }
+  return llt.solve(Eigen::Matrix3d::Identity());
+}
+
 // The triplets (i < j < k) whose three pairs are all in `index`.
 std::vector<std::array<size_t, 3>> FindTriplets(
     const std::map<std::pair<image_t, image_t>, size_t>& index) {
@@ -344,7 +354,6 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
   for (int x = 0; x < 3; ++x) {
     independent += m[x] * pairs[triplet[x]].covariance.topLeftCorner<3, 3>() * m[x].transpose();
   }
-  check.distance2_independent = Distance2(check.loop_rad, independent);
   Eigen::Matrix3d covariance = independent;
   for (int x = 0; x < 3; ++x) {
     for (int y = x + 1; y < 3; ++y) {
@@ -356,9 +365,11 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
       covariance += term + term.transpose();
     }
   }
-  linearization->information = covariance.inverse();
-  linearization->information_independent = independent.inverse();
-  check.distance2 = Distance2(check.loop_rad, covariance);
+  linearization->information = Information(covariance);
+  linearization->information_independent = Information(independent);
+  check.distance2 = check.loop_rad.dot(linearization->information * check.loop_rad);
+  check.distance2_independent =
+      check.loop_rad.dot(linearization->information_independent * check.loop_rad);
   check.loop_std_deg = std::sqrt(std::max(covariance.trace(), 0.0)) * kDegrees;
   return check;
 }

@@ -243,7 +243,7 @@ TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
   ConsistencyCheckOptions options;
   std::vector<double> triplet, split;
   double num_independent = 0;
-  for (int s = 0; s < 6; ++s) {
+  for (int s = 0; s < 12; ++s) {
     const Scene scene = MakeScene(
         200 + s, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.3, CovarianceScaling::kAPosteriori);
     const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
@@ -251,9 +251,9 @@ TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
     for (const auto& h : report.split_halves) split.push_back(h.distance2);
     num_independent += report.triplet_summary.num_independent;
   }
-  // Each pair's variance factor is itself a random variable (n - 5 of about 140): a little more
-  // scatter than the a-priori covariances give; the 99.9 % interval.
-  const MeanInterval loops = ChiSquareMeanInterval(3, num_independent, 0.999);
+  std::cout << "a posteriori: loops mean d2 " << Mean(triplet) << " (" << num_independent
+            << " independent), split halves " << Mean(split) << "\n";
+  const MeanInterval loops = ChiSquareMeanInterval(3, num_independent, 0.99);
   EXPECT_GT(Mean(triplet), loops.low);
   EXPECT_LT(Mean(triplet), loops.high);
   const MeanInterval splits = ChiSquareMeanInterval(5, static_cast<double>(split.size()), 0.99);
