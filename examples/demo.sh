@@ -15,7 +15,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 root=$(pwd)
 out=${1:-$root/out/demo}
 
-scripts/setup.sh
+scripts/setup.sh varcal
 export QT_QPA_PLATFORM=offscreen
 data=/usr/share/doc/opencv-doc/examples/data
 

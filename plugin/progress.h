@@ -33,15 +33,17 @@ class Progress {
   Clock::time_point last_;
 };
 
-// Progress of work in labelled stages, as the library's controllers report it (label, done,
-// total): one Progress under "prefix: label" per stage. Pass it as std::ref(progress).
+// Progress of work in labelled stages, as the library's controllers report it
+// (StageProgressCallback: label, done, total): one Progress per stage, under "prefix: label" (or
+// the label alone when the prefix is empty). Pass it as std::ref(progress).
 class StagedProgress {
  public:
   explicit StagedProgress(std::string prefix) : prefix_(std::move(prefix)) {}
 
   void operator()(const std::string& label, size_t done, size_t total) {
     if (!progress_ || label != label_) {
-      progress_ = std::make_unique<Progress>(prefix_ + ": " + label, total);
+      progress_ =
+          std::make_unique<Progress>(prefix_.empty() ? label : prefix_ + ": " + label, total);
       label_ = label;
     }
     progress_->Update(done);

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages varcal needs (only those missing), then configures and builds
-# varcal in build/ (Release). Sourced or run by examples/demo.sh and tests/run.sh; run as root on a
-# fresh machine, or as any user once the packages are there.
+# varcal in build/ (Release): `scripts/setup.sh varcal` the executable only (the examples),
+# `scripts/setup.sh` everything (tests/run.sh). Run as root on a fresh machine, or as any user once
+# the packages are there.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -24,7 +25,18 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
+# One configuration for every caller (tests on, warnings as errors, as CI builds it), so that
+# tests/run.sh reuses the objects an example built and adds only the test targets. Arguments name
+# the targets to build (the examples need only `varcal`); none builds everything.
 jobs=$(nproc)
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release ${VARCAL_CMAKE_ARGS:-} >/dev/null
-cmake --build build -j"$jobs" 2>&1 | grep -v -E '^\[ *[0-9]+%\]' || true
-test -x build/varcal || { echo "setup: error: the build failed" >&2; exit 1; }
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DVARCAL_TESTS_ENABLED=ON \
+  -DVARCAL_WERROR_ENABLED=ON ${VARCAL_CMAKE_ARGS:-} >/dev/null
+targets=()
+for target in "$@"; do targets+=(--target "$target"); done
+status=0
+cmake --build build -j"$jobs" "${targets[@]}" 2>&1 | { grep -v -E '^\[ *[0-9]+%\]' || true; } ||
+  status=$?
+if [ "$status" -ne 0 ] || [ ! -x build/varcal ]; then
+  echo "setup: error: the build failed (see the compiler's messages above)" >&2
+  exit 1
+fi

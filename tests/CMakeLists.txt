@@ -1,8 +1,8 @@
 # End-to-end tests: the varcal executable on simulated and real data, with the real colmap binary.
 set(FOLDER_NAME "e2e")
 varcal_add_library(NAME varcal_e2e_support
-  SRCS synthetic_database.h synthetic_database.cc e2e_utils.h e2e_utils.cc
-  PUBLIC_LINK_LIBS varcal_colmap_io varcal_testing)
+  SRCS e2e_utils.h e2e_utils.cc
+  PUBLIC_LINK_LIBS varcal_testing_database)
 target_include_directories(varcal_e2e_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(varcal_e2e_support PRIVATE
   VARCAL_BINARY="$<TARGET_FILE:varcal>" VARCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

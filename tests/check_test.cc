@@ -2,7 +2,7 @@
 // sigma_px is the real noise, flagged when it claims less; its reports and bad input.
 
 #include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>

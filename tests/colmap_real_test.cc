@@ -2,7 +2,7 @@
 // colmap mapper reconstructs from what varcal refine writes. Skips without colmap or opencv-doc.
 
 #include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <cstring>

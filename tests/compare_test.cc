@@ -4,9 +4,9 @@
 // writer do, and the model's poses agree with varcal's within its covariance.
 
 #include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/colmap_io/sparse_model.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/chi_square.h"
 

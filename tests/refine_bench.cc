@@ -8,8 +8,8 @@
 //   build/bench/refine_bench [num_pairs=400] [seed=2024]
 
 #include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/testing/pose_error.h"
+#include "varcal/testing/synthetic_database.h"
 
 #include <algorithm>
 #include <chrono>

@@ -1,8 +1,8 @@
 // varcal refine and varcal export on databases of simulated pairs with known poses.
 
 #include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/testing/pose_error.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>

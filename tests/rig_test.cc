@@ -2,10 +2,10 @@
 // fixed rig, a rig knocked half-way, a verging head with angles, and bad input.
 
 #include "tests/e2e_utils.h"
-#include "tests/synthetic_database.h"
 #include "varcal/colmap_io/sparse_model.h"
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/testing/pose_error.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/chi_square.h"
 

@@ -2,6 +2,9 @@
 
 #include "plugin/option_manager.h"
 #include "varcal/controllers/consistency_controller.h"
+#include "varcal/controllers/export_controller.h"
+#include "varcal/controllers/match_controller.h"
+#include "varcal/controllers/refine_controller.h"
 #include "varcal/util/logging.h"
 
 #include <fstream>
@@ -23,11 +26,11 @@ const std::vector<Command>& Commands() {
       {"match",
        "detect Harris corners, match by correlation, estimate pose and covariance of pairs",
        &RunMatch,
-       &AddDefaults<MatchOptions, &AddMatchOptions>},
+       &AddDefaults<MatchControllerOptions, &AddMatchOptions>},
       {"refine",
        "estimate relative pose and covariance of matched pairs (Trivedi)",
        &RunRefine,
-       &AddDefaults<RefineOptions, &AddRefineOptions>},
+       &AddDefaults<RefineControllerOptions, &AddRefineOptions>},
       {"rig",
        "fuse the pairs of a stereo rig into one calibration with covariance",
        &RunRig,
@@ -47,7 +50,7 @@ const std::vector<Command>& Commands() {
       {"export",
        "write cameras, images and pairs of a database as JSON or CSV",
        &RunExport,
-       &AddDefaults<ExportOptions, &AddExportOptions>},
+       &AddDefaults<ExportControllerOptions, &AddExportOptions>},
       {"project_generator",
        "write an INI preset with every option and its default",
        &RunProjectGenerator,

@@ -1,9 +1,10 @@
 set(FOLDER_NAME "colmap_io")
 varcal_add_library(NAME varcal_colmap_io
   SRCS database.h database.cc dataset_import.h dataset_import.cc sparse_model.h sparse_model.cc
+    pairs_file.h pairs_file.cc rig_config.h rig_config.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util
   # OpenCV reads the datasets' YAML (cv::FileStorage) and image sizes, inside the .cc only.
-  PRIVATE_LINK_LIBS SQLite::SQLite3 opencv_core opencv_imgcodecs)
+  PRIVATE_LINK_LIBS SQLite::SQLite3 opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)
 varcal_add_test(NAME database_test SRCS database_test.cc LINK_LIBS varcal_colmap_io SQLite::SQLite3)
 varcal_add_test(NAME sparse_model_test SRCS sparse_model_test.cc
   LINK_LIBS varcal_colmap_io varcal_testing)

@@ -484,11 +484,10 @@ ChiSquareTestSummary SummarizeChiSquareTest(const std::vector<double>& distance2
   return summary;
 }
 
-ConsistencyReport CheckConsistency(
-    const std::map<image_t, ConsistencyView>& views,
-    const std::vector<ConsistencyPair>& pairs,
-    const ConsistencyCheckOptions& options,
-    const std::function<void(const std::string& label, size_t done, size_t total)>& progress) {
+ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& views,
+                                   const std::vector<ConsistencyPair>& pairs,
+                                   const ConsistencyCheckOptions& options,
+                                   const StageProgressCallback& progress) {
   THROW_CHECK(options.Check());
   std::map<std::pair<image_t, image_t>, size_t> index;
   for (size_t p = 0; p < pairs.size(); ++p) {
@@ -503,11 +502,6 @@ ConsistencyReport CheckConsistency(
       THROW_CHECK_LT(match.point2D_idx2, n2);
     }
   }
-  const auto reporter = [&](const std::string& label) -> ProgressCallback {
-    if (!progress) return nullptr;
-    return [&progress, label](size_t done, size_t total) { progress(label, done, total); };
-  };
-
   ConsistencyReport report;
   if (options.check_split_halves) {
     std::vector<size_t> splittable;
@@ -523,7 +517,7 @@ ConsistencyReport CheckConsistency(
         [&](size_t k) {
           report.split_halves[k] = CheckSplitHalves(views, pairs[splittable[k]], options);
         },
-        reporter("split halves"));
+        StageProgress(progress, "split halves"));
     std::vector<double> distance2;
     for (const auto& check : report.split_halves) {
       if (check.success) distance2.push_back(check.distance2);
@@ -555,7 +549,7 @@ ConsistencyReport CheckConsistency(
         [&](size_t p) {
           if (used[p]) data[p] = ComputePairData(views, pairs[p]);
         },
-        reporter("corner influence"));
+        StageProgress(progress, "corner influence"));
     report.triplets.resize(triplets.size());
     std::vector<TripletLinearization> linearizations(triplets.size());
     ParallelFor(
@@ -565,7 +559,7 @@ ConsistencyReport CheckConsistency(
           report.triplets[t] = CheckTriplet(
               pairs, data, triplets[t], options.shared_corner_correlation, &linearizations[t]);
         },
-        reporter("triplets"));
+        StageProgress(progress, "triplets"));
     // At most the number of independent loops of the graph, at most what the triplets' mutual
     // correlation leaves.
     const double num_loops = NumIndependentLoops(pairs, triplets);
@@ -607,13 +601,12 @@ ConsistencyReport CheckConsistency(
   return report;
 }
 
-ConsistencyReport ApplyEmpiricalVarianceFactor(
-    const std::map<image_t, ConsistencyView>& views,
-    const std::vector<EstimatedPair>& pairs,
-    const TrivediOptions& trivedi,
-    const ConsistencyCheckOptions& options,
-    double* factor,
-    const std::function<void(const std::string& label, size_t done, size_t total)>& progress) {
+ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, ConsistencyView>& views,
+                                               const std::vector<EstimatedPair>& pairs,
+                                               const TrivediOptions& trivedi,
+                                               const ConsistencyCheckOptions& options,
+                                               double* factor,
+                                               const StageProgressCallback& progress) {
   THROW_CHECK(factor != nullptr);
   std::vector<ConsistencyPair> checked;
   std::vector<RelativePoseResult*> scaled;

@@ -164,12 +164,10 @@ struct ConsistencyReport {
 // Runs the checks. Every pair's images must be in `views` (std::invalid_argument otherwise), and
 // every inlier match must index their keypoints. Progress (split halves, then triplets) goes to
 // `progress` with a label.
-ConsistencyReport CheckConsistency(
-    const std::map<image_t, ConsistencyView>& views,
-    const std::vector<ConsistencyPair>& pairs,
-    const ConsistencyCheckOptions& options,
-    const std::function<void(const std::string& label, size_t done, size_t total)>& progress =
-        nullptr);
+ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& views,
+                                   const std::vector<ConsistencyPair>& pairs,
+                                   const ConsistencyCheckOptions& options,
+                                   const StageProgressCallback& progress = nullptr);
 
 // --Trivedi.covariance_scaling empirical: the pairs just estimated (image_id1 < image_id2; the
 // result's inlier_mask goes with `matches`) are checked as CheckConsistency does, and the part of
@@ -183,13 +181,11 @@ struct EstimatedPair {
   const std::vector<FeatureMatch>* matches = nullptr;
   RelativePoseResult* result = nullptr;
 };
-ConsistencyReport ApplyEmpiricalVarianceFactor(
-    const std::map<image_t, ConsistencyView>& views,
-    const std::vector<EstimatedPair>& pairs,
-    const TrivediOptions& trivedi,
-    const ConsistencyCheckOptions& options,
-    double* factor,
-    const std::function<void(const std::string& label, size_t done, size_t total)>& progress =
-        nullptr);
+ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, ConsistencyView>& views,
+                                               const std::vector<EstimatedPair>& pairs,
+                                               const TrivediOptions& trivedi,
+                                               const ConsistencyCheckOptions& options,
+                                               double* factor,
+                                               const StageProgressCallback& progress = nullptr);
 
 }  // namespace varcal

@@ -2,6 +2,18 @@ set(FOLDER_NAME "controllers")
 # The work of each command: options in, results and report files out, progress through a callback.
 # The one layer that joins the algorithms to the database (colmap_io).
 varcal_add_library(NAME varcal_controllers
-  SRCS consistency_controller.h consistency_controller.cc compare_controller.h compare_controller.cc
-  PUBLIC_LINK_LIBS varcal_consistency varcal_colmap_io varcal_plot varcal_util
-  PRIVATE_LINK_LIBS nlohmann_json::nlohmann_json)
+  SRCS
+    two_view_results.h two_view_results.cc pose_json.h pose_json.cc
+    import_controller.h import_controller.cc
+    match_controller.h match_controller.cc
+    refine_controller.h refine_controller.cc
+    rig_report.h rig_report.cc rig_controller.h rig_controller.cc
+    consistency_controller.h consistency_controller.cc
+    compare_controller.h compare_controller.cc
+    export_controller.h export_controller.cc
+  PUBLIC_LINK_LIBS varcal_pipeline varcal_fusion varcal_consistency varcal_colmap_io varcal_plot
+    varcal_util nlohmann_json::nlohmann_json)
+varcal_add_test(NAME refine_controller_test SRCS refine_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing_database)
+varcal_add_test(NAME rig_controller_test SRCS rig_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing_database varcal_fusion_test_utils)

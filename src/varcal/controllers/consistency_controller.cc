@@ -103,9 +103,8 @@ std::string Describe(const ChiSquareTestSummary& summary) {
 
 }  // namespace
 
-ConsistencyControllerResult RunConsistencyController(
-    const ConsistencyControllerOptions& options,
-    const std::function<void(const std::string& label, size_t done, size_t total)>& progress) {
+ConsistencyControllerResult RunConsistencyController(const ConsistencyControllerOptions& options,
+                                                     const StageProgressCallback& progress) {
   THROW_CHECK(options.check.Check());
   const Database database(options.database_path, Database::OpenMode::kReadOnly);
   std::map<camera_t, Camera> cameras;

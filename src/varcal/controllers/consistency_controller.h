@@ -7,7 +7,6 @@
 
 #include "varcal/consistency/consistency_check.h"
 
-#include <functional>
 #include <string>
 
 namespace varcal {
@@ -30,9 +29,7 @@ struct ConsistencyControllerResult {
 // Reads the database (read-only), runs the checks and writes the reports. Throws InputError for a
 // database that cannot be read or an output folder that cannot be written.
 ConsistencyControllerResult RunConsistencyController(
-    const ConsistencyControllerOptions& options,
-    const std::function<void(const std::string& label, size_t done, size_t total)>& progress =
-        nullptr);
+    const ConsistencyControllerOptions& options, const StageProgressCallback& progress = nullptr);
 
 // One line for stdout, e.g. "OVERCONFIDENT: rotation loops of 120 triplets: mean d^2 17.5 (3
 // expected, 95 % interval 2.6-3.5), 57 % inside 7.81; split halves of 40 pairs: mean d^2 9.1 (5

@@ -55,4 +55,41 @@ std::vector<std::vector<FeatureMatch>> TemporallyConsistentStereoMatches(
   return consistent;
 }
 
+std::vector<std::vector<FeatureMatch>> MatchStereoSequence(
+    const std::vector<std::pair<const ImageFeatures*, const ImageFeatures*>>& sequence,
+    const CorrelationMatchingOptions& options,
+    int num_threads,
+    const ProgressCallback& progress,
+    size_t* num_unguided) {
+  const size_t num_times = sequence.size();
+  THROW_CHECK_GE(num_times, size_t{2});
+  StereoSequenceMatches matches;
+  matches.stereo.resize(num_times);
+  matches.left_motion.resize(num_times - 1);
+  matches.right_motion.resize(num_times - 1);
+  const CorrelationMatchingOptions motion_options = WithoutDisparityWindow(options);
+  // Jobs: the stereo pairs, then the left motions, then the right motions.
+  ParallelFor(
+      3 * num_times - 2,
+      num_threads,
+      [&](size_t job) {
+        if (job < num_times) {
+          matches.stereo[job] = MatchUnguided(*sequence[job].first, *sequence[job].second, options);
+          return;
+        }
+        const size_t t = (job - num_times) % (num_times - 1);
+        const bool left = job - num_times < num_times - 1;
+        const ImageFeatures& a = left ? *sequence[t].first : *sequence[t].second;
+        const ImageFeatures& b = left ? *sequence[t + 1].first : *sequence[t + 1].second;
+        (left ? matches.left_motion : matches.right_motion)[t] =
+            MatchUnguided(a, b, motion_options);
+      },
+      progress);
+  if (num_unguided) {
+    *num_unguided = 0;
+    for (const auto& stereo : matches.stereo) *num_unguided += stereo.size();
+  }
+  return TemporallyConsistentStereoMatches(matches);
+}
+
 }  // namespace varcal

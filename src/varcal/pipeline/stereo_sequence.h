@@ -8,8 +8,12 @@
 // pairs are matched with the stereo cuts over the whole image, WithoutDisparityWindow of
 // two_view_matching.h (a stereo disparity window says nothing about how the rig moved).
 
+#include "varcal/matching/correlation_matcher.h"
+#include "varcal/pipeline/two_view_matching.h"
+#include "varcal/util/parallel.h"
 #include "varcal/util/types.h"
 
+#include <utility>
 #include <vector>
 
 namespace varcal {
@@ -27,5 +31,17 @@ struct StereoSequenceMatches {
 // Throws std::invalid_argument when the motion lists are not T - 1 long.
 std::vector<std::vector<FeatureMatch>> TemporallyConsistentStereoMatches(
     const StereoSequenceMatches& matches);
+
+// The whole step for a sequence of T >= 2 stereo pairs, sequence[t] = the corners of (L_t, R_t):
+// the unguided matches of every stereo pair (with `options`) and of every motion pair (with
+// WithoutDisparityWindow(options)), 3 T - 2 jobs on num_threads threads (progress per job), then
+// TemporallyConsistentStereoMatches. *num_unguided (optional) is told the number of unguided
+// stereo matches before the filter.
+std::vector<std::vector<FeatureMatch>> MatchStereoSequence(
+    const std::vector<std::pair<const ImageFeatures*, const ImageFeatures*>>& sequence,
+    const CorrelationMatchingOptions& options,
+    int num_threads,
+    const ProgressCallback& progress = nullptr,
+    size_t* num_unguided = nullptr);
 
 }  // namespace varcal

@@ -5,6 +5,7 @@
 #include <exception>
 #include <functional>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -18,6 +19,19 @@ inline int NumThreads(int num_threads) {
 
 // Told how many of how many items are done (called under a lock, after each item).
 using ProgressCallback = std::function<void(size_t done, size_t total)>;
+
+// Told how far each labelled stage of a longer piece of work is ("detect", "match", ...): the
+// library's controllers report through it, the front end shows it (plugin/progress.h).
+using StageProgressCallback =
+    std::function<void(const std::string& stage, size_t done, size_t total)>;
+
+// The ProgressCallback of one stage of `progress` (none when `progress` is empty).
+inline ProgressCallback StageProgress(const StageProgressCallback& progress, std::string stage) {
+  if (!progress) return nullptr;
+  return [progress, stage = std::move(stage)](size_t done, size_t total) {
+    progress(stage, done, total);
+  };
+}
 
 // Calls task(i) for i in [0, count) on num_threads threads. Each task writes only its own results,
 // so the outcome does not depend on the number of threads. The first exception thrown by a task

@@ -1,7 +1,8 @@
-#include "plugin/pairs_file.h"
+#include "varcal/colmap_io/pairs_file.h"
 
 #include "varcal/util/logging.h"
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -30,6 +31,37 @@ std::vector<std::pair<image_t, image_t>> ReadImagePairsFile(
     pairs.emplace_back(ids[0], ids[1]);
   }
   return pairs;
+}
+
+std::vector<std::optional<double>> ReadImagePairAngles(const std::string& path) {
+  std::ifstream file(path);
+  std::vector<std::optional<double>> angles;
+  std::string line;
+  for (int line_number = 1; std::getline(file, line); ++line_number) {
+    std::istringstream stream(line);
+    std::string name1, name2, angle, rest;
+    if (!(stream >> name1) || name1[0] == '#') continue;
+    stream >> name2;
+    if (!(stream >> angle)) {
+      angles.emplace_back();
+      continue;
+    }
+    size_t end = 0;
+    double value = 0;
+    try {
+      value = std::stod(angle, &end);
+    } catch (const std::exception&) {
+      end = 0;
+    }
+    if (end != angle.size() || !std::isfinite(value) || (stream >> rest)) {
+      throw InputError(
+          "pairs file " + path + " line " + std::to_string(line_number) +
+          ": expected 'left right' or 'left right angle', the angle in degrees (got '" + angle +
+          "')");
+    }
+    angles.emplace_back(value);
+  }
+  return angles;
 }
 
 }  // namespace varcal

@@ -1,6 +1,6 @@
 #pragma once
 
-// Writing a pair's estimate into a COLMAP database, shared by `varcal refine` and `varcal match`.
+// Writing a pair's estimate into a COLMAP database, shared by the refine and match controllers.
 
 #include "varcal/colmap_io/database.h"
 #include "varcal/consistency/consistency_check.h"
@@ -42,14 +42,15 @@ Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
                                        const std::vector<double>& params_std,
                                        const std::optional<Eigen::MatrixXd>& stored);
 
-// --Trivedi.covariance_scaling empirical for refine and match: ApplyEmpiricalVarianceFactor with
-// progress on stderr; returns the line that says what was applied, e.g. "empirical variance
+// --Trivedi.covariance_scaling empirical for refine and match: ApplyEmpiricalVarianceFactor;
+// returns the line that says what was applied, e.g. "empirical variance
 // factor 1.8 applied (rotation loops of 56 triplets: mean d^2 5.4; split halves of 28 pairs: mean
 // d^2 7.1)".
 std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
                                   const std::vector<EstimatedPair>& pairs,
                                   const RelativePoseOptions& options,
-                                  int num_threads);
+                                  int num_threads,
+                                  const StageProgressCallback& progress);
 
 // One CSV row a pair of the per-pair report (--report_path).
 struct TwoViewReportRow {

@@ -1,4 +1,4 @@
-#include "plugin/pose_json.h"
+#include "varcal/controllers/pose_json.h"
 
 namespace varcal {
 

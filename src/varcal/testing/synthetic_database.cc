@@ -1,4 +1,4 @@
-#include "tests/synthetic_database.h"
+#include "varcal/testing/synthetic_database.h"
 
 #include "varcal/util/logging.h"
 

@@ -1,12 +1,10 @@
-#include "plugin/two_view_results.h"
+#include "varcal/controllers/two_view_results.h"
 
-#include "plugin/progress.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <functional>
 #include <iomanip>
 #include <sstream>
 
@@ -147,17 +145,17 @@ Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
 std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
                                   const std::vector<EstimatedPair>& pairs,
                                   const RelativePoseOptions& options,
-                                  int num_threads) {
+                                  int num_threads,
+                                  const StageProgressCallback& progress) {
   ConsistencyCheckOptions check;
   check.num_threads = num_threads;
   check.split_pose = options;
   check.split_pose.prior_cam2_from_cam1.reset();
   check.split_pose.camera1_params_covariance.resize(0, 0);
   check.split_pose.camera2_params_covariance.resize(0, 0);
-  StagedProgress progress("empirical scaling");
   double factor = 1;
-  const ConsistencyReport report = ApplyEmpiricalVarianceFactor(
-      views, pairs, options.trivedi, check, &factor, std::ref(progress));
+  const ConsistencyReport report =
+      ApplyEmpiricalVarianceFactor(views, pairs, options.trivedi, check, &factor, progress);
   std::ostringstream line;
   line << std::setprecision(3) << "empirical variance factor " << factor
        << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of "
