@@ -11,3 +11,6 @@ varcal_add_test(NAME sparse_model_test SRCS sparse_model_test.cc
 # Runs the real `colmap` binary (skips when it is not on PATH or the opencv-doc images are absent).
 varcal_add_test(NAME colmap_compat_test SRCS colmap_compat_test.cc
   LINK_LIBS varcal_colmap_io SQLite::SQLite3)
+varcal_add_test(NAME pairs_file_test SRCS pairs_file_test.cc LINK_LIBS varcal_colmap_io varcal_testing)
+varcal_add_test(NAME rig_config_test SRCS rig_config_test.cc
+  LINK_LIBS varcal_colmap_io varcal_testing nlohmann_json::nlohmann_json)

@@ -17,3 +17,5 @@ varcal_add_test(NAME refine_controller_test SRCS refine_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing_database)
 varcal_add_test(NAME rig_controller_test SRCS rig_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing_database varcal_fusion_test_utils)
+varcal_add_test(NAME match_controller_test SRCS match_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing)

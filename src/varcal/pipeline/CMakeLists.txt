@@ -14,6 +14,6 @@ varcal_add_library(NAME varcal_pipeline
 varcal_add_test(NAME two_view_matching_test SRCS two_view_matching_test.cc
   LINK_LIBS varcal_pipeline varcal_matching_evaluation varcal_testing)
 varcal_add_test(NAME stereo_sequence_test SRCS stereo_sequence_test.cc
-  LINK_LIBS varcal_pipeline varcal_testing)
+  LINK_LIBS varcal_pipeline varcal_matching_evaluation varcal_testing)
 varcal_add_test(NAME debug_image_test SRCS debug_image_test.cc
   LINK_LIBS varcal_pipeline varcal_matching_evaluation varcal_testing ${OpenCV_LIBS})
