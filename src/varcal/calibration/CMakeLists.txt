@@ -2,6 +2,15 @@ set(FOLDER_NAME "calibration")
 # Intrinsic calibration (method.md section 6): from known 3-D points (DLT, decomposition, Gold
 # Standard) and from images of a planar target; cameras and points only, never the database.
 varcal_add_library(NAME varcal_calibration
-  SRCS normalization.h normalization.cc
+  SRCS
+    normalization.h normalization.cc
+    camera_matrix.h camera_matrix.cc
+    gold_standard.h gold_standard.cc
+    points_file.h points_file.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres)
 varcal_add_test(NAME normalization_test SRCS normalization_test.cc LINK_LIBS varcal_calibration)
+varcal_add_test(NAME camera_matrix_test SRCS camera_matrix_test.cc
+  LINK_LIBS varcal_calibration varcal_testing)
+varcal_add_test(NAME gold_standard_test SRCS gold_standard_test.cc LINK_LIBS varcal_calibration)
+varcal_add_test(NAME points_file_test SRCS points_file_test.cc
+  LINK_LIBS varcal_calibration varcal_testing)
