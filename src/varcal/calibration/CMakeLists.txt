@@ -7,10 +7,15 @@ varcal_add_library(NAME varcal_calibration
     camera_matrix.h camera_matrix.cc
     gold_standard.h gold_standard.cc
     points_file.h points_file.cc
-  PUBLIC_LINK_LIBS varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres)
+    corner_refinement.h corner_refinement.cc
+  PUBLIC_LINK_LIBS varcal_features varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres
+  # OpenCV finds and refines board corners, inside the .cc files only.
+  PRIVATE_LINK_LIBS opencv_core opencv_imgproc)
 varcal_add_test(NAME normalization_test SRCS normalization_test.cc LINK_LIBS varcal_calibration)
 varcal_add_test(NAME camera_matrix_test SRCS camera_matrix_test.cc
   LINK_LIBS varcal_calibration varcal_testing)
 varcal_add_test(NAME gold_standard_test SRCS gold_standard_test.cc LINK_LIBS varcal_calibration)
 varcal_add_test(NAME points_file_test SRCS points_file_test.cc
   LINK_LIBS varcal_calibration varcal_testing)
+varcal_add_test(NAME corner_refinement_test SRCS corner_refinement_test.cc
+  LINK_LIBS varcal_calibration)
