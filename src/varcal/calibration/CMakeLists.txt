@@ -8,6 +8,7 @@ varcal_add_library(NAME varcal_calibration
     gold_standard.h gold_standard.cc
     points_file.h points_file.cc
     corner_refinement.h corner_refinement.cc
+    projection_uncertainty.h projection_uncertainty.cc
   PUBLIC_LINK_LIBS varcal_features varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres
   # OpenCV finds and refines board corners, inside the .cc files only.
   PRIVATE_LINK_LIBS opencv_core opencv_imgproc)
@@ -18,4 +19,6 @@ varcal_add_test(NAME gold_standard_test SRCS gold_standard_test.cc LINK_LIBS var
 varcal_add_test(NAME points_file_test SRCS points_file_test.cc
   LINK_LIBS varcal_calibration varcal_testing)
 varcal_add_test(NAME corner_refinement_test SRCS corner_refinement_test.cc
+  LINK_LIBS varcal_calibration)
+varcal_add_test(NAME projection_uncertainty_test SRCS projection_uncertainty_test.cc
   LINK_LIBS varcal_calibration)
