@@ -50,6 +50,10 @@ void AddCompareDefaultOptions(OptionManager* manager);
 void AddCheckOptions(OptionManager* manager, ConsistencyControllerOptions* options);
 int RunCheck(int argc, char** argv);
 
+// varcal calibrate: a camera's intrinsics with their covariance, from known 3-D points.
+int RunCalibrate(int argc, char** argv);
+void AddCalibrateDefaultOptions(OptionManager* manager);
+
 // varcal import: a stereo or multi-view dataset as a COLMAP database and a pairs file.
 int RunImport(int argc, char** argv);
 void AddImportDefaultOptions(OptionManager* manager);

@@ -14,11 +14,11 @@
 namespace varcal {
 
 struct CornerRefinementOptions {
-  int half_window_px = 5;  // the window is (2 h + 1) x (2 h + 1) pixels
+  int half_window_px = 10;  // the window is (2 h + 1) x (2 h + 1) pixels
   int max_iterations = 40;
   double epsilon_px = 0.001;
   // A point that moves farther than this is left where it was (and counted as not refined).
-  double max_shift_px = 4;
+  double max_shift_px = 8;
 };
 
 struct RefinedCorners {

@@ -11,7 +11,8 @@ varcal_add_library(NAME varcal_controllers
     consistency_controller.h consistency_controller.cc
     compare_controller.h compare_controller.cc
     export_controller.h export_controller.cc
-  PUBLIC_LINK_LIBS varcal_pipeline varcal_fusion varcal_consistency varcal_colmap_io varcal_plot
+    calibrate_controller.h calibrate_controller.cc
+  PUBLIC_LINK_LIBS varcal_calibration varcal_pipeline varcal_fusion varcal_consistency varcal_colmap_io varcal_plot
     varcal_util nlohmann_json::nlohmann_json)
 varcal_add_test(NAME refine_controller_test SRCS refine_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing_database)
@@ -19,3 +20,5 @@ varcal_add_test(NAME rig_controller_test SRCS rig_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing_database varcal_fusion_test_utils)
 varcal_add_test(NAME match_controller_test SRCS match_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing)
+varcal_add_test(NAME calibrate_controller_test SRCS calibrate_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing opencv_core opencv_imgcodecs)

@@ -1,0 +1,53 @@
+#pragma once
+
+// The work of `varcal calibrate`: a camera's intrinsics with their covariance (calibration/),
+// written as calibration.json, the camera's lines for `varcal import --format list` and COLMAP's
+// cameras.txt, pictures, and optionally into a COLMAP database (the cameras table and
+// varcal_camera_covariances, one transaction).
+//
+// From known 3-D points (--points_path FILE, `X Y Z u v` a line, of one image): the DLT and the
+// Gold Standard side by side (K, R, C, mean and RMS reprojection error of each), then the camera
+// for COLMAP, fitted without skew.
+
+#include "varcal/geometry/camera_models.h"
+#include "varcal/util/types.h"
+
+#include <string>
+
+#include <Eigen/Core>
+
+namespace varcal {
+
+struct CalibrateControllerOptions {
+  std::string points_path;  // known 3-D points and their pixels
+  // The image the points were measured in: for its size, the pictures and --refine_points
+  // (optional; without it no camera is written, only calibration.json).
+  std::string image_path;
+  std::string output_path;  // folder for the results (created)
+  // Pixel convention of the points file: colmap (the centre of the top-left pixel at (0.5, 0.5)),
+  // matlab (at (1, 1)) or opencv (at (0, 0)); converted to COLMAP's.
+  std::string pixel_convention = "colmap";
+  // Move every point to the sub-pixel corner under it (cornerSubPix; the points are corners of a
+  // checkerboard); needs image_path.
+  bool refine_points = false;
+  // COLMAP model of the camera: PINHOLE, or OPENCV (radial k1, k2; tangential held at 0).
+  std::string camera_model = "PINHOLE";
+  // Optional: a COLMAP database to write the camera into; camera_id 0 adds a new camera, another
+  // replaces that camera's model and parameters.
+  std::string database_path;
+  camera_t camera_id = 0;
+  bool overwrite = false;  // replace results in output_path; change a camera that has results
+  bool backup = true;
+};
+
+struct CalibrateControllerResult {
+  Camera camera;  // camera_id set when written into a database
+  Eigen::MatrixXd params_covariance;
+  std::string summary;  // the lines for stdout, each ending in a newline
+};
+
+// Throws InputError for bad options or input (too few points, points in one plane, an image that
+// cannot be read), existing results without `overwrite`; a database is then unchanged.
+CalibrateControllerResult RunCalibrateController(const CalibrateControllerOptions& options);
+
+}  // namespace varcal
