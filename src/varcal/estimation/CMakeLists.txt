@@ -3,6 +3,9 @@ varcal_add_library(NAME varcal_estimation
   SRCS
     relative_pose_ransac.h relative_pose_ransac.cc
     relative_pose.h relative_pose.cc
+    relative_pose_steps.h relative_pose_steps.cc
+    rogue_removal.h rogue_removal.cc
+    degeneracy.h degeneracy.cc
     nelder_mead.h nelder_mead.cc
     pose_manifold.h trivedi_cost.h
     trivedi_refinement.h trivedi_refinement.cc

@@ -27,7 +27,7 @@ double DegToRad(double deg) { return deg * kPi / 180.0; }
 constexpr int kMaxUpdateIterations = 5;
 constexpr double kUpdateTolerance = 1e-12;
 // Smallest eigenvalue of an accepted covariance or information, relative to the largest: below it
-// the matrix is singular in double precision (as in relative_pose.cc).
+// the matrix is singular in double precision (as in relative_pose_steps.cc).
 constexpr double kMinRelativeEigenvalue = 1e-14;
 
 bool IsPositiveDefinite(const Matrix5d& matrix) {
@@ -303,7 +303,7 @@ PoseMeasurement EstimatePooledRelativePose(
   if (!summary.success) {
     throw std::invalid_argument("pooled fit: the Trivedi refinement failed");
   }
-  // As relative_pose.cc: C5 = H^-1 in the tangent coordinates, C6 = Bb C5 Bb^T, times the
+  // As relative_pose_steps.cc: C5 = H^-1 in the tangent coordinates, C6 = Bb C5 Bb^T, times the
   // variance factor chi2 / (n - 5) a posteriori.
   const Matrix5d information =
       ComputeTrivediInformation(correspondences, indices, pooled.cam2_from_cam1);
