@@ -16,6 +16,10 @@ varcal_add_test(NAME relative_pose_ransac_test SRCS relative_pose_ransac_test.cc
 varcal_add_benchmark(NAME relative_pose_ransac_benchmark SRCS relative_pose_ransac_benchmark.cc
   LINK_LIBS varcal_estimation benchmark::benchmark ${OpenCV_LIBS})
 varcal_add_test(NAME relative_pose_test SRCS relative_pose_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
+varcal_add_test(NAME rogue_removal_test SRCS rogue_removal_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
+varcal_add_test(NAME degeneracy_test SRCS degeneracy_test.cc
   LINK_LIBS varcal_estimation varcal_testing ${OpenCV_LIBS})
 varcal_add_test(NAME nelder_mead_test SRCS nelder_mead_test.cc LINK_LIBS varcal_estimation)
 varcal_add_test(NAME pose_manifold_test SRCS pose_manifold_test.cc

@@ -12,7 +12,6 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
-#include <opencv2/calib3d.hpp>
 
 namespace varcal {
 namespace {
@@ -53,18 +52,6 @@ double RotationError(const Rigid3d& a, const Rigid3d& b) {
 }
 double TranslationError(const Rigid3d& a, const Rigid3d& b) {
   return AngleBetween(a.translation, b.translation);
-}
-
-// The symmetric Sampson error at the true pose in units of the noise, e = F^2 / (sigma^2 (|g1|^2 +
-// |g2|^2)) with the gradients in pixels (pinhole cameras): chi-square(1) for an inlier.
-double TrueSampsonError(const SyntheticTwoView& view, int i, double sigma_px) {
-  const Eigen::Vector3d x1 = view.camera1.CamFromImg(view.points1_px[i]).homogeneous();
-  const Eigen::Vector3d x2 = view.camera2.CamFromImg(view.points2_px[i]).homogeneous();
-  const Eigen::Matrix3d essential = EssentialMatrixFromPose(view.cam2_from_cam1);
-  const double f = x2.dot(essential * x1);
-  const double g2 = (essential * x1).head<2>().norm() / view.camera2.MeanFocalLength();
-  const double g1 = (essential.transpose() * x2).head<2>().norm() / view.camera1.MeanFocalLength();
-  return f * f / (sigma_px * sigma_px * (g1 * g1 + g2 * g2));
 }
 
 // The 5-DoF error of an estimate in the chart of the true pose, and its reported covariance in
@@ -246,62 +233,6 @@ TEST(EstimateRelativePose, DistortedPairAsAccurateAsPinholePair) {
   EXPECT_GT(std::sqrt(sum_sq_distorted / sum_sq_pinhole), 1 / 1.5);
 }
 
-void CheckOutlierRemoval(double outlier_ratio, uint64_t seed) {
-  for (int trial = 0; trial < 10; ++trial) {
-    std::mt19937_64 rng(seed + trial);
-    SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
-    scene_options.outlier_ratio = outlier_ratio;
-    const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
-    const RelativePoseResult result = EstimateRelativePose(
-        view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.5));
-    ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
-    int num_true_inliers = 0;
-    int num_kept_inliers = 0;
-    for (size_t i = 0; i < view.is_inlier.size(); ++i) {
-      if (view.is_inlier[i]) {
-        ++num_true_inliers;
-        num_kept_inliers += result.inlier_mask[i];
-      } else if (TrueSampsonError(view, static_cast<int>(i), 0.5) > /*gross_chi2=*/30.0) {
-        // Gross: more than 5.5 standard deviations off its epipolar line at the true pose. (An
-        // outlier closer than that may land within the noise of the estimated geometry.)
-        EXPECT_FALSE(result.inlier_mask[i])
-            << "gross outlier " << i << " kept, error " << TrueSampsonError(view, i, 0.5)
-            << ", trial " << trial << ", rotation error "
-            << RotationError(result.cam2_from_cam1, view.cam2_from_cam1);
-      }
-    }
-    EXPECT_GE(num_kept_inliers, 0.95 * num_true_inliers);
-    EXPECT_LT(RotationError(result.cam2_from_cam1, view.cam2_from_cam1), /*max_error_rad=*/5e-3);
-  }
-}
-
-TEST(EstimateRelativePose, RemovesTenPercentOutliers) { CheckOutlierRemoval(0.1, 500); }
-TEST(EstimateRelativePose, RemovesThirtyPercentOutliers) { CheckOutlierRemoval(0.3, 600); }
-
-TEST(EstimateRelativePose, TooSmallSigmaDoesNotCutGoodPoints) {
-  // sigma_px = 0.25 for 0.5 px noise: the robust scale (about 4) widens the cut.
-  std::mt19937_64 rng(700);
-  SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
-  scene_options.outlier_ratio = 0.1;
-  const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
-  const RelativePoseResult result = EstimateRelativePose(
-      view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.25));
-  ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
-  int num_true_inliers = 0;
-  int num_kept_inliers = 0;
-  for (size_t i = 0; i < view.is_inlier.size(); ++i) {
-    if (!view.is_inlier[i]) continue;
-    ++num_true_inliers;
-    num_kept_inliers += result.inlier_mask[i];
-  }
-  EXPECT_GE(num_kept_inliers, 0.95 * num_true_inliers);
-  EXPECT_GT(result.noise_scale, 2.5);
-  EXPECT_NEAR(result.variance_factor, 4.0, /*abs_error=*/1.0);
-  // A posteriori = a priori * variance factor.
-  EXPECT_LT((result.covariance - result.variance_factor * result.covariance_a_priori).norm(),
-            1e-12 * result.covariance.norm());
-}
-
 TEST(EstimateRelativePose, PriorStartWithOutliers) {
   std::mt19937_64 rng(800);
   SyntheticTwoViewOptions scene_options = SceneOptions(200, 0.5);
@@ -444,43 +375,6 @@ TEST(EstimateRelativePose, CovarianceHasStorageConvention) {
   EXPECT_GT(result.num_iterations, 0);
 }
 
-TEST(EstimateRelativePose, PureRotationIsDegenerate) {
-  for (int seed = 0; seed < 5; ++seed) {
-    std::mt19937_64 rng(1000 + seed);
-    const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.0), &rng);
-    // x2 = R x1: the same rays seen from the same centre.
-    std::vector<Eigen::Vector2d> points2(view.points1_px.size());
-    std::vector<Eigen::Vector2d> points1;
-    for (size_t i = 0; i < view.points1_px.size(); ++i) {
-      const Eigen::Vector3d ray = view.camera1.CamFromImg(view.points1_px[i]).homogeneous();
-      const Eigen::Vector3d rotated = view.cam2_from_cam1.rotation * ray;
-      if (rotated.z() <= 0.2) continue;
-      points1.push_back(view.points1_px[i]);
-      points2[points1.size() - 1] = view.camera2.ImgFromCam(rotated.hnormalized());
-    }
-    points2.resize(points1.size());
-    const std::vector<Eigen::Vector2d> noisy1 = AddNoise(points1, 0.5, 1.0, &rng);
-    const std::vector<Eigen::Vector2d> noisy2 = AddNoise(points2, 0.5, 1.0, &rng);
-    const RelativePoseResult result =
-        EstimateRelativePose(view.camera1, view.camera2, noisy1, noisy2, EstimatorOptions(0.5));
-    EXPECT_NE(result.status, RelativePoseStatus::kSuccess);
-    EXPECT_EQ(result.status, RelativePoseStatus::kDegeneratePureRotation) << result.message;
-  }
-}
-
-TEST(EstimateRelativePose, PlanarSceneIsDegenerate) {
-  for (int seed = 0; seed < 5; ++seed) {
-    std::mt19937_64 rng(1100 + seed);
-    SyntheticTwoViewOptions scene_options = SceneOptions(100, 0.5);
-    scene_options.planar = true;
-    const SyntheticTwoView view = SynthesizeTwoView(scene_options, &rng);
-    const RelativePoseResult result = EstimateRelativePose(
-        view.camera1, view.camera2, view.points1_px, view.points2_px, EstimatorOptions(0.5));
-    EXPECT_NE(result.status, RelativePoseStatus::kSuccess);
-    EXPECT_EQ(result.status, RelativePoseStatus::kDegeneratePlanar) << result.message;
-  }
-}
-
 TEST(PoseAngles, JacobianMatchesCentralDifferences) {
   std::mt19937_64 rng(1200);
   std::normal_distribution<double> normal;
@@ -511,110 +405,6 @@ TEST(PoseAngles, JacobianMatchesCentralDifferences) {
           k < 3 ? Vector6d(analytic.col(k)) : Vector6d(analytic.rightCols<3>() * basis.col(k - 3));
       EXPECT_LT((numeric - predicted).norm(), /*max_error=*/1e-7)
           << "trial " << trial << " k " << k;
-    }
-  }
-}
-
-// A dominant plane and two groups of points off it, each seen under its own pose; both poses
-// explain the plane: they are the two decompositions of its homography H = R + t n^T (x2 ~ H x1)
-// that put it in front of both cameras (the translation is mostly forward: for a sideways one the
-// other decomposition sees the plane edge-on).
-struct PlaneWithRival {
-  Camera camera;
-  Rigid3d pose;
-  Rigid3d rival;
-  std::vector<Eigen::Vector2d> points1_px;
-  std::vector<Eigen::Vector2d> points2_px;
-};
-
-PlaneWithRival SynthesizePlaneWithRival(int num_plane, int num_pose, int num_rival, uint64_t seed) {
-  PlaneWithRival scene;
-  scene.camera = CameraFromFocalLength(CameraModelId::kPinhole, 800, 640, 480);
-  scene.pose = Rigid3d(
-      Eigen::Quaterniond(Eigen::AngleAxisd(0.06, Eigen::Vector3d(0.2, 1, 0.1).normalized())),
-      Eigen::Vector3d(-0.3, 0.1, 1).normalized());
-  const Eigen::Vector3d n = Eigen::Vector3d(0.05, -0.08, 1) / 5;  // the plane n^T X = 1
-  const Eigen::Matrix3d h =
-      scene.pose.rotation.toRotationMatrix() + scene.pose.translation * n.transpose();
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(0, 1);
-  std::normal_distribution<double> noise(0, 0.5);
-  // A point of camera 1's image at a depth, kept when camera 2 (pose) sees it in front.
-  const auto add = [&](const Rigid3d& pose,
-                       bool on_plane,
-                       std::vector<Eigen::Vector3d>* x1s,
-                       std::vector<Eigen::Vector3d>* x2s) {
-    for (;;) {
-      const Eigen::Vector2d x1 =
-          scene.camera.CamFromImg(Eigen::Vector2d(640 * u(rng), 480 * u(rng)));
-      const double depth = on_plane ? 1 / n.dot(x1.homogeneous()) : 3 + 9 * u(rng);
-      const Eigen::Vector3d point2 = pose * (depth * x1.homogeneous());
-      const Eigen::Vector2d x2_px = scene.camera.ImgFromCam(point2.hnormalized());
-      if (depth <= 0 || point2.z() <= 0 || x2_px.x() < 0 || x2_px.x() > 640 || x2_px.y() < 0 ||
-          x2_px.y() > 480) {
-        continue;
-      }
-      x1s->push_back(x1.homogeneous());
-      x2s->push_back(point2.hnormalized().homogeneous());
-      scene.points1_px.push_back(scene.camera.ImgFromCam(x1) +
-                                 Eigen::Vector2d(noise(rng), noise(rng)));
-      scene.points2_px.push_back(x2_px + Eigen::Vector2d(noise(rng), noise(rng)));
-      return;
-    }
-  };
-  std::vector<Eigen::Vector3d> plane1, plane2, unused1, unused2;
-  for (int i = 0; i < num_plane; ++i) add(scene.pose, true, &plane1, &plane2);
-  // The rival: the other decomposition of H (cv::decomposeHomographyMat with K = I) that puts the
-  // whole plane in front of both cameras.
-  cv::Mat h_cv(3, 3, CV_64F);
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) h_cv.at<double>(i, j) = h(i, j);
-  }
-  std::vector<cv::Mat> rotations, translations, normals;
-  cv::decomposeHomographyMat(h_cv, cv::Mat::eye(3, 3, CV_64F), rotations, translations, normals);
-  bool found = false;
-  for (size_t k = 0; k < rotations.size() && !found; ++k) {
-    Eigen::Matrix3d r;
-    Eigen::Vector3d t, normal;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) r(i, j) = rotations[k].at<double>(i, j);
-      t(i) = translations[k].at<double>(i);
-      normal(i) = normals[k].at<double>(i);
-    }
-    const Rigid3d candidate(Eigen::Quaterniond(r), t);
-    bool in_front = RotationError(candidate, scene.pose) > 1e-3;
-    for (size_t i = 0; i < plane1.size() && in_front; ++i) {
-      const double inverse_depth = normal.dot(plane1[i]);
-      in_front = inverse_depth > 0 && (candidate * (plane1[i] / inverse_depth)).z() > 0;
-    }
-    if (in_front) {
-      scene.rival = Rigid3d(candidate.rotation, t.normalized());
-      found = true;
-    }
-  }
-  EXPECT_TRUE(found);
-  for (int i = 0; i < num_pose; ++i) add(scene.pose, false, &unused1, &unused2);
-  for (int i = 0; i < num_rival; ++i) add(scene.rival, false, &unused1, &unused2);
-  return scene;
-}
-
-TEST(EstimateRelativePose, PlaneWithRivalPoseOffItIsAmbiguous) {
-  for (const uint64_t seed : {1, 2, 3, 4, 5}) {
-    SCOPED_TRACE(seed);
-    const PlaneWithRival both = SynthesizePlaneWithRival(150, 30, 30, seed);
-    // The two poses differ clearly and both fit every plane point.
-    EXPECT_GT(RotationError(both.pose, both.rival) * 180 / kPi, 2.0);
-    const RelativePoseResult ambiguous = EstimateRelativePose(
-        both.camera, both.camera, both.points1_px, both.points2_px, EstimatorOptions(0.5));
-    EXPECT_EQ(ambiguous.status, RelativePoseStatus::kAmbiguous) << ambiguous.message;
-    // Without the rival set, or with fewer rival points than kMinRivalOnlySupport, the pose is
-    // found and reported.
-    for (const int num_rival : {0, 6}) {
-      const PlaneWithRival one = SynthesizePlaneWithRival(150, 30, num_rival, seed);
-      const RelativePoseResult result = EstimateRelativePose(
-          one.camera, one.camera, one.points1_px, one.points2_px, EstimatorOptions(0.5));
-      ASSERT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
-      EXPECT_LT(RotationError(result.cam2_from_cam1, one.pose) * 180 / kPi, 0.5);
     }
   }
 }

@@ -72,7 +72,7 @@ bool IsInFrontOfBothCameras(const Rigid3d& pose,
 // correspondence); +inf for points whose leverage in the fit would exceed 0.5. 1 - h_i is kept
 // above 0.01: a point that alone fixes a direction of the pose has e_i ~ 0 and h_i ~ 1, and is
 // judged by its (tiny) residual magnified 100 times. The errors themselves when the information of
-// the fit is not positive definite.
+// the fit cannot be factored or is not finite.
 std::vector<double> StudentizedErrors(const std::vector<TrivediCorrespondence>& correspondences,
                                       const std::vector<int>& indices,
                                       const std::vector<char>& mask,
