@@ -17,6 +17,8 @@ varcal_add_benchmark(NAME relative_pose_ransac_benchmark SRCS relative_pose_rans
   LINK_LIBS varcal_estimation benchmark::benchmark ${OpenCV_LIBS})
 varcal_add_test(NAME relative_pose_test SRCS relative_pose_test.cc
   LINK_LIBS varcal_estimation varcal_testing)
+varcal_add_test(NAME relative_pose_steps_test SRCS relative_pose_steps_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
 varcal_add_test(NAME rogue_removal_test SRCS rogue_removal_test.cc
   LINK_LIBS varcal_estimation varcal_testing)
 varcal_add_test(NAME degeneracy_test SRCS degeneracy_test.cc
