@@ -3,6 +3,9 @@ varcal_add_library(NAME varcal_estimation
   SRCS
     relative_pose_ransac.h relative_pose_ransac.cc
     relative_pose.h relative_pose.cc
+    relative_pose_steps.h relative_pose_steps.cc
+    rogue_removal.h rogue_removal.cc
+    degeneracy.h degeneracy.cc
     nelder_mead.h nelder_mead.cc
     pose_manifold.h trivedi_cost.h
     trivedi_refinement.h trivedi_refinement.cc
@@ -13,6 +16,12 @@ varcal_add_test(NAME relative_pose_ransac_test SRCS relative_pose_ransac_test.cc
 varcal_add_benchmark(NAME relative_pose_ransac_benchmark SRCS relative_pose_ransac_benchmark.cc
   LINK_LIBS varcal_estimation benchmark::benchmark ${OpenCV_LIBS})
 varcal_add_test(NAME relative_pose_test SRCS relative_pose_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
+varcal_add_test(NAME relative_pose_steps_test SRCS relative_pose_steps_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
+varcal_add_test(NAME rogue_removal_test SRCS rogue_removal_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
+varcal_add_test(NAME degeneracy_test SRCS degeneracy_test.cc
   LINK_LIBS varcal_estimation varcal_testing ${OpenCV_LIBS})
 varcal_add_test(NAME nelder_mead_test SRCS nelder_mead_test.cc LINK_LIBS varcal_estimation)
 varcal_add_test(NAME pose_manifold_test SRCS pose_manifold_test.cc
