@@ -2,6 +2,11 @@ set(FOLDER_NAME "calibration")
 # Intrinsic calibration (method.md section 6): from known 3-D points (DLT, decomposition, Gold
 # Standard) and from images of a planar target; cameras and points only, never the database.
 varcal_add_library(NAME varcal_calibration
-  SRCS normalization.h normalization.cc
-  PUBLIC_LINK_LIBS varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres)
+  SRCS
+    normalization.h normalization.cc
+    chessboard.h chessboard.cc
+  PUBLIC_LINK_LIBS varcal_features varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres
+  PRIVATE_LINK_LIBS opencv_core opencv_imgproc opencv_calib3d)
 varcal_add_test(NAME normalization_test SRCS normalization_test.cc LINK_LIBS varcal_calibration)
+varcal_add_test(NAME chessboard_test SRCS chessboard_test.cc
+  LINK_LIBS varcal_calibration varcal_testing opencv_core opencv_imgcodecs opencv_imgproc)
