@@ -5,8 +5,11 @@ varcal_add_library(NAME varcal_calibration
   SRCS
     normalization.h normalization.cc
     chessboard.h chessboard.cc
+    planar_calibration.h planar_calibration.cc
   PUBLIC_LINK_LIBS varcal_features varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres
   PRIVATE_LINK_LIBS opencv_core opencv_imgproc opencv_calib3d)
 varcal_add_test(NAME normalization_test SRCS normalization_test.cc LINK_LIBS varcal_calibration)
 varcal_add_test(NAME chessboard_test SRCS chessboard_test.cc
   LINK_LIBS varcal_calibration varcal_testing opencv_core opencv_imgcodecs opencv_imgproc)
+varcal_add_test(NAME planar_calibration_test SRCS planar_calibration_test.cc
+  LINK_LIBS varcal_calibration varcal_testing ${OpenCV_LIBS})
