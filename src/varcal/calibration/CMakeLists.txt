@@ -13,3 +13,6 @@ varcal_add_test(NAME chessboard_test SRCS chessboard_test.cc
   LINK_LIBS varcal_calibration varcal_testing opencv_core opencv_imgcodecs opencv_imgproc)
 varcal_add_test(NAME planar_calibration_test SRCS planar_calibration_test.cc
   LINK_LIBS varcal_calibration varcal_testing ${OpenCV_LIBS})
+# Speed against cv::calibrateCamera on the opencv-doc corners (a program, not a test).
+varcal_add_benchmark(NAME planar_calibration_benchmark SRCS planar_calibration_benchmark.cc
+  LINK_LIBS varcal_calibration benchmark::benchmark ${OpenCV_LIBS})
