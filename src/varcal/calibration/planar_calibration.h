@@ -76,7 +76,8 @@ struct PlanarCalibrationResult {
   // coordinate of a corner.
   double variance_factor = 0;
   int degrees_of_freedom = 0;
-  // board_from_camera's inverse for every view: x_in_cam = cam_from_board[v] * (x, y, 0).
+  // The pose of every view: x_in_cam = cam_from_board[v] * (x, y, 0). A view left with fewer than
+  // 4 inliers is dropped from the fit (its view_rms_px is NaN, its pose the last one fitted).
   std::vector<Rigid3d> cam_from_board;
   // RMS of the residual norms of the inliers, per view and over all views, in pixels.
   std::vector<double> view_rms_px;
@@ -99,7 +100,11 @@ struct PlanarCalibrationResult {
 
 // Throws InputError when there are fewer than 3 views (the board found in fewer than 3 images), a
 // view with fewer than 4 points or points and board points of different lengths, or a
-// non-positive image size; when the views are degenerate (no closed-form start).
+// non-positive image size; when the views are degenerate (no closed-form start), or fewer than 3
+// views keep 4 inliers. The start: Zhang's closed form, or (when it fails or puts the principal
+// point outside the image, as strong distortion does) the form with the principal point at the
+// image centre. For OPENCV_FISHEYE both are poor (the equidistant mapping is far from a
+// homography); give initial_params for a real fisheye lens.
 PlanarCalibrationResult CalibratePlanar(const std::vector<PlanarView>& views,
                                         int width,
                                         int height,

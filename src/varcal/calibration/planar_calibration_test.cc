@@ -154,6 +154,25 @@ TEST(ZhangCalibrationMatrix, RecoversKFromNoiselessBoards) {
   }
 }
 
+TEST(ZhangCalibrationMatrixKnownCenter, RecoversFocalLengthsFromNoiselessBoards) {
+  std::mt19937_64 rng(8);
+  const Camera camera = MakeCamera(CameraModelId::kPinhole, {535.0, 541.0, 320.0, 240.0});
+  for (const int num_views : {1, 4}) {
+    SCOPED_TRACE(num_views);
+    const SimulatedViews simulated = SimulateViews(camera, num_views, 0.0, &rng);
+    std::vector<Eigen::Matrix3d> homographies;
+    for (const PlanarView& view : simulated.views) {
+      homographies.push_back(EstimateHomographyDLT(view.points_on_board, view.points_px));
+    }
+    const std::optional<Eigen::Matrix3d> k =
+        ZhangCalibrationMatrixKnownCenter(homographies, Eigen::Vector2d(320, 240), 560);
+    ASSERT_TRUE(k.has_value());
+    const Eigen::Matrix3d expected = camera.CalibrationMatrix();
+    EXPECT_LT(((*k - expected).cwiseAbs() / expected(0, 0)).maxCoeff(), /*relative_tol=*/1e-6)
+        << *k;
+  }
+}
+
 // Every supported model, noiseless: the fit reproduces the camera.
 TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
   const std::vector<Camera> cameras = {
@@ -175,6 +194,14 @@ TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
     options.model_id = camera.model_id;
     const PlanarCalibrationResult result =
         CalibratePlanar(simulated.views, kWidth, kHeight, options);
+    std::printf("%s: start %s, K from it fx %.2f fy %.2f cx %.2f cy %.2f\n",
+                CameraModelIdToName(camera.model_id).c_str(),
+                result.start_with_known_center ? "with the principal point at the centre"
+                                               : "Zhang's closed form",
+                result.initial_calibration_matrix(0, 0),
+                result.initial_calibration_matrix(1, 1),
+                result.initial_calibration_matrix(0, 2),
+                result.initial_calibration_matrix(1, 2));
     EXPECT_LT(result.rms_px, /*max_rms_px=*/1e-6);
     EXPECT_EQ(result.num_removed_corners, 0);
     // FULL_OPENCV's rational factor is nearly degenerate (3e-5 px measured), the others ~1e-9 px.
@@ -509,6 +536,11 @@ TEST(OpenCVSampleIntrinsics, DifferencesFromLeftIntrinsicsYml) {
                                          dist.at<double>(3),
                                          dist.at<double>(4)};
   const Eigen::VectorXd std_devs = result.StdDevs();
+  // The fixed parameters stay at 0, with no variance.
+  for (int i = 9; i < 12; ++i) {
+    EXPECT_EQ(result.camera.params[i], 0.0);
+    EXPECT_EQ(std_devs[i], 0.0);
+  }
   const char* names[9] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
   std::printf("left, FULL_OPENCV (k4..k6 = 0), RMS %.4f px, against left_intrinsics.yml:\n",
               result.rms_px);
