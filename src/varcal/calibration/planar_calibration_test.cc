@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <random>
 #include <string>
 #include <vector>
@@ -237,6 +238,69 @@ TEST(ProjectionStdDev, AgreesWithFiniteDifferences) {
   }
 }
 
+// The covariance (autodiff Jacobians, Schur complement over the poses, variance factor) against
+// sigma0^2 (J^T J)^-1 with J by central differences over all parameters and poses.
+TEST(CalibratePlanar, CovarianceAgreesWithFiniteDifferenceJacobian) {
+  std::mt19937_64 rng(23);
+  const Camera camera = SimulatedOpenCVCamera();
+  const SimulatedViews simulated = SimulateViews(camera, 8, 0.2, &rng);
+  const PlanarCalibrationResult result =
+      CalibratePlanar(simulated.views, kWidth, kHeight, PlanarCalibrationOptions());
+  ASSERT_EQ(result.num_removed_corners, 0);
+  const int num_views = static_cast<int>(simulated.views.size());
+  const int n = 8 + 6 * num_views;
+  // x = [params (8), per view: angle-axis (3), translation (3)].
+  Eigen::VectorXd x(n);
+  for (int k = 0; k < 8; ++k) x[k] = result.camera.params[k];
+  for (int v = 0; v < num_views; ++v) {
+    const Eigen::AngleAxisd angle_axis(result.cam_from_board[v].rotation);
+    x.segment<3>(8 + 6 * v) = angle_axis.angle() * angle_axis.axis();
+    x.segment<3>(11 + 6 * v) = result.cam_from_board[v].translation;
+  }
+  auto residuals = [&](const Eigen::VectorXd& y) {
+    Camera c = camera;
+    for (int k = 0; k < 8; ++k) c.params[k] = y[k];
+    Eigen::VectorXd r(2 * num_views * kBoard.NumCorners());
+    int row = 0;
+    for (int v = 0; v < num_views; ++v) {
+      const Eigen::Vector3d w = y.segment<3>(8 + 6 * v);
+      const Eigen::Matrix3d rotation =
+          w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix()
+                       : Eigen::Matrix3d::Identity();
+      for (int i = 0; i < kBoard.NumCorners(); ++i) {
+        const Eigen::Vector2d& b = simulated.views[v].points_on_board[i];
+        const Eigen::Vector3d in_cam =
+            rotation * Eigen::Vector3d(b.x(), b.y(), 0) + y.segment<3>(11 + 6 * v);
+        r.segment<2>(row) = c.ImgFromCam(in_cam.hnormalized()) - simulated.views[v].points_px[i];
+        row += 2;
+      }
+    }
+    return r;
+  };
+  const Eigen::VectorXd r0 = residuals(x);
+  Eigen::MatrixXd jacobian(r0.size(), n);
+  for (int j = 0; j < n; ++j) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd plus = x, minus = x;
+    plus[j] += h;
+    minus[j] -= h;
+    jacobian.col(j) = (residuals(plus) - residuals(minus)) / (2 * h);
+  }
+  const double variance_factor = r0.squaredNorm() / (r0.size() - n);
+  EXPECT_NEAR(variance_factor / result.variance_factor, 1.0, 1e-9);
+  const Eigen::MatrixXd covariance =
+      variance_factor * (jacobian.transpose() * jacobian).inverse().topLeftCorner(8, 8);
+  for (int a = 0; a < 8; ++a) {
+    EXPECT_NEAR(std::sqrt(result.covariance(a, a) / covariance(a, a)), 1.0, 1e-5) << a;
+    for (int b = 0; b < a; ++b) {
+      const double correlation = covariance(a, b) / std::sqrt(covariance(a, a) * covariance(b, b));
+      const double result_correlation =
+          result.covariance(a, b) / std::sqrt(result.covariance(a, a) * result.covariance(b, b));
+      EXPECT_NEAR(result_correlation, correlation, 1e-5) << a << " " << b;
+    }
+  }
+}
+
 TEST(CalibratePlanar, InjectedOutlierCornersAreRemoved) {
   std::mt19937_64 rng(5);
   const Camera camera = SimulatedOpenCVCamera();
@@ -389,7 +453,7 @@ struct SampleCalibration {
   std::vector<PlanarView> views;
 };
 
-std::optional<SampleCalibration> DetectSample(const std::string& prefix) {
+std::optional<SampleCalibration> DetectSampleUncached(const std::string& prefix) {
   const std::optional<std::string> dir = OpenCVSampleDataDir();
   if (!dir) return std::nullopt;
   std::vector<std::string> paths;
@@ -402,6 +466,13 @@ std::optional<SampleCalibration> DetectSample(const std::string& prefix) {
   sample.observations = DetectChessboardCornersInImages(paths, kBoard);
   sample.views = PlanarViewsFromChessboard(sample.observations, kBoard, kSquare);
   return sample;
+}
+
+// Detected once per prefix for all tests of this file.
+std::optional<SampleCalibration> DetectSample(const std::string& prefix) {
+  static std::map<std::string, std::optional<SampleCalibration>> cache;
+  if (cache.count(prefix) == 0) cache[prefix] = DetectSampleUncached(prefix);
+  return cache.at(prefix);
 }
 
 // cv::calibrateCamera on the inlier corners of result (OpenCV's pixel convention), with k3 fixed:
