@@ -174,9 +174,9 @@ TEST(ZhangCalibrationMatrixKnownCenter, RecoversFocalLengthsFromNoiselessBoards)
   }
 }
 
-// Every supported model, noiseless: the fit reproduces the camera.
-TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
-  const std::vector<Camera> cameras = {
+// One camera per supported model.
+std::vector<Camera> TestCameras() {
+  return {
       MakeCamera(CameraModelId::kSimplePinhole, {535.0, 321.3, 239.1}),
       MakeCamera(CameraModelId::kPinhole, {535.0, 539.0, 321.3, 239.1}),
       MakeCamera(CameraModelId::kSimpleRadial, {535.0, 321.3, 239.1, -0.2}),
@@ -187,8 +187,12 @@ TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
       MakeCamera(CameraModelId::kFullOpenCV,
                  {535.0, 538.0, 322.5, 238.2, -0.27, 0.08, 0.0015, -0.0008, 0.01, 0.02, 0.005, 0}),
   };
+}
+
+// Every supported model, noiseless: the fit reproduces the camera.
+TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
   std::mt19937_64 rng(11);
-  for (const Camera& camera : cameras) {
+  for (const Camera& camera : TestCameras()) {
     SCOPED_TRACE(CameraModelIdToName(camera.model_id));
     const SimulatedViews simulated = SimulateViews(camera, 12, 0.0, &rng);
     PlanarCalibrationOptions options;
@@ -209,6 +213,26 @@ TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
     EXPECT_LT(MaxProjectionDifference(camera, result.camera), /*max_px=*/1e-4);
     for (int k = 0; k < 4; ++k) {
       EXPECT_NEAR(result.camera.params[k], camera.params[k], 1e-5) << "parameter " << k;
+    }
+  }
+}
+
+// Every supported model with 0.2 px noise: each parameter within 4.5 predicted sigma of the truth
+// (a chance failure has probability 7e-6 per parameter).
+TEST(CalibratePlanar, EachModelWithNoiseWithinItsUncertainty) {
+  std::mt19937_64 rng(29);
+  for (const Camera& camera : TestCameras()) {
+    SCOPED_TRACE(CameraModelIdToName(camera.model_id));
+    const SimulatedViews simulated = SimulateViews(camera, 12, 0.2, &rng);
+    PlanarCalibrationOptions options;
+    options.model_id = camera.model_id;
+    const PlanarCalibrationResult result =
+        CalibratePlanar(simulated.views, kWidth, kHeight, options);
+    EXPECT_NEAR(std::sqrt(result.variance_factor), 0.2, 0.02);
+    const Eigen::VectorXd std_devs = result.StdDevs();
+    for (size_t k = 0; k < camera.params.size(); ++k) {
+      EXPECT_LT(std::abs(result.camera.params[k] - camera.params[k]), 4.5 * std_devs[k])
+          << "parameter " << k;
     }
   }
 }
