@@ -429,6 +429,66 @@ std::optional<Eigen::Matrix3d> ZhangCalibrationMatrixKnownCenter(
   return k;
 }
 
+namespace {
+
+// Sum of squared residuals (scaled by focal_px^2, about pixels) of the homographies of the views'
+// points undistorted by the equidistant lens of focal length focal_px; nullopt when a point is
+// beyond 85 degrees from the axis.
+std::optional<double> EquidistantCost(const std::vector<PlanarView>& views,
+                                      const Eigen::Vector2d& image_center,
+                                      double focal_px,
+                                      std::vector<Eigen::Matrix3d>* homographies) {
+  constexpr double kMaxTheta = 85.0 * 3.14159265358979323846 / 180.0;
+  double cost = 0;
+  homographies->clear();
+  for (const PlanarView& view : views) {
+    std::vector<Eigen::Vector2d> undistorted;
+    for (const Eigen::Vector2d& point : view.points_px) {
+      const Eigen::Vector2d distorted = (point - image_center) / focal_px;
+      const double theta = distorted.norm();
+      if (theta >= kMaxTheta) return std::nullopt;
+      undistorted.push_back(theta > 0 ? Eigen::Vector2d(distorted * (std::tan(theta) / theta))
+                                      : distorted);
+    }
+    const Eigen::Matrix3d h = EstimateHomographyDLT(view.points_on_board, undistorted);
+    for (size_t i = 0; i < undistorted.size(); ++i) {
+      const Eigen::Vector2d mapped = (h * view.points_on_board[i].homogeneous()).hnormalized();
+      cost += (mapped - undistorted[i]).squaredNorm() * focal_px * focal_px;
+    }
+    homographies->push_back(h);
+  }
+  return cost;
+}
+
+}  // namespace
+
+std::optional<EquidistantStart> EquidistantFisheyeStart(const std::vector<PlanarView>& views,
+                                                        const Eigen::Vector2d& image_center,
+                                                        double image_scale) {
+  THROW_CHECK_GT(image_scale, 0.0);
+  // A coarse geometric grid (6 % steps), then a finer one (0.5 %) around its best.
+  std::optional<EquidistantStart> best;
+  double best_cost = std::numeric_limits<double>::infinity();
+  auto try_focal = [&](double focal_px) {
+    std::vector<Eigen::Matrix3d> homographies;
+    const std::optional<double> cost =
+        EquidistantCost(views, image_center, focal_px, &homographies);
+    if (cost && *cost < best_cost) {
+      best_cost = *cost;
+      best = EquidistantStart{focal_px, homographies};
+    }
+  };
+  constexpr int kNumCoarse = 48;
+  for (int k = 0; k < kNumCoarse; ++k) {
+    try_focal(image_scale * 0.2 * std::pow(15.0, k / (kNumCoarse - 1.0)));
+  }
+  if (!best) return std::nullopt;
+  const double coarse = best->focal_length_px;
+  const double step = std::pow(15.0, 1.0 / (kNumCoarse - 1.0));
+  for (int k = -12; k <= 12; ++k) try_focal(coarse * std::pow(step, k / 12.0));
+  return best;
+}
+
 Rigid3d PoseFromHomography(const Eigen::Matrix3d& calibration_matrix,
                            const Eigen::Matrix3d& homography) {
   const Eigen::Matrix3d m = calibration_matrix.inverse() * homography;
@@ -466,43 +526,67 @@ PlanarCalibrationResult CalibratePlanar(const std::vector<PlanarView>& views,
   FitState state;
   const Eigen::Vector2d image_center(0.5 * width, 0.5 * height);
   const double image_scale = 0.5 * (width + height);
-  std::optional<Eigen::Matrix3d> zhang =
-      ZhangCalibrationMatrix(homographies, image_center, image_scale);
-  // A principal point outside the image means the closed form was thrown off (by distortion).
-  if (zhang && !((*zhang)(0, 2) > 0 && (*zhang)(0, 2) < width && (*zhang)(1, 2) > 0 &&
-                 (*zhang)(1, 2) < height)) {
-    zhang.reset();
-  }
-  if (!zhang) {
-    zhang = ZhangCalibrationMatrixKnownCenter(homographies, image_center, image_scale);
-    result.start_with_known_center = true;
-    VLOG(1) << "planar calibration: Zhang's closed form failed; principal point at the centre";
-  }
-  if (options.initial_params.empty()) {
+  state.params.assign(num_params, 0.0);
+  Eigen::Matrix3d k_start = Eigen::Matrix3d::Identity();
+  // The homographies from which the poses come, and the K they are relative to.
+  std::vector<Eigen::Matrix3d> pose_homographies = homographies;
+  if (!options.initial_params.empty()) {
+    result.start = PlanarCalibrationResult::Start::kInitialParams;
+    state.params = options.initial_params;
+    const double fx = state.params[0];
+    const double fy = state.params[num_focal == 1 ? 0 : 1];
+    k_start << fx, 0, state.params[num_focal], 0, fy, state.params[num_focal + 1], 0, 0, 1;
+  } else if (model_id == CameraModelId::kOpenCVFisheye) {
+    const std::optional<EquidistantStart> start =
+        EquidistantFisheyeStart(views, image_center, image_scale);
+    if (!start) {
+      throw InputError(
+          "planar calibration: no equidistant fisheye start for these views; give "
+          "initial_params (focal length and principal point) for this lens");
+    }
+    result.start = PlanarCalibrationResult::Start::kEquidistant;
+    state.params[0] = state.params[1] = start->focal_length_px;
+    state.params[2] = image_center.x();
+    state.params[3] = image_center.y();
+    k_start << start->focal_length_px, 0, image_center.x(), 0, start->focal_length_px,
+        image_center.y(), 0, 0, 1;
+    // Relative to K = I: the homographies map onto undistorted normalized points.
+    pose_homographies = start->normalized_homographies;
+  } else {
+    std::optional<Eigen::Matrix3d> zhang =
+        ZhangCalibrationMatrix(homographies, image_center, image_scale);
+    // A principal point outside the image means the closed form was thrown off (by distortion).
+    if (zhang && !((*zhang)(0, 2) > 0 && (*zhang)(0, 2) < width && (*zhang)(1, 2) > 0 &&
+                   (*zhang)(1, 2) < height)) {
+      zhang.reset();
+    }
+    if (!zhang) {
+      zhang = ZhangCalibrationMatrixKnownCenter(homographies, image_center, image_scale);
+      result.start = PlanarCalibrationResult::Start::kZhangKnownCenter;
+      VLOG(1) << "planar calibration: Zhang's closed form failed; principal point at the centre";
+    }
     if (!zhang) {
       throw InputError(
           "planar calibration: no closed-form start from the board homographies (views too alike "
           "or too noisy); tilt the board in different directions between the images");
     }
-    state.params.assign(num_params, 0.0);
+    k_start = *zhang;
     if (num_focal == 1) {
-      state.params[0] = std::sqrt((*zhang)(0, 0) * (*zhang)(1, 1));
+      state.params[0] = std::sqrt(k_start(0, 0) * k_start(1, 1));
     } else {
-      state.params[0] = (*zhang)(0, 0);
-      state.params[1] = (*zhang)(1, 1);
+      state.params[0] = k_start(0, 0);
+      state.params[1] = k_start(1, 1);
     }
-    state.params[num_focal] = (*zhang)(0, 2);
-    state.params[num_focal + 1] = (*zhang)(1, 2);
-  } else {
-    state.params = options.initial_params;
+    state.params[num_focal] = k_start(0, 2);
+    state.params[num_focal + 1] = k_start(1, 2);
   }
-  if (zhang) result.initial_calibration_matrix = *zhang;
-  Eigen::Matrix3d k_start;
-  const double fx = state.params[0];
-  const double fy = state.params[num_focal == 1 ? 0 : 1];
-  k_start << fx, 0, state.params[num_focal], 0, fy, state.params[num_focal + 1], 0, 0, 1;
+  result.initial_calibration_matrix = k_start;
+  const Eigen::Matrix3d pose_calibration =
+      result.start == PlanarCalibrationResult::Start::kEquidistant ? Eigen::Matrix3d::Identity()
+                                                                   : k_start;
   for (size_t v = 0; v < views.size(); ++v) {
-    state.poses.push_back(PoseFromRigid(PoseFromHomography(k_start, homographies[v])));
+    state.poses.push_back(
+        PoseFromRigid(PoseFromHomography(pose_calibration, pose_homographies[v])));
     state.inliers.emplace_back(views[v].points_px.size(), true);
   }
   state.view_used.assign(views.size(), true);

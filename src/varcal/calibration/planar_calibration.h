@@ -86,9 +86,14 @@ struct PlanarCalibrationResult {
   std::vector<std::vector<bool>> inliers;
   int num_used_corners = 0;
   int num_removed_corners = 0;
-  // K of the start (before the joint fit): Zhang's closed form, or when that fails, its form with
-  // the principal point at the image centre; and which of the two it was.
-  bool start_with_known_center = false;
+  // How the joint fit was started, and the K of that start.
+  enum class Start {
+    kZhang,             // Zhang's closed form
+    kZhangKnownCenter,  // its form with the principal point at the image centre
+    kEquidistant,       // OPENCV_FISHEYE: the equidistant lens (EquidistantFisheyeStart)
+    kInitialParams,     // options.initial_params
+  };
+  Start start = Start::kZhang;
   Eigen::Matrix3d initial_calibration_matrix = Eigen::Matrix3d::Identity();
   // Iterations of the last fit and whether it converged.
   int num_iterations = 0;
@@ -101,10 +106,10 @@ struct PlanarCalibrationResult {
 // Throws InputError when there are fewer than 3 views (the board found in fewer than 3 images), a
 // view with fewer than 4 points or points and board points of different lengths, or a
 // non-positive image size; when the views are degenerate (no closed-form start), or fewer than 3
-// views keep 4 inliers. The start: Zhang's closed form, or (when it fails or puts the principal
-// point outside the image, as strong distortion does) the form with the principal point at the
-// image centre. For OPENCV_FISHEYE both are poor (the equidistant mapping is far from a
-// homography); give initial_params for a real fisheye lens.
+// views keep 4 inliers. The start: options.initial_params if given; for OPENCV_FISHEYE,
+// EquidistantFisheyeStart (the homographies of a fisheye image are far from a pinhole's); else
+// Zhang's closed form, or (when it fails or puts the principal point outside the image, as strong
+// distortion does) its form with the principal point at the image centre.
 PlanarCalibrationResult CalibratePlanar(const std::vector<PlanarView>& views,
                                         int width,
                                         int height,
@@ -131,6 +136,19 @@ std::optional<Eigen::Matrix3d> ZhangCalibrationMatrixKnownCenter(
     const std::vector<Eigen::Matrix3d>& homographies,
     const Eigen::Vector2d& image_center,
     double image_scale);
+
+// A start for OPENCV_FISHEYE: the equidistant lens (theta = |x_d|, k1..k4 = 0) with the principal
+// point at image_center and the focal length, searched over 0.2 to 3 times image_scale, that makes
+// the undistorted points of every view most nearly a homography of its board points. Returns
+// the focal length and, per view, the homography from the board to the undistorted normalized
+// points (so H ~ [r1 r2 t]); nullopt when no focal length keeps every point below 85 degrees.
+struct EquidistantStart {
+  double focal_length_px = 0;
+  std::vector<Eigen::Matrix3d> normalized_homographies;
+};
+std::optional<EquidistantStart> EquidistantFisheyeStart(const std::vector<PlanarView>& views,
+                                                        const Eigen::Vector2d& image_center,
+                                                        double image_scale);
 
 // The board pose from H ~ K [r1 r2 t] (Zhang, section 3.1), the rotation made orthonormal (closest
 // in the Frobenius norm) and the board in front of the camera (t_z > 0).

@@ -199,14 +199,18 @@ TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
     options.model_id = camera.model_id;
     const PlanarCalibrationResult result =
         CalibratePlanar(simulated.views, kWidth, kHeight, options);
+    const char* starts[4] = {"Zhang", "Zhang, known centre", "equidistant", "initial_params"};
     std::printf("%s: start %s, K from it fx %.2f fy %.2f cx %.2f cy %.2f\n",
                 CameraModelIdToName(camera.model_id).c_str(),
-                result.start_with_known_center ? "with the principal point at the centre"
-                                               : "Zhang's closed form",
+                starts[static_cast<int>(result.start)],
                 result.initial_calibration_matrix(0, 0),
                 result.initial_calibration_matrix(1, 1),
                 result.initial_calibration_matrix(0, 2),
                 result.initial_calibration_matrix(1, 2));
+    if (camera.model_id == CameraModelId::kOpenCVFisheye) {
+      EXPECT_EQ(result.start, PlanarCalibrationResult::Start::kEquidistant);
+      EXPECT_NEAR(result.initial_calibration_matrix(0, 0) / camera.params[0], 1.0, 0.05);
+    }
     EXPECT_LT(result.rms_px, /*max_rms_px=*/1e-6);
     EXPECT_EQ(result.num_removed_corners, 0);
     // FULL_OPENCV's rational factor is nearly degenerate (3e-5 px measured), the others ~1e-9 px.
