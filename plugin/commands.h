@@ -50,7 +50,8 @@ void AddCompareDefaultOptions(OptionManager* manager);
 void AddCheckOptions(OptionManager* manager, ConsistencyControllerOptions* options);
 int RunCheck(int argc, char** argv);
 
-// varcal calibrate: a camera's intrinsics with their covariance, from known 3-D points.
+// varcal calibrate: a camera's intrinsics with their covariance, from known 3-D points or from
+// images of a chessboard.
 int RunCalibrate(int argc, char** argv);
 void AddCalibrateDefaultOptions(OptionManager* manager);
 

@@ -1,5 +1,6 @@
-// varcal calibrate --points_path FILE [--image_path IMAGE] --output_path DIR: a camera's
-// intrinsics with their covariance (controllers/calibrate_controller.h).
+// varcal calibrate --points_path FILE [--image_path IMAGE] --output_path DIR, or --image_path DIR
+// --board_size 9x6 --square_size_m 0.025 --output_path DIR: a camera's intrinsics with their
+// covariance (controllers/calibrate_controller.h).
 
 #include "plugin/commands.h"
 #include "plugin/option_manager.h"
@@ -11,12 +12,17 @@ namespace varcal {
 namespace {
 
 void AddCalibrateOptions(OptionManager* manager, CalibrateControllerOptions* options) {
-  manager->AddRequiredOption("points_path",
-                             &options->points_path,
-                             "Known 3-D points and their pixels, 'X Y Z u v' a line");
+  manager->AddDefaultOption("points_path",
+                            &options->points_path,
+                            "Known 3-D points and their pixels, 'X Y Z u v' a line (one image)");
   manager->AddDefaultOption("image_path",
                             &options->image_path,
-                            "The image of the points (its size, the pictures, --refine_points)");
+                            "Points: their image (size, pictures, --refine_points); chessboard: "
+                            "the folder of the board's images");
+  manager->AddDefaultOption(
+      "board_size", &options->board_size, "Chessboard: inner corners COLSxROWS, e.g. 9x6");
+  manager->AddDefaultOption(
+      "square_size_m", &options->square_size_m, "Chessboard: side of a square, metres");
   manager->AddRequiredOption(
       "output_path", &options->output_path, "Folder for calibration.json, camera lines, pictures");
   manager
@@ -29,11 +35,11 @@ void AddCalibrateOptions(OptionManager* manager, CalibrateControllerOptions* opt
       "refine_points",
       &options->refine_points,
       "Move the points to the sub-pixel checkerboard corners under them, 0 or 1");
-  manager
-      ->AddDefaultOption("camera_model",
-                         &options->camera_model,
-                         "COLMAP model of the camera: PINHOLE, or OPENCV (radial k1, k2)")
-      ->check(CLI::IsMember({"PINHOLE", "OPENCV"}));
+  manager->AddDefaultOption("camera_model",
+                            &options->camera_model,
+                            "COLMAP model (default: PINHOLE from points, OPENCV from a chessboard; "
+                            "points: PINHOLE or OPENCV; chessboard: SIMPLE_PINHOLE, PINHOLE, "
+                            "SIMPLE_RADIAL, RADIAL, OPENCV, OPENCV_FISHEYE, FULL_OPENCV)");
   manager->AddDefaultOption(
       "database_path",
       &options->database_path,

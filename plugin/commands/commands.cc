@@ -44,7 +44,7 @@ const std::vector<Command>& Commands() {
        &RunCheck,
        &AddDefaults<ConsistencyControllerOptions, &AddCheckOptions>},
       {"calibrate",
-       "calibrate a camera's intrinsics with their covariance (DLT, Gold Standard)",
+       "calibrate a camera's intrinsics with their covariance (DLT, Gold Standard, chessboards)",
        &RunCalibrate,
        &AddCalibrateDefaultOptions},
       {"import",

@@ -677,57 +677,6 @@ PlanarCalibrationResult CalibratePlanar(const std::vector<PlanarView>& views,
   return result;
 }
 
-double ProjectionStdDev(const Camera& camera,
-                        const Eigen::MatrixXd& covariance,
-                        const Eigen::Vector2d& point_px) {
-  const int n = static_cast<int>(camera.params.size());
-  THROW_CHECK_EQ(covariance.rows(), n);
-  THROW_CHECK_EQ(covariance.cols(), n);
-  THROW_CHECK_LE(n, kMaxNumParams);
-  using Jet = ceres::Jet<double, kMaxNumParams>;
-  const Eigen::Vector2d ray = camera.CamFromImg(point_px);
-  std::array<Jet, kMaxNumParams> params;
-  for (int k = 0; k < n; ++k) params[k] = Jet(camera.params[k], k);
-  const Jet xy[2] = {Jet(ray.x()), Jet(ray.y())};
-  Jet projected[2];
-  ImgFromCamTemplated(camera.model_id, params.data(), xy, projected);
-  Eigen::MatrixXd jacobian(2, n);
-  for (int k = 0; k < n; ++k) {
-    jacobian(0, k) = projected[0].v[k];
-    jacobian(1, k) = projected[1].v[k];
-  }
-  return std::sqrt(std::max(0.0, (jacobian * covariance * jacobian.transpose()).trace()));
-}
-
-std::vector<Eigen::Vector2d> ImageGrid(int width, int height, int grid_cols, int grid_rows) {
-  THROW_CHECK_GT(grid_cols, 0);
-  THROW_CHECK_GT(grid_rows, 0);
-  std::vector<Eigen::Vector2d> points;
-  for (int j = 0; j < grid_rows; ++j) {
-    for (int i = 0; i < grid_cols; ++i) {
-      points.emplace_back((i + 0.5) * width / grid_cols, (j + 0.5) * height / grid_rows);
-    }
-  }
-  return points;
-}
-
-ProjectionUncertainty ProjectionUncertaintyOverImage(const Camera& camera,
-                                                     const Eigen::MatrixXd& covariance,
-                                                     int grid_cols,
-                                                     int grid_rows) {
-  ProjectionUncertainty uncertainty;
-  uncertainty.points_px = ImageGrid(camera.width, camera.height, grid_cols, grid_rows);
-  double sum_squares = 0;
-  for (const Eigen::Vector2d& point : uncertainty.points_px) {
-    const double std_px = ProjectionStdDev(camera, covariance, point);
-    uncertainty.std_px.push_back(std_px);
-    sum_squares += std_px * std_px;
-    uncertainty.max_std_px = std::max(uncertainty.max_std_px, std_px);
-  }
-  uncertainty.rms_std_px = std::sqrt(sum_squares / uncertainty.points_px.size());
-  return uncertainty;
-}
-
 PlanarCrossValidation CrossValidatePlanar(const std::vector<PlanarView>& views,
                                           int width,
                                           int height,
@@ -753,9 +702,9 @@ PlanarCrossValidation CrossValidatePlanar(const std::vector<PlanarView>& views,
     const Eigen::Vector2d reprojected = validation.second.camera.ImgFromCam(ray);
     const double difference = (reprojected - point).norm();
     const double std_first =
-        ProjectionStdDev(validation.first.camera, validation.first.covariance, point);
+        ProjectionStd(validation.first.camera, validation.first.covariance, point);
     const double std_second =
-        ProjectionStdDev(validation.second.camera, validation.second.covariance, reprojected);
+        ProjectionStd(validation.second.camera, validation.second.covariance, reprojected);
     const double predicted = std::sqrt(std_first * std_first + std_second * std_second);
     validation.difference_px.push_back(difference);
     validation.predicted_px.push_back(predicted);

@@ -9,6 +9,7 @@
 // Z. Zhang, "A flexible new technique for camera calibration", IEEE PAMI 22(11), 2000.
 
 #include "varcal/calibration/chessboard.h"
+#include "varcal/calibration/projection_uncertainty.h"
 #include "varcal/geometry/camera_models.h"
 #include "varcal/geometry/rigid3.h"
 
@@ -154,27 +155,6 @@ std::optional<EquidistantStart> EquidistantFisheyeStart(const std::vector<Planar
 // in the Frobenius norm) and the board in front of the camera (t_z > 0).
 Rigid3d PoseFromHomography(const Eigen::Matrix3d& calibration_matrix,
                            const Eigen::Matrix3d& homography);
-
-// Standard deviation of the projection of the ray through pixel point_px (the ray of `camera`),
-// when the parameters vary with `covariance` (COLMAP's order): sqrt(trace(J C J^T)), J = d pixel /
-// d params at the fixed ray, i.e. the RMS of the 2-D error of the projection. In pixels.
-double ProjectionStdDev(const Camera& camera,
-                        const Eigen::MatrixXd& covariance,
-                        const Eigen::Vector2d& point_px);
-
-// A regular grid over the image: the centres of grid_cols x grid_rows equal cells, row-major.
-std::vector<Eigen::Vector2d> ImageGrid(int width, int height, int grid_cols, int grid_rows);
-
-struct ProjectionUncertainty {
-  std::vector<Eigen::Vector2d> points_px;  // ImageGrid(...)
-  std::vector<double> std_px;              // ProjectionStdDev at each point
-  double rms_std_px = 0;                   // sqrt(mean(std^2))
-  double max_std_px = 0;
-};
-ProjectionUncertainty ProjectionUncertaintyOverImage(const Camera& camera,
-                                                     const Eigen::MatrixXd& covariance,
-                                                     int grid_cols = 16,
-                                                     int grid_rows = 12);
 
 struct PlanarCrossValidation {
   // The calibrations of the even-numbered (0, 2, 4, ...) and odd-numbered views.

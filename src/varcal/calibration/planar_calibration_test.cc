@@ -241,31 +241,6 @@ TEST(CalibratePlanar, EachModelWithNoiseWithinItsUncertainty) {
   }
 }
 
-// The Jacobian in ProjectionStdDev (Ceres Jets) against central differences: with the covariance
-// sigma^2 e_k e_k^T the result is sigma |d pixel / d param_k|.
-TEST(ProjectionStdDev, AgreesWithFiniteDifferences) {
-  const Camera camera = MakeCamera(
-      CameraModelId::kFullOpenCV,
-      {535.0, 538.0, 322.5, 238.2, -0.27, 0.08, 0.0015, -0.0008, 0.01, 0.02, 0.005, 0.001});
-  const int n = static_cast<int>(camera.params.size());
-  for (const Eigen::Vector2d& point : ImageGrid(kWidth, kHeight, 5, 4)) {
-    const Eigen::Vector2d ray = camera.CamFromImg(point);
-    for (int k = 0; k < n; ++k) {
-      const double h = 1e-6 * std::max(1.0, std::abs(camera.params[k]));
-      Camera plus = camera, minus = camera;
-      plus.params[k] += h;
-      minus.params[k] -= h;
-      const double numeric = ((plus.ImgFromCam(ray) - minus.ImgFromCam(ray)) / (2 * h)).norm();
-      Eigen::MatrixXd covariance = Eigen::MatrixXd::Zero(n, n);
-      covariance(k, k) = 0.01;
-      EXPECT_NEAR(ProjectionStdDev(camera, covariance, point),
-                  0.1 * numeric,
-                  1e-6 * std::max(1.0, 0.1 * numeric))
-          << "parameter " << k;
-    }
-  }
-}
-
 // The covariance (autodiff Jacobians, Schur complement over the poses, variance factor) against
 // sigma0^2 (J^T J)^-1 with J by central differences over all parameters and poses.
 TEST(CalibratePlanar, CovarianceAgreesWithFiniteDifferenceJacobian) {
@@ -592,20 +567,19 @@ TEST_P(OpenCVSample, CrossValidationWithinTwiceThePredictedUncertainty) {
   if (!sample) GTEST_SKIP() << "opencv-doc sample images not installed";
   const PlanarCalibrationResult result =
       CalibratePlanar(sample->views, kWidth, kHeight, PlanarCalibrationOptions());
-  const ProjectionUncertainty uncertainty =
-      ProjectionUncertaintyOverImage(result.camera, result.covariance);
+  const Eigen::MatrixXd uncertainty = ProjectionStdMap(result.camera, result.covariance, 40);
   const PlanarCrossValidation validation =
       CrossValidatePlanar(sample->views, kWidth, kHeight, PlanarCalibrationOptions());
   std::printf(
       "%s: projection std over the image RMS %.4f px, max %.4f px; cross-validation difference "
       "%.4f px, predicted %.4f px, ratio %.3f\n",
       GetParam().c_str(),
-      uncertainty.rms_std_px,
-      uncertainty.max_std_px,
+      std::sqrt(uncertainty.array().square().mean()),
+      uncertainty.maxCoeff(),
       validation.rms_difference_px,
       validation.rms_predicted_px,
       validation.ratio);
-  EXPECT_GT(uncertainty.rms_std_px, 0);
+  EXPECT_GT(uncertainty.minCoeff(), 0);
   EXPECT_LT(validation.ratio, 2.0);
 }
 

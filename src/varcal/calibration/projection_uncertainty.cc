@@ -1,25 +1,33 @@
 #include "varcal/calibration/projection_uncertainty.h"
 
+#include "varcal/geometry/camera_models_templated.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+
+#include <ceres/jet.h>
 
 namespace varcal {
 
 Eigen::Matrix<double, 2, Eigen::Dynamic> ProjectionParamsJacobian(const Camera& camera,
                                                                   const Eigen::Vector2d& point_px) {
+  constexpr int kMaxNumParams = 12;
+  const int n = static_cast<int>(camera.params.size());
+  THROW_CHECK_LE(n, kMaxNumParams);
+  THROW_CHECK(CameraModelHasTemplatedProjection(camera.model_id));
+  using Jet = ceres::Jet<double, kMaxNumParams>;
   const Eigen::Vector2d ray = camera.CamFromImg(point_px);
-  Eigen::Matrix<double, 2, Eigen::Dynamic> jacobian(2, camera.params.size());
-  Camera moved = camera;
-  for (size_t k = 0; k < camera.params.size(); ++k) {
-    const double step = std::max(1e-9, 1e-6 * std::abs(camera.params[k]));
-    moved.params[k] = camera.params[k] + step;
-    const Eigen::Vector2d plus = moved.ImgFromCam(ray);
-    moved.params[k] = camera.params[k] - step;
-    const Eigen::Vector2d minus = moved.ImgFromCam(ray);
-    moved.params[k] = camera.params[k];
-    jacobian.col(k) = (plus - minus) / (2 * step);
+  std::array<Jet, kMaxNumParams> params;
+  for (int k = 0; k < n; ++k) params[k] = Jet(camera.params[k], k);
+  const Jet xy[2] = {Jet(ray.x()), Jet(ray.y())};
+  Jet projected[2];
+  ImgFromCamTemplated(camera.model_id, params.data(), xy, projected);
+  Eigen::Matrix<double, 2, Eigen::Dynamic> jacobian(2, n);
+  for (int k = 0; k < n; ++k) {
+    jacobian(0, k) = projected[0].v[k];
+    jacobian(1, k) = projected[1].v[k];
   }
   return jacobian;
 }
@@ -48,6 +56,18 @@ Eigen::MatrixXd ProjectionStdMap(const Camera& camera,
     }
   }
   return map;
+}
+
+std::vector<Eigen::Vector2d> ImageGrid(int width, int height, int grid_cols, int grid_rows) {
+  THROW_CHECK_GT(grid_cols, 0);
+  THROW_CHECK_GT(grid_rows, 0);
+  std::vector<Eigen::Vector2d> points;
+  for (int j = 0; j < grid_rows; ++j) {
+    for (int i = 0; i < grid_cols; ++i) {
+      points.emplace_back((i + 0.5) * width / grid_cols, (j + 0.5) * height / grid_rows);
+    }
+  }
+  return points;
 }
 
 }  // namespace varcal

@@ -7,12 +7,14 @@
 
 #include "varcal/geometry/camera_models.h"
 
+#include <vector>
+
 #include <Eigen/Core>
 
 namespace varcal {
 
-// d ImgFromCam(ray) / d params at the ray through point_px (2 x number of parameters), by central
-// differences.
+// d ImgFromCam(ray) / d params at the ray through point_px (2 x number of parameters), exact
+// (automatic differentiation of ImgFromCamTemplated).
 Eigen::Matrix<double, 2, Eigen::Dynamic> ProjectionParamsJacobian(const Camera& camera,
                                                                   const Eigen::Vector2d& point_px);
 
@@ -27,5 +29,8 @@ double ProjectionStd(const Camera& camera,
 Eigen::MatrixXd ProjectionStdMap(const Camera& camera,
                                  const Eigen::MatrixXd& params_covariance,
                                  double cell_px);
+
+// A regular grid over the image: the centres of grid_cols x grid_rows equal cells, row-major.
+std::vector<Eigen::Vector2d> ImageGrid(int width, int height, int grid_cols, int grid_rows);
 
 }  // namespace varcal

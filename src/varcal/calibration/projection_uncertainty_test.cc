@@ -66,5 +66,33 @@ TEST(ProjectionUncertainty, MatchesMonteCarloOfTheParameters) {
   EXPECT_GT(map(0, 0), 1.5 * map(2, 4));
 }
 
+// The automatic Jacobian against central differences for the model with the most parameters: with
+// the covariance sigma^2 e_k e_k^T the result is sigma |d pixel / d param_k|.
+TEST(ProjectionStd, AgreesWithFiniteDifferences) {
+  Camera camera;
+  camera.model_id = CameraModelId::kFullOpenCV;
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {
+      535.0, 538.0, 322.5, 238.2, -0.27, 0.08, 0.0015, -0.0008, 0.01, 0.02, 0.005, 0.001};
+  const int n = static_cast<int>(camera.params.size());
+  for (const Eigen::Vector2d& point : ImageGrid(camera.width, camera.height, 5, 4)) {
+    const Eigen::Vector2d ray = camera.CamFromImg(point);
+    for (int k = 0; k < n; ++k) {
+      const double h = 1e-6 * std::max(1.0, std::abs(camera.params[k]));
+      Camera plus = camera, minus = camera;
+      plus.params[k] += h;
+      minus.params[k] -= h;
+      const double numeric = ((plus.ImgFromCam(ray) - minus.ImgFromCam(ray)) / (2 * h)).norm();
+      Eigen::MatrixXd covariance = Eigen::MatrixXd::Zero(n, n);
+      covariance(k, k) = 0.01;
+      EXPECT_NEAR(ProjectionStd(camera, covariance, point),
+                  0.1 * numeric,
+                  1e-6 * std::max(1.0, 0.1 * numeric))
+          << "parameter " << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace varcal

@@ -3,11 +3,14 @@
 #include "varcal/controllers/calibrate_controller.h"
 
 #include "varcal/calibration/camera_matrix.h"
+#include "varcal/calibration/chessboard.h"
 #include "varcal/calibration/corner_refinement.h"
 #include "varcal/calibration/gold_standard.h"
+#include "varcal/calibration/planar_calibration.h"
 #include "varcal/calibration/points_file.h"
 #include "varcal/calibration/projection_uncertainty.h"
 #include "varcal/colmap_io/database.h"
+#include "varcal/colmap_io/dataset_import.h"
 #include "varcal/features/image.h"
 #include "varcal/plot/image_overlay.h"
 #include "varcal/util/logging.h"
@@ -16,6 +19,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -121,32 +125,29 @@ std::string ParamsText(const Camera& camera) {
   return text.str();
 }
 
-// The pictures of a points calibration: measured (green crosses) and reprojected (red circles)
-// points, and the residual vectors magnified.
+// The pictures of a calibration: measured (green crosses) and reprojected (red circles) points,
+// and the residual vectors magnified.
 void WritePointsPictures(const fs::path& dir,
                          const GrayImage& image,
-                         const CalibrationPoints& points,
-                         const GoldStandardResult& fit) {
+                         const std::vector<Eigen::Vector2d>& measured,
+                         const std::vector<Eigen::Vector2d>& reprojected,
+                         double rms_px) {
   const PlotColor measured_color{40, 220, 40}, reprojected_color{240, 40, 40};
-  ImageOverlay points_overlay, residuals;
-  for (size_t i = 0; i < points.points3D.size(); ++i) {
-    const Eigen::Vector2d reprojected = ProjectGoldStandard(fit, points.points3D[i]);
-    points_overlay.markers.push_back(
-        {points.points2D[i], OverlayMarker::Shape::kCross, measured_color});
-    points_overlay.markers.push_back(
-        {reprojected, OverlayMarker::Shape::kCircle, reprojected_color});
-    residuals.markers.push_back({points.points2D[i], OverlayMarker::Shape::kCross, measured_color});
+  ImageOverlay points, residuals;
+  for (size_t i = 0; i < measured.size(); ++i) {
+    points.markers.push_back({measured[i], OverlayMarker::Shape::kCross, measured_color});
+    points.markers.push_back({reprojected[i], OverlayMarker::Shape::kCircle, reprojected_color});
+    residuals.markers.push_back({measured[i], OverlayMarker::Shape::kCross, measured_color});
     residuals.segments.push_back(
-        {points.points2D[i],
-         points.points2D[i] + kResidualMagnification * (reprojected - points.points2D[i]),
+        {measured[i],
+         measured[i] + kResidualMagnification * (reprojected[i] - measured[i]),
          reprojected_color});
   }
-  points_overlay.legend = {
-      {"+ measured", measured_color},
-      {"o reprojected (RMS " + Fixed(fit.error_summary.rms, 2) + " px)", reprojected_color}};
+  points.legend = {{"+ measured", measured_color},
+                   {"o reprojected (RMS " + Fixed(rms_px, 2) + " px)", reprojected_color}};
   residuals.legend = {{"+ measured", measured_color},
                       {"residual x " + Fixed(kResidualMagnification, 0), reprojected_color}};
-  WriteImageOverlay((dir / kPointsPicture).string(), image, points_overlay);
+  WriteImageOverlay((dir / kPointsPicture).string(), image, points);
   WriteImageOverlay((dir / kResidualsPicture).string(), image, residuals);
 }
 
@@ -208,13 +209,20 @@ std::pair<camera_t, std::string> WriteCameraIntoDatabase(const CalibrateControll
   return {camera.camera_id, backup_path};
 }
 
-}  // namespace
+// What a route gives the common outputs: the camera (no camera when its size is unknown), its
+// covariance, the image under the uncertainty map and the camera's name in camera_list.txt.
+struct RouteOutcome {
+  std::optional<Camera> camera;
+  Eigen::MatrixXd covariance;
+  GrayImage image;
+  std::string name;
+};
 
-CalibrateControllerResult RunCalibrateController(const CalibrateControllerOptions& options) {
-  if (options.points_path.empty()) {
-    throw InputError("varcal calibrate needs --points_path FILE (known 3-D points, X Y Z u v)");
-  }
-  const CameraModelId model_id = CameraModelNameToId(options.camera_model);
+RouteOutcome CalibrateFromPointsFile(const CalibrateControllerOptions& options,
+                                     json* calibration,
+                                     std::ostringstream* summary) {
+  const std::string model = options.camera_model.empty() ? "PINHOLE" : options.camera_model;
+  const CameraModelId model_id = CameraModelNameToId(model);
   if (model_id != CameraModelId::kPinhole && model_id != CameraModelId::kOpenCV) {
     throw InputError("--camera_model " + options.camera_model +
                      ": calibration from points gives PINHOLE or OPENCV (radial k1, k2)");
@@ -222,6 +230,203 @@ CalibrateControllerResult RunCalibrateController(const CalibrateControllerOption
   const Eigen::Vector2d offset = PixelOffset(options.pixel_convention);
   if (options.refine_points && options.image_path.empty()) {
     throw InputError("--refine_points 1 needs --image_path (the image the points were clicked in)");
+  }
+  if (!options.database_path.empty() && options.image_path.empty()) {
+    throw InputError("--database_path needs --image_path: a camera's size comes from its image");
+  }
+  CalibrationPoints points = ReadCalibrationPoints(options.points_path);
+  for (auto& point : points.points2D) point += offset;
+  RouteOutcome outcome;
+  if (!options.image_path.empty()) outcome.image = ReadGrayImage(options.image_path);
+  if (!options.database_path.empty()) {
+    CheckCameraTarget(options, outcome.image.width, outcome.image.height);
+  }
+  const int num_radial = model_id == CameraModelId::kOpenCV ? 2 : 0;
+  const PointsCalibration raw = CalibrateFromPoints(points, num_radial);
+
+  (*calibration)["method"] = "points";
+  (*calibration)["points_path"] = options.points_path;
+  (*calibration)["num_points"] = points.points3D.size();
+  (*calibration)["pixel_convention"] = options.pixel_convention;
+  (*calibration)["clicked"] = PointsCalibrationJson(raw);
+  *summary << points.points3D.size() << " points: DLT mean " << Fixed(raw.dlt_errors.mean, 3)
+           << " px, RMS " << Fixed(raw.dlt_errors.rms, 3) << " px (" << KLine(raw.dlt.K)
+           << "); Gold Standard mean " << Fixed(raw.gold_standard.error_summary.mean, 3)
+           << " px, RMS " << Fixed(raw.gold_standard.error_summary.rms, 3) << " px ("
+           << KLine(raw.gold_standard.camera.K) << ")\n";
+
+  const PointsCalibration* chosen = &raw;
+  PointsCalibration refined;
+  CalibrationPoints refined_points = points;
+  if (options.refine_points) {
+    const RefinedCorners corners = RefineCorners(outcome.image, points.points2D);
+    refined_points.points2D = corners.points;
+    double mean_shift = 0;
+    for (size_t i = 0; i < points.points2D.size(); ++i) {
+      mean_shift += (corners.points[i] - points.points2D[i]).norm() / points.points2D.size();
+    }
+    refined = CalibrateFromPoints(refined_points, num_radial);
+    chosen = &refined;
+    (*calibration)["refined"] = PointsCalibrationJson(refined);
+    (*calibration)["refined"]["num_refined"] = corners.num_refined;
+    (*calibration)["refined"]["mean_shift_px"] = mean_shift;
+    *summary << "refined " << corners.num_refined << " of " << points.points2D.size()
+             << " points to sub-pixel corners (mean shift " << Fixed(mean_shift, 2)
+             << " px): DLT mean " << Fixed(refined.dlt_errors.mean, 3) << " px, RMS "
+             << Fixed(refined.dlt_errors.rms, 3) << " px; Gold Standard mean "
+             << Fixed(refined.gold_standard.error_summary.mean, 3) << " px, RMS "
+             << Fixed(refined.gold_standard.error_summary.rms, 3) << " px ("
+             << KLine(refined.gold_standard.camera.K) << ")\n";
+  }
+  if (outcome.image.IsEmpty()) {
+    *summary << "no --image_path: no camera written (its size is unknown), no pictures\n";
+    return outcome;
+  }
+  outcome.camera =
+      GoldStandardCamera(chosen->camera_fit, outcome.image.width, outcome.image.height);
+  outcome.covariance = GoldStandardCameraCovariance(chosen->camera_fit);
+  outcome.name = fs::path(options.image_path).stem().string();
+  (*calibration)["camera_from"] =
+      options.refine_points ? "refined points, no skew" : "points, no skew";
+  *summary << "camera without skew: RMS " << Fixed(chosen->camera_fit.error_summary.rms, 3)
+           << " px\n";
+  const CalibrationPoints& shown = options.refine_points ? refined_points : points;
+  fs::create_directories(options.output_path);
+  std::vector<Eigen::Vector2d> reprojected;
+  for (const auto& point : shown.points3D) {
+    reprojected.push_back(ProjectGoldStandard(chosen->gold_standard, point));
+  }
+  WritePointsPictures(fs::path(options.output_path),
+                      outcome.image,
+                      shown.points2D,
+                      reprojected,
+                      chosen->gold_standard.error_summary.rms);
+  return outcome;
+}
+
+ChessboardSize ParseBoardSize(const std::string& text) {
+  ChessboardSize board;
+  char x = 0;
+  std::istringstream stream(text);
+  std::string rest;
+  if (!(stream >> board.cols >> x >> board.rows) || x != 'x' || (stream >> rest) ||
+      board.cols < 2 || board.rows < 2) {
+    throw InputError("--board_size " + text +
+                     ": the board's inner corners as COLSxROWS, e.g. 9x6 (at least 2x2)");
+  }
+  return board;
+}
+
+RouteOutcome CalibrateFromChessboards(const CalibrateControllerOptions& options,
+                                      json* calibration,
+                                      std::ostringstream* summary) {
+  const ChessboardSize board = ParseBoardSize(options.board_size);
+  if (!(options.square_size_m > 0)) {
+    throw InputError("--square_size_m must be positive (the board's square, metres)");
+  }
+  PlanarCalibrationOptions planar;
+  const std::string model = options.camera_model.empty() ? "OPENCV" : options.camera_model;
+  planar.model_id = CameraModelNameToId(model);
+  if (!CameraModelIsSupported(planar.model_id)) {
+    throw InputError("--camera_model " + options.camera_model +
+                     ": one of SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, "
+                     "OPENCV_FISHEYE, FULL_OPENCV");
+  }
+  if (options.image_path.empty() || !fs::is_directory(options.image_path)) {
+    throw InputError("--image_path " + options.image_path +
+                     ": the folder of the board's images (with --board_size)");
+  }
+  std::vector<std::string> paths;
+  for (const auto& name : ListImageFiles(options.image_path)) {
+    paths.push_back((fs::path(options.image_path) / name).string());
+  }
+  if (paths.empty()) throw InputError("--image_path " + options.image_path + " holds no images");
+  const ChessboardObservations observations = DetectChessboardCornersInImages(paths, board);
+  if (!options.database_path.empty()) {
+    CheckCameraTarget(options, observations.width, observations.height);
+  }
+  std::vector<int> view_images;
+  const std::vector<PlanarView> views =
+      PlanarViewsFromChessboard(observations, board, options.square_size_m, &view_images);
+  std::vector<std::string> not_found;
+  for (size_t i = 0; i < paths.size(); ++i) {
+    if (!observations.corners[i]) not_found.push_back(fs::path(paths[i]).filename().string());
+  }
+  if (views.size() < 3) {
+    throw InputError("the " + options.board_size + " board was found in " +
+                     std::to_string(views.size()) + " of " + std::to_string(paths.size()) +
+                     " images of " + options.image_path +
+                     "; a calibration needs at least 3 (check --board_size: inner corners)");
+  }
+  const PlanarCalibrationResult result =
+      CalibratePlanar(views, observations.width, observations.height, planar);
+
+  (*calibration)["method"] = "chessboard";
+  (*calibration)["image_path"] = options.image_path;
+  (*calibration)["board_size"] = options.board_size;
+  (*calibration)["square_size_m"] = options.square_size_m;
+  (*calibration)["num_images"] = paths.size();
+  (*calibration)["images_without_board"] = not_found;
+  json per_view = json::array();
+  for (size_t v = 0; v < views.size(); ++v) {
+    per_view.push_back({{"image", fs::path(paths[view_images[v]]).filename().string()},
+                        {"rms_px", result.view_rms_px[v]}});
+  }
+  (*calibration)["views"] = per_view;
+  (*calibration)["rms_px"] = result.rms_px;
+  (*calibration)["noise_px"] = std::sqrt(result.variance_factor);
+  (*calibration)["num_corners_used"] = result.num_used_corners;
+  (*calibration)["num_corners_removed"] = result.num_removed_corners;
+  (*calibration)["converged"] = result.converged;
+  *summary << "board " << options.board_size << " found in " << views.size() << " of "
+           << paths.size() << " images"
+           << (not_found.empty()
+                   ? std::string()
+                   : " (not in " + not_found.front() + (not_found.size() > 1 ? ", ..." : "") + ")")
+           << "; " << result.num_used_corners << " corners used, " << result.num_removed_corners
+           << " removed as outliers; RMS " << Fixed(result.rms_px, 3) << " px\n";
+  if (views.size() >= 6) {
+    const PlanarCrossValidation validation =
+        CrossValidatePlanar(views, observations.width, observations.height, planar);
+    (*calibration)["cross_validation"] = {{"rms_difference_px", validation.rms_difference_px},
+                                          {"rms_predicted_px", validation.rms_predicted_px},
+                                          {"ratio", validation.ratio}};
+    *summary << "cross-validation (even against odd views): projections differ by "
+             << Fixed(validation.rms_difference_px, 3) << " px RMS over the image, "
+             << Fixed(validation.rms_predicted_px, 3) << " px predicted (ratio "
+             << Fixed(validation.ratio, 2)
+             << (validation.ratio <= 2 ? ", consistent" : ", TOO LARGE") << ")\n";
+  } else {
+    *summary << "cross-validation needs 6 views; not done\n";
+  }
+
+  RouteOutcome outcome;
+  outcome.camera = result.camera;
+  outcome.covariance = result.covariance;
+  outcome.name = fs::path(options.image_path).filename().string();
+  // The pictures of the first view: its corners and their reprojections.
+  outcome.image = ReadGrayImage(paths[view_images[0]]);
+  fs::create_directories(options.output_path);
+  std::vector<Eigen::Vector2d> reprojected;
+  for (const auto& point : views[0].points_on_board) {
+    reprojected.push_back(result.camera.ImgFromCam(
+        (result.cam_from_board[0] * Eigen::Vector3d(point.x(), point.y(), 0)).hnormalized()));
+  }
+  WritePointsPictures(fs::path(options.output_path),
+                      outcome.image,
+                      views[0].points_px,
+                      reprojected,
+                      result.view_rms_px[0]);
+  return outcome;
+}
+
+}  // namespace
+
+CalibrateControllerResult RunCalibrateController(const CalibrateControllerOptions& options) {
+  if (options.points_path.empty() == options.board_size.empty()) {
+    throw InputError(
+        "varcal calibrate needs either --points_path FILE (known 3-D points, X Y Z u v) or "
+        "--image_path DIR --board_size COLSxROWS --square_size_m S (images of a chessboard)");
   }
   const fs::path dir(options.output_path);
   if (fs::exists(dir) && !fs::is_directory(dir)) {
@@ -233,60 +438,15 @@ CalibrateControllerResult RunCalibrateController(const CalibrateControllerOption
                      options.output_path);
   }
 
-  if (!options.database_path.empty() && options.image_path.empty()) {
-    throw InputError("--database_path needs --image_path: a camera's size comes from its image");
-  }
-
-  CalibrationPoints points = ReadCalibrationPoints(options.points_path);
-  for (auto& point : points.points2D) point += offset;
-  GrayImage image;
-  if (!options.image_path.empty()) image = ReadGrayImage(options.image_path);
-  if (!options.database_path.empty()) CheckCameraTarget(options, image.width, image.height);
-  const int num_radial = model_id == CameraModelId::kOpenCV ? 2 : 0;
-  const PointsCalibration raw = CalibrateFromPoints(points, num_radial);
-
   json calibration;
-  calibration["method"] = "points";
-  calibration["points_path"] = options.points_path;
-  calibration["num_points"] = points.points3D.size();
-  calibration["pixel_convention"] = options.pixel_convention;
-  calibration["clicked"] = PointsCalibrationJson(raw);
   std::ostringstream summary;
-  summary << points.points3D.size() << " points: DLT mean " << Fixed(raw.dlt_errors.mean, 3)
-          << " px, RMS " << Fixed(raw.dlt_errors.rms, 3) << " px (" << KLine(raw.dlt.K)
-          << "); Gold Standard mean " << Fixed(raw.gold_standard.error_summary.mean, 3)
-          << " px, RMS " << Fixed(raw.gold_standard.error_summary.rms, 3) << " px ("
-          << KLine(raw.gold_standard.camera.K) << ")\n";
-
-  const PointsCalibration* chosen = &raw;
-  PointsCalibration refined;
-  CalibrationPoints refined_points = points;
-  if (options.refine_points) {
-    const RefinedCorners corners = RefineCorners(image, points.points2D);
-    refined_points.points2D = corners.points;
-    double mean_shift = 0;
-    for (size_t i = 0; i < points.points2D.size(); ++i) {
-      mean_shift += (corners.points[i] - points.points2D[i]).norm() / points.points2D.size();
-    }
-    refined = CalibrateFromPoints(refined_points, num_radial);
-    chosen = &refined;
-    calibration["refined"] = PointsCalibrationJson(refined);
-    calibration["refined"]["num_refined"] = corners.num_refined;
-    calibration["refined"]["mean_shift_px"] = mean_shift;
-    summary << "refined " << corners.num_refined << " of " << points.points2D.size()
-            << " points to sub-pixel corners (mean shift " << Fixed(mean_shift, 2)
-            << " px): DLT mean " << Fixed(refined.dlt_errors.mean, 3) << " px, RMS "
-            << Fixed(refined.dlt_errors.rms, 3) << " px; Gold Standard mean "
-            << Fixed(refined.gold_standard.error_summary.mean, 3) << " px, RMS "
-            << Fixed(refined.gold_standard.error_summary.rms, 3) << " px ("
-            << KLine(refined.gold_standard.camera.K) << ")\n";
-  }
-
+  RouteOutcome outcome = options.points_path.empty()
+                             ? CalibrateFromChessboards(options, &calibration, &summary)
+                             : CalibrateFromPointsFile(options, &calibration, &summary);
   CalibrateControllerResult result;
-  fs::create_directories(dir);
-  if (!image.IsEmpty()) {
-    result.camera = GoldStandardCamera(chosen->camera_fit, image.width, image.height);
-    result.params_covariance = GoldStandardCameraCovariance(chosen->camera_fit);
+  if (outcome.camera) {
+    result.camera = *outcome.camera;
+    result.params_covariance = outcome.covariance;
     json camera;
     camera["model"] = CameraModelIdToName(result.camera.model_id);
     camera["width"] = result.camera.width;
@@ -298,40 +458,33 @@ CalibrateControllerResult RunCalibrateController(const CalibrateControllerOption
       params_std.push_back(std::sqrt(result.params_covariance(k, k)));
     }
     camera["params_std"] = params_std;
-    camera["from"] = options.refine_points ? "refined points, no skew" : "points, no skew";
-    const Eigen::MatrixXd map = ProjectionStdMap(result.camera, result.params_covariance, 50);
+    const Eigen::MatrixXd map = ProjectionStdMap(result.camera, result.params_covariance, 40);
     camera["projection_std_px"] = {
-        {"min", map.minCoeff()}, {"mean", map.mean()}, {"max", map.maxCoeff()}, {"cell_px", 50}};
+        {"min", map.minCoeff()}, {"mean", map.mean()}, {"max", map.maxCoeff()}, {"cell_px", 40}};
     calibration["camera"] = camera;
 
-    const std::string name = fs::path(options.image_path).stem().string();
-    WriteTextFile(
-        (dir / kCameraListFile).string(),
-        "# for varcal import --format list\ncamera " + name + " " +
-            camera["model"].get<std::string>() + " " + std::to_string(result.camera.width) + " " +
-            std::to_string(result.camera.height) + " " + ParamsText(result.camera) + "\n");
-    WriteTextFile(
-        (dir / kColmapCamerasFile).string(),
-        "# Camera list with one line of data per camera:\n"
-        "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
-        "# Number of cameras: 1\n1 " +
-            camera["model"].get<std::string>() + " " + std::to_string(result.camera.width) + " " +
-            std::to_string(result.camera.height) + " " + ParamsText(result.camera) + "\n");
-    WritePointsPictures(
-        dir, image, options.refine_points ? refined_points : points, chosen->gold_standard);
+    const std::string model = CameraModelIdToName(result.camera.model_id);
+    const std::string size =
+        std::to_string(result.camera.width) + " " + std::to_string(result.camera.height);
+    WriteTextFile((dir / kCameraListFile).string(),
+                  "# for varcal import --format list\ncamera " + outcome.name + " " + model + " " +
+                      size + " " + ParamsText(result.camera) + "\n");
+    WriteTextFile((dir / kColmapCamerasFile).string(),
+                  "# Camera list with one line of data per camera:\n"
+                  "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+                  "# Number of cameras: 1\n1 " +
+                      model + " " + size + " " + ParamsText(result.camera) + "\n");
     WriteImageValueMap((dir / kUncertaintyPicture).string(),
-                       image,
-                       image.width,
-                       image.height,
-                       50,
+                       outcome.image,
+                       result.camera.width,
+                       result.camera.height,
+                       40,
                        map,
                        "projection std of the calibrated camera",
                        "px");
-    summary << "camera " << camera["model"].get<std::string>() << " " << result.camera.width << "x"
-            << result.camera.height << " " << ParamsText(result.camera) << " (no skew: RMS "
-            << Fixed(chosen->camera_fit.error_summary.rms, 3) << " px); projection std "
-            << Fixed(map.minCoeff(), 2) << "-" << Fixed(map.maxCoeff(), 2)
-            << " px over the image\n";
+    summary << "camera " << model << " " << result.camera.width << "x" << result.camera.height
+            << " " << ParamsText(result.camera) << "; projection std " << Fixed(map.minCoeff(), 2)
+            << "-" << Fixed(map.maxCoeff(), 2) << " px over the image\n";
     if (!options.database_path.empty()) {
       const auto [camera_id, backup_path] =
           WriteCameraIntoDatabase(options, result.camera, result.params_covariance);
@@ -341,9 +494,8 @@ CalibrateControllerResult RunCalibrateController(const CalibrateControllerOption
               << options.database_path << "\n";
       if (!backup_path.empty()) summary << "backup of the database: " << backup_path << "\n";
     }
-  } else {
-    summary << "no --image_path: no camera written (its size is unknown), no pictures\n";
   }
+  fs::create_directories(dir);
   std::ostringstream text;
   text << std::setprecision(17) << calibration.dump(2) << "\n";
   WriteTextFile((dir / kCalibrationFile).string(), text.str(), "--output_path");

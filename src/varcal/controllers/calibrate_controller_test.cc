@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -161,6 +162,84 @@ TEST(CalibrateController, BadInputs) {
   options.database_path = scene.dir + "/missing.db";
   EXPECT_THROW(RunCalibrateController(options), InputError);
   EXPECT_FALSE(fs::exists(scene.options.output_path));  // nothing written by the refused runs
+}
+
+// The chessboard route on opencv-doc's left images (skipped without them).
+std::optional<std::string> LeftImages(int count) {
+  const auto data = OpenCVSampleDataDir();
+  if (!data) return std::nullopt;
+  const std::string dir = CreateTestDir() + "/left";
+  fs::create_directories(dir);
+  int copied = 0;
+  for (const char* name : {"left01.jpg",
+                           "left02.jpg",
+                           "left03.jpg",
+                           "left04.jpg",
+                           "left05.jpg",
+                           "left06.jpg",
+                           "left07.jpg",
+                           "left08.jpg",
+                           "left09.jpg",
+                           "left11.jpg",
+                           "left12.jpg",
+                           "left13.jpg",
+                           "left14.jpg"}) {
+    if (copied++ == count) break;
+    fs::copy_file(fs::path(*data) / name, fs::path(dir) / name);
+  }
+  return dir;
+}
+
+TEST(CalibrateController, ChessboardImagesGiveTheCameraAndACrossValidation) {
+  const auto images = LeftImages(13);
+  if (!images) GTEST_SKIP() << "opencv-doc images not installed";
+  CalibrateControllerOptions options;
+  options.image_path = *images;
+  options.board_size = "9x6";
+  options.output_path = fs::path(*images).parent_path() / "calibration";
+  const CalibrateControllerResult result = RunCalibrateController(options);
+  EXPECT_EQ(result.camera.model_id, CameraModelId::kOpenCV);  // the default for boards
+  EXPECT_EQ(result.camera.width, 640);
+  ASSERT_EQ(result.params_covariance.rows(), 8);
+  // OpenCV's shipped left_intrinsics.yml says f 532.8, c (342.5, 233.9) (+0.5 in COLMAP's
+  // convention): within 1 % and 3 px.
+  EXPECT_NEAR(result.camera.params[0], 532.8, 5.3);
+  EXPECT_NEAR(result.camera.params[2], 343.0, 3);
+  EXPECT_NEAR(result.camera.params[3], 234.4, 3);
+  const nlohmann::json calibration =
+      nlohmann::json::parse(std::ifstream(fs::path(options.output_path) / "calibration.json"));
+  EXPECT_EQ(calibration["views"].size(), 13u);
+  EXPECT_LT(calibration["rms_px"].get<double>(), 0.3);
+  EXPECT_LT(calibration["cross_validation"]["ratio"].get<double>(), 2.0);
+  for (const char* name : {"points.png", "residuals.png", "projection_std.png", "cameras.txt"}) {
+    EXPECT_TRUE(fs::exists(fs::path(options.output_path) / name)) << name;
+  }
+}
+
+TEST(CalibrateController, ChessboardBadInputs) {
+  const auto images = LeftImages(2);
+  if (!images) GTEST_SKIP() << "opencv-doc images not installed";
+  CalibrateControllerOptions options;
+  options.image_path = *images;
+  options.board_size = "9x6";
+  options.output_path = fs::path(*images).parent_path() / "calibration";
+  EXPECT_THROW(RunCalibrateController(options), InputError);  // the board in 2 images
+  options.board_size = "9by6";
+  EXPECT_THROW(RunCalibrateController(options), InputError);
+  options.board_size = "9x6";
+  options.camera_model = "FOV";
+  EXPECT_THROW(RunCalibrateController(options), InputError);
+  options.camera_model.clear();
+  // An image of another size in the folder.
+  cv::imwrite(*images + "/other.png", cv::Mat(100, 100, CV_8U, cv::Scalar(0)));
+  EXPECT_THROW(RunCalibrateController(options), InputError);
+  // A file that is not an image.
+  fs::remove(*images + "/other.png");
+  std::ofstream(*images + "/broken.jpg") << "not a jpeg";
+  EXPECT_THROW(RunCalibrateController(options), InputError);
+  options.points_path = "points.txt";  // both routes at once
+  EXPECT_THROW(RunCalibrateController(options), InputError);
+  EXPECT_FALSE(fs::exists(options.output_path));
 }
 
 }  // namespace
