@@ -32,23 +32,6 @@ RelativePoseOptions EstimatorOptions(double sigma_px) {
   return options;
 }
 
-double RotationError(const Rigid3d& a, const Rigid3d& b) {
-  return RotationAngleBetween(a.rotation, b.rotation);
-}
-
-std::vector<Eigen::Vector2d> AddNoise(const std::vector<Eigen::Vector2d>& points,
-                                      double sigma,
-                                      double aspect_ratio,
-                                      std::mt19937_64* rng) {
-  std::normal_distribution<double> normal;
-  std::vector<Eigen::Vector2d> noisy = points;
-  for (Eigen::Vector2d& p : noisy) {
-    p.x() += aspect_ratio * sigma * normal(*rng);
-    p.y() += sigma * normal(*rng);
-  }
-  return noisy;
-}
-
 // Matched pixels of one camera pair as the degeneracy tests take them, with S from sigma_px.
 struct Matches {
   Camera camera1;
@@ -107,8 +90,8 @@ Matches PureRotationPair(uint64_t seed, double noise_px = kNoisePx) {
     matches.points1_px.push_back(view.points1_px[i]);
     matches.points2_px.push_back(view.camera2.ImgFromCam(rotated.hnormalized()));
   }
-  matches.points1_px = AddNoise(matches.points1_px, noise_px, 1.0, &rng);
-  matches.points2_px = AddNoise(matches.points2_px, noise_px, 1.0, &rng);
+  matches.points1_px = AddPixelNoise(matches.points1_px, noise_px, 1.0, &rng);
+  matches.points2_px = AddPixelNoise(matches.points2_px, noise_px, 1.0, &rng);
   return matches;
 }
 
@@ -246,8 +229,8 @@ Matches PlanePlusPoints(int num_plane, int num_off, uint64_t seed, Matches* nois
   matches.points1_px.insert(matches.points1_px.end(), off.points1_px.begin(), off.points1_px.end());
   matches.points2_px.insert(matches.points2_px.end(), off.points2_px.begin(), off.points2_px.end());
   if (noise_free != nullptr) *noise_free = matches;
-  matches.points1_px = AddNoise(matches.points1_px, kNoisePx, 1.0, &rng);
-  matches.points2_px = AddNoise(matches.points2_px, kNoisePx, 1.0, &rng);
+  matches.points1_px = AddPixelNoise(matches.points1_px, kNoisePx, 1.0, &rng);
+  matches.points2_px = AddPixelNoise(matches.points2_px, kNoisePx, 1.0, &rng);
   return matches;
 }
 
@@ -482,8 +465,8 @@ TEST(EstimateRelativePose, PureRotationIsDegenerate) {
       points2[points1.size() - 1] = view.camera2.ImgFromCam(rotated.hnormalized());
     }
     points2.resize(points1.size());
-    const std::vector<Eigen::Vector2d> noisy1 = AddNoise(points1, 0.5, 1.0, &rng);
-    const std::vector<Eigen::Vector2d> noisy2 = AddNoise(points2, 0.5, 1.0, &rng);
+    const std::vector<Eigen::Vector2d> noisy1 = AddPixelNoise(points1, 0.5, 1.0, &rng);
+    const std::vector<Eigen::Vector2d> noisy2 = AddPixelNoise(points2, 0.5, 1.0, &rng);
     const RelativePoseResult result =
         EstimateRelativePose(view.camera1, view.camera2, noisy1, noisy2, EstimatorOptions(0.5));
     EXPECT_NE(result.status, RelativePoseStatus::kSuccess);

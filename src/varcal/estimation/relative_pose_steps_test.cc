@@ -49,10 +49,6 @@ internal::PreparedMatches Prepare(const SyntheticTwoView& view,
   return matches;
 }
 
-double RotationError(const Rigid3d& a, const Rigid3d& b) {
-  return RotationAngleBetween(a.rotation, b.rotation);
-}
-
 int Count(const std::vector<char>& mask) {
   int count = 0;
   for (const char m : mask) count += m;

@@ -33,23 +33,6 @@ RelativePoseOptions EstimatorOptions(double sigma_px, double aspect_ratio = 1.0)
   return options;
 }
 
-// Pixel noise N(0, (aspect_ratio sigma)^2) in x and N(0, sigma^2) in y.
-std::vector<Eigen::Vector2d> AddNoise(const std::vector<Eigen::Vector2d>& points,
-                                      double sigma,
-                                      double aspect_ratio,
-                                      std::mt19937_64* rng) {
-  std::normal_distribution<double> normal;
-  std::vector<Eigen::Vector2d> noisy = points;
-  for (Eigen::Vector2d& p : noisy) {
-    p.x() += aspect_ratio * sigma * normal(*rng);
-    p.y() += sigma * normal(*rng);
-  }
-  return noisy;
-}
-
-double RotationError(const Rigid3d& a, const Rigid3d& b) {
-  return RotationAngleBetween(a.rotation, b.rotation);
-}
 double TranslationError(const Rigid3d& a, const Rigid3d& b) {
   return AngleBetween(a.translation, b.translation);
 }
@@ -171,8 +154,10 @@ void CheckMonteCarloConsistency(double aspect_ratio,
   double nees_sum = 0;
   int num_ok = 0;
   for (int k = 0; k < kNumRealisations; ++k) {
-    const std::vector<Eigen::Vector2d> p1 = AddNoise(view.points1_px, kNoisePx, aspect_ratio, &rng);
-    const std::vector<Eigen::Vector2d> p2 = AddNoise(view.points2_px, kNoisePx, aspect_ratio, &rng);
+    const std::vector<Eigen::Vector2d> p1 =
+        AddPixelNoise(view.points1_px, kNoisePx, aspect_ratio, &rng);
+    const std::vector<Eigen::Vector2d> p2 =
+        AddPixelNoise(view.points2_px, kNoisePx, aspect_ratio, &rng);
     const RelativePoseResult result =
         EstimateRelativePose(view.camera1, view.camera2, p1, p2, options);
     if (result.status != RelativePoseStatus::kSuccess) continue;

@@ -33,10 +33,6 @@ RelativePoseOptions EstimatorOptions(double sigma_px) {
   return options;
 }
 
-double RotationError(const Rigid3d& a, const Rigid3d& b) {
-  return RotationAngleBetween(a.rotation, b.rotation);
-}
-
 std::vector<TrivediCorrespondence> Correspondences(const SyntheticTwoView& view, double sigma_px) {
   TrivediOptions options;
   options.sigma_px = sigma_px;

@@ -219,4 +219,17 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
   return view;
 }
 
+std::vector<Eigen::Vector2d> AddPixelNoise(const std::vector<Eigen::Vector2d>& points,
+                                           double sigma,
+                                           double aspect_ratio,
+                                           std::mt19937_64* rng) {
+  std::normal_distribution<double> normal;
+  std::vector<Eigen::Vector2d> noisy = points;
+  for (Eigen::Vector2d& p : noisy) {
+    p.x() += aspect_ratio * sigma * normal(*rng);
+    p.y() += sigma * normal(*rng);
+  }
+  return noisy;
+}
+
 }  // namespace varcal

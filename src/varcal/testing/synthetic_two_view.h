@@ -51,4 +51,15 @@ struct SyntheticTwoView {
 
 SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::mt19937_64* rng);
 
+// Pixel noise N(0, (aspect_ratio sigma)^2) in x and N(0, sigma^2) in y added to every point.
+std::vector<Eigen::Vector2d> AddPixelNoise(const std::vector<Eigen::Vector2d>& points,
+                                           double sigma,
+                                           double aspect_ratio,
+                                           std::mt19937_64* rng);
+
+// The angle between two poses' rotations, radians.
+inline double RotationError(const Rigid3d& a, const Rigid3d& b) {
+  return RotationAngleBetween(a.rotation, b.rotation);
+}
+
 }  // namespace varcal
