@@ -23,6 +23,12 @@ void AddCalibrateOptions(OptionManager* manager, CalibrateControllerOptions* opt
       "board_size", &options->board_size, "Chessboard: inner corners COLSxROWS, e.g. 9x6");
   manager->AddDefaultOption(
       "square_size_m", &options->square_size_m, "Chessboard: side of a square, metres");
+  manager
+      ->AddDefaultOption("corner_refiner",
+                         &options->corner_refiner,
+                         "Chessboard: last refinement of the corners, opencv (cornerSubPix) or "
+                         "harris (varcal's Harris sub-pixel fit)")
+      ->check(CLI::IsMember({"opencv", "harris"}));
   manager->AddRequiredOption(
       "output_path", &options->output_path, "Folder for calibration.json, camera lines, pictures");
   manager

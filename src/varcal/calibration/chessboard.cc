@@ -1,5 +1,6 @@
 #include "varcal/calibration/chessboard.h"
 
+#include "varcal/features/harris_detector.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
@@ -66,6 +67,29 @@ void CanonicalizeOrder(const GrayImage& image,
   }
 }
 
+// Moves every corner to the nearest Harris corner within radius_px (the X-junction's strength
+// maximum, fitted to sub-pixel), if any.
+void SnapToHarrisCorners(const GrayImage& image,
+                         double radius_px,
+                         std::vector<Eigen::Vector2d>* corners) {
+  HarrisOptions harris;
+  harris.max_corners = 0;  // every local maximum
+  harris.border_margin_px = 3;
+  harris.num_threads = 1;
+  const std::vector<Corner> detected = DetectHarrisCorners(image, harris);
+  for (Eigen::Vector2d& corner : *corners) {
+    double best = radius_px;
+    const Eigen::Vector2d start = corner;
+    for (const Corner& candidate : detected) {
+      const double distance = (candidate.xy_px - start).norm();
+      if (distance <= best) {
+        best = distance;
+        corner = candidate.xy_px;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 bool ChessboardDetectionOptions::Check() const {
@@ -73,6 +97,7 @@ bool ChessboardDetectionOptions::Check() const {
   CHECK_OPTION_GE(subpix_half_window, 1);
   CHECK_OPTION_GE(subpix_max_iterations, 1);
   CHECK_OPTION_GT(subpix_epsilon, 0.0);
+  CHECK_OPTION_GT(harris_radius_px, 0.0);
   return true;
 }
 
@@ -125,6 +150,7 @@ std::optional<std::vector<Eigen::Vector2d>> DetectChessboardCorners(
   // OpenCV puts the centre of the top-left pixel at (0, 0), COLMAP at (0.5, 0.5).
   for (const cv::Point2f& point : found) corners.emplace_back(point.x + 0.5, point.y + 0.5);
   CanonicalizeOrder(image, board, &corners);
+  if (options.refine_with_harris) SnapToHarrisCorners(image, options.harris_radius_px, &corners);
   return corners;
 }
 

@@ -35,6 +35,11 @@ struct ChessboardDetectionOptions {
   int subpix_half_window = 5;
   int subpix_max_iterations = 100;
   double subpix_epsilon = 1e-3;
+  // Then move every corner to varcal's own Harris corner (sub-pixel quadratic fit of the corner
+  // strength, features/harris_detector.h) when one lies within harris_radius_px; corners without
+  // one keep OpenCV's position. Coarser than cornerSubPix on X-junctions (chessboard_test.cc).
+  bool refine_with_harris = false;
+  double harris_radius_px = 1.5;
 
   bool Check() const;
 };

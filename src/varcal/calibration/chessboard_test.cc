@@ -113,6 +113,43 @@ TEST(DetectChessboardCorners, ClassicFallbackAlone) {
   EXPECT_LT(max_error, /*max_error_px=*/0.3);
 }
 
+TEST(DetectChessboardCorners, HarrisRefinerIsNearlyUnbiasedButCoarserThanCornerSubPix) {
+  // varcal's Harris sub-pixel fit as the refiner, against the rendered truth: nearly unbiased, but
+  // far coarser than cornerSubPix on X-junctions (a quadratic through the strength's 3 x 3
+  // maximum, whose top is flat across an axis-aligned junction): measured 9 of 54 corners within
+  // 0.3 px at 0 degrees and 48 at -30 (cornerSubPix: all 54 at both), errors up to 1 px. So it is
+  // an option, not the default.
+  ChessboardDetectionOptions options;
+  options.refine_with_harris = true;
+  for (const auto& [angle_deg, min_within] : {std::pair{0.0, 5}, std::pair{-30.0, 44}}) {
+    SCOPED_TRACE(angle_deg);
+    const Eigen::Matrix3d h = ExampleHomography(angle_deg);
+    const GrayImage image = RenderBoard(h);
+    const auto opencv = DetectChessboardCorners(image, kBoard);
+    const auto harris = DetectChessboardCorners(image, kBoard, options);
+    ASSERT_TRUE(opencv.has_value() && harris.has_value());
+    int moved = 0, within = 0;
+    for (int j = 0; j < kBoard.rows; ++j) {
+      for (int i = 0; i < kBoard.cols; ++i) {
+        const int k = j * kBoard.cols + i;
+        moved += (*harris)[k] != (*opencv)[k];
+        const Eigen::Vector2d truth = (h * Eigen::Vector3d(i + 1, j + 1, 1)).hnormalized();
+        within += ((*harris)[k] - truth).norm() < 0.3;
+      }
+    }
+    const auto [mean_error, max_error] = CornerErrors(h, *harris);
+    const auto [opencv_mean, opencv_max] = CornerErrors(h, *opencv);
+    std::cout << "Harris: " << moved << " of 54 moved, " << within << " within 0.3 px, mean error "
+              << mean_error.norm() << " px, max " << max_error << " px; cornerSubPix: mean "
+              << opencv_mean.norm() << ", max " << opencv_max << "\n";
+    EXPECT_GE(moved, 50);
+    EXPECT_GE(within, min_within);
+    EXPECT_LT(mean_error.norm(), 0.05);
+    EXPECT_LT(max_error, 1.5);
+    EXPECT_LT(opencv_max, 0.3);
+  }
+}
+
 TEST(DetectChessboardCorners, NoBoardGivesNullopt) {
   EXPECT_FALSE(DetectChessboardCorners(GrayImage(kWidth, kHeight, 128.0f), kBoard).has_value());
   // A board of another size is not found either.

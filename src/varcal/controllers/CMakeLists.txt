@@ -22,3 +22,5 @@ varcal_add_test(NAME match_controller_test SRCS match_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing)
 varcal_add_test(NAME calibrate_controller_test SRCS calibrate_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing opencv_core opencv_imgcodecs)
+varcal_add_test(NAME consistency_controller_test SRCS consistency_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing_database)

@@ -341,7 +341,13 @@ RouteOutcome CalibrateFromChessboards(const CalibrateControllerOptions& options,
     paths.push_back((fs::path(options.image_path) / name).string());
   }
   if (paths.empty()) throw InputError("--image_path " + options.image_path + " holds no images");
-  const ChessboardObservations observations = DetectChessboardCornersInImages(paths, board);
+  if (options.corner_refiner != "opencv" && options.corner_refiner != "harris") {
+    throw InputError("--corner_refiner " + options.corner_refiner + ": opencv or harris");
+  }
+  ChessboardDetectionOptions detection;
+  detection.refine_with_harris = options.corner_refiner == "harris";
+  const ChessboardObservations observations =
+      DetectChessboardCornersInImages(paths, board, detection);
   if (!options.database_path.empty()) {
     CheckCameraTarget(options, observations.width, observations.height);
   }
@@ -365,6 +371,7 @@ RouteOutcome CalibrateFromChessboards(const CalibrateControllerOptions& options,
   (*calibration)["image_path"] = options.image_path;
   (*calibration)["board_size"] = options.board_size;
   (*calibration)["square_size_m"] = options.square_size_m;
+  (*calibration)["corner_refiner"] = options.corner_refiner;
   (*calibration)["num_images"] = paths.size();
   (*calibration)["images_without_board"] = not_found;
   json per_view = json::array();

@@ -29,6 +29,9 @@ struct CalibrateControllerOptions {
   // Chessboard: inner corners, COLSxROWS (e.g. 9x6), and the side of a square in metres.
   std::string board_size;
   double square_size_m = 0.025;
+  // Chessboard: the last refinement of the corners, "opencv" (cornerSubPix) or "harris" (varcal's
+  // Harris sub-pixel fit of the corner strength).
+  std::string corner_refiner = "opencv";
   std::string output_path;  // folder for the results (created)
   // Pixel convention of the points file: colmap (the centre of the top-left pixel at (0.5, 0.5)),
   // matlab (at (1, 1)) or opencv (at (0, 0)); converted to COLMAP's.

@@ -1,0 +1,113 @@
+// The consistency and compare controllers on a simulated multi-view scene, without the command
+// line: the check of varcal's covariances against the data alone, and against the true cameras.
+
+#include "varcal/controllers/consistency_controller.h"
+
+#include "varcal/colmap_io/database.h"
+#include "varcal/colmap_io/sparse_model.h"
+#include "varcal/controllers/compare_controller.h"
+#include "varcal/controllers/refine_controller.h"
+#include "varcal/testing/synthetic_database.h"
+#include "varcal/testing/test_utils.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+namespace varcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Scene {
+  std::string dir;
+  std::string database_path;
+  std::vector<Rigid3d> cam_from_world;
+};
+
+// 6 views of one scene (0.5 px noise, 5 % wrong matches), every pair estimated by refine.
+Scene MakeScene(double sigma_px, CovarianceScaling scaling) {
+  Scene scene;
+  scene.dir = CreateTestDir();
+  scene.database_path = scene.dir + "/database.db";
+  std::mt19937_64 rng(21);
+  scene.cam_from_world =
+      WriteSyntheticSceneDatabase(scene.database_path, SyntheticSceneOptions(), &rng);
+  RefineControllerOptions refine;
+  refine.database_path = scene.database_path;
+  refine.relative_pose.trivedi.sigma_px = sigma_px;
+  refine.relative_pose.trivedi.covariance_scaling = scaling;
+  EXPECT_EQ(RunRefineController(refine).num_failed, 0);
+  return scene;
+}
+
+TEST(ConsistencyController, RightCovariancesPassAndTooSmallOnesAreFlagged) {
+  const Scene scene = MakeScene(0.5, CovarianceScaling::kConservative);
+  ConsistencyControllerOptions options;
+  options.database_path = scene.database_path;
+  options.output_path = scene.dir + "/check";
+  std::set<std::string> stages;
+  const ConsistencyControllerResult result = RunConsistencyController(
+      options, [&](const std::string& stage, size_t, size_t) { stages.insert(stage); });
+  EXPECT_EQ(result.num_pairs, 15);
+  EXPECT_EQ(result.num_images, 6);
+  EXPECT_TRUE(stages.count("triplets") && stages.count("split halves")) << stages.size();
+  // 20 triplets of 6 views; the loops' mean d^2 near 3 (2.9-3.4 on such scenes), the split
+  // halves' near 5.
+  EXPECT_EQ(result.report.triplet_summary.count, 20);
+  EXPECT_GT(result.report.triplet_summary.mean, 1.5);
+  EXPECT_LT(result.report.triplet_summary.mean, 5.0);
+  EXPECT_GT(result.report.split_summary.mean, 2.5);
+  EXPECT_LT(result.report.split_summary.mean, 8.0);
+  EXPECT_NE(result.report.verdict, ConsistencyVerdict::kOverconfident);
+  for (const char* name : {"triplets.csv", "pairs.csv", "summary.json", "consistency.png"}) {
+    EXPECT_TRUE(fs::exists(fs::path(options.output_path) / name)) << name;
+  }
+
+  // The same scene estimated with sigma 0.15 px where the noise is 0.5 px, taken at its word: the
+  // covariances are 11 times too small in variance.
+  const Scene overconfident = MakeScene(0.15, CovarianceScaling::kAPriori);
+  options.database_path = overconfident.database_path;
+  options.output_path = overconfident.dir + "/check";
+  const ConsistencyControllerResult flagged = RunConsistencyController(options);
+  EXPECT_EQ(flagged.report.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_GT(flagged.report.suggested_variance_factor, 4);
+  EXPECT_EQ(ConsistencyVerdictLine(flagged).rfind("OVERCONFIDENT", 0), 0u)
+      << ConsistencyVerdictLine(flagged);
+}
+
+TEST(CompareController, EstimatesAgreeWithTheTrueCameras) {
+  const Scene scene = MakeScene(0.5, CovarianceScaling::kConservative);
+  // The true cameras as a COLMAP text model.
+  SparseModel model;
+  {
+    const Database database(scene.database_path, Database::OpenMode::kReadOnly);
+    for (const auto& camera : database.ReadAllCameras()) model.cameras[camera.camera_id] = camera;
+    for (const auto& image : database.ReadAllImages()) {
+      ModelImage& entry = model.images[image.image_id];
+      entry.image_id = image.image_id;
+      entry.camera_id = image.camera_id;
+      entry.name = image.name;
+      entry.cam_from_world = scene.cam_from_world.at(image.image_id - 1);
+    }
+  }
+  const std::string model_path = scene.dir + "/truth";
+  fs::create_directories(model_path);
+  WriteSparseModelText(model, model_path);
+  CompareControllerOptions options;
+  options.database_path = scene.database_path;
+  options.model_path = model_path;
+  options.output_path = scene.dir + "/compare";
+  options.model_uncertainty = false;  // the truth is exact
+  const std::string summary = RunCompareController(options);
+  EXPECT_NE(summary.find("consistent"), std::string::npos) << summary;
+  EXPECT_EQ(summary.find("DISAGREE"), std::string::npos) << summary;
+  std::ifstream pairs(fs::path(options.output_path) / "pairs.csv");
+  int lines = 0;
+  for (std::string line; std::getline(pairs, line);) ++lines;
+  EXPECT_EQ(lines, 16);  // 15 pairs and the header
+}
+
+}  // namespace
+}  // namespace varcal
