@@ -52,9 +52,18 @@ bool GoldStandardOptions::Check() const {
 GoldStandardResult CalibrateGoldStandard(const std::vector<Eigen::Vector3d>& points3D,
                                          const std::vector<Eigen::Vector2d>& points2D,
                                          const GoldStandardOptions& options) {
+  return CalibrateGoldStandard(points3D,
+                               points2D,
+                               DecomposeCameraMatrix(EstimateCameraMatrixDlt(points3D, points2D)),
+                               options);
+}
+
+GoldStandardResult CalibrateGoldStandard(const std::vector<Eigen::Vector3d>& points3D,
+                                         const std::vector<Eigen::Vector2d>& points2D,
+                                         const CameraMatrixDecomposition& start,
+                                         const GoldStandardOptions& options) {
   if (!options.Check()) throw InputError("Gold Standard options: " + TakeOptionFailure());
-  const CameraMatrixDecomposition start =
-      DecomposeCameraMatrix(EstimateCameraMatrixDlt(points3D, points2D));
+  THROW_CHECK_EQ(points3D.size(), points2D.size());
 
   double intrinsics[kNumIntrinsics] = {start.K(0, 0),
                                        start.K(1, 1),

@@ -41,8 +41,13 @@ struct GoldStandardResult {
   bool converged = false;
 };
 
-// Starts from the DLT's decomposition (EstimateCameraMatrixDlt, DecomposeCameraMatrix). Throws
-// InputError as the DLT does, and for invalid options.
+// Starts from `start`, the DLT's decomposition (EstimateCameraMatrixDlt, DecomposeCameraMatrix).
+// Throws InputError for invalid options or too few points for the free parameters.
+GoldStandardResult CalibrateGoldStandard(const std::vector<Eigen::Vector3d>& points3D,
+                                         const std::vector<Eigen::Vector2d>& points2D,
+                                         const CameraMatrixDecomposition& start,
+                                         const GoldStandardOptions& options);
+// The same from the DLT of the points (throws InputError as the DLT does).
 GoldStandardResult CalibrateGoldStandard(const std::vector<Eigen::Vector3d>& points3D,
                                          const std::vector<Eigen::Vector2d>& points2D,
                                          const GoldStandardOptions& options);

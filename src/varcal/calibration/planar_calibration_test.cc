@@ -130,16 +130,21 @@ TEST(EstimateHomographyDLT, ExactOnNoiselessPoints) {
       InputError);
 }
 
+std::vector<Eigen::Matrix3d> Homographies(const std::vector<PlanarView>& views) {
+  std::vector<Eigen::Matrix3d> homographies;
+  for (const PlanarView& view : views) {
+    homographies.push_back(EstimateHomographyDLT(view.points_on_board, view.points_px));
+  }
+  return homographies;
+}
+
 TEST(ZhangCalibrationMatrix, RecoversKFromNoiselessBoards) {
   std::mt19937_64 rng(7);
   const Camera camera = MakeCamera(CameraModelId::kPinhole, {535.0, 541.0, 317.3, 244.6});
   for (const int num_views : {3, 5, 12}) {
     SCOPED_TRACE(num_views);
     const SimulatedViews simulated = SimulateViews(camera, num_views, 0.0, &rng);
-    std::vector<Eigen::Matrix3d> homographies;
-    for (const PlanarView& view : simulated.views) {
-      homographies.push_back(EstimateHomographyDLT(view.points_on_board, view.points_px));
-    }
+    const std::vector<Eigen::Matrix3d> homographies = Homographies(simulated.views);
     const std::optional<Eigen::Matrix3d> k =
         ZhangCalibrationMatrix(homographies, Eigen::Vector2d(320, 240), 560);
     ASSERT_TRUE(k.has_value());
@@ -161,10 +166,7 @@ TEST(ZhangCalibrationMatrixKnownCenter, RecoversFocalLengthsFromNoiselessBoards)
   for (const int num_views : {1, 4}) {
     SCOPED_TRACE(num_views);
     const SimulatedViews simulated = SimulateViews(camera, num_views, 0.0, &rng);
-    std::vector<Eigen::Matrix3d> homographies;
-    for (const PlanarView& view : simulated.views) {
-      homographies.push_back(EstimateHomographyDLT(view.points_on_board, view.points_px));
-    }
+    const std::vector<Eigen::Matrix3d> homographies = Homographies(simulated.views);
     const std::optional<Eigen::Matrix3d> k =
         ZhangCalibrationMatrixKnownCenter(homographies, Eigen::Vector2d(320, 240), 560);
     ASSERT_TRUE(k.has_value());

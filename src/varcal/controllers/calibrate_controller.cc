@@ -11,6 +11,7 @@
 #include "varcal/calibration/projection_uncertainty.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/colmap_io/dataset_import.h"
+#include "varcal/controllers/pose_json.h"
 #include "varcal/features/image.h"
 #include "varcal/plot/image_overlay.h"
 #include "varcal/util/logging.h"
@@ -39,16 +40,6 @@ constexpr const char* kResidualsPicture = "residuals.png";
 constexpr const char* kUncertaintyPicture = "projection_std.png";
 // Residual vectors are drawn this many times longer.
 constexpr double kResidualMagnification = 20;
-
-json MatrixJson(const Eigen::MatrixXd& matrix) {
-  json rows = json::array();
-  for (int r = 0; r < matrix.rows(); ++r) {
-    std::vector<double> row(matrix.cols());
-    for (int c = 0; c < matrix.cols(); ++c) row[c] = matrix(r, c);
-    rows.push_back(row);
-  }
-  return rows;
-}
 
 json ErrorsJson(const ErrorSummary& errors) {
   return {{"mean_px", errors.mean}, {"rms_px", errors.rms}, {"max_px", errors.max}};
@@ -84,10 +75,12 @@ PointsCalibration CalibrateFromPoints(const CalibrationPoints& points, int num_r
   calibration.dlt_errors =
       SummarizeErrors(ReprojectionErrors(calibration.P, points.points3D, points.points2D));
   GoldStandardOptions options;
-  calibration.gold_standard = CalibrateGoldStandard(points.points3D, points.points2D, options);
+  calibration.gold_standard =
+      CalibrateGoldStandard(points.points3D, points.points2D, calibration.dlt, options);
   options.estimate_skew = false;
   options.num_radial = num_radial;
-  calibration.camera_fit = CalibrateGoldStandard(points.points3D, points.points2D, options);
+  calibration.camera_fit =
+      CalibrateGoldStandard(points.points3D, points.points2D, calibration.dlt, options);
   return calibration;
 }
 
@@ -107,15 +100,10 @@ json PointsCalibrationJson(const PointsCalibration& calibration) {
   return out;
 }
 
-std::string Fixed(double value, int precision) {
-  std::ostringstream stream;
-  stream << std::fixed << std::setprecision(precision) << value;
-  return stream.str();
-}
-
 std::string KLine(const Eigen::Matrix3d& K) {
-  return "fx " + Fixed(K(0, 0), 2) + " fy " + Fixed(K(1, 1), 2) + " cx " + Fixed(K(0, 2), 2) +
-         " cy " + Fixed(K(1, 2), 2) + " skew " + Fixed(K(0, 1), 2);
+  return "fx " + FormatFixed(K(0, 0), 2) + " fy " + FormatFixed(K(1, 1), 2) + " cx " +
+         FormatFixed(K(0, 2), 2) + " cy " + FormatFixed(K(1, 2), 2) + " skew " +
+         FormatFixed(K(0, 1), 2);
 }
 
 std::string ParamsText(const Camera& camera) {
@@ -144,9 +132,9 @@ void WritePointsPictures(const fs::path& dir,
          reprojected_color});
   }
   points.legend = {{"+ measured", measured_color},
-                   {"o reprojected (RMS " + Fixed(rms_px, 2) + " px)", reprojected_color}};
+                   {"o reprojected (RMS " + FormatFixed(rms_px, 2) + " px)", reprojected_color}};
   residuals.legend = {{"+ measured", measured_color},
-                      {"residual x " + Fixed(kResidualMagnification, 0), reprojected_color}};
+                      {"residual x " + FormatFixed(kResidualMagnification, 0), reprojected_color}};
   WriteImageOverlay((dir / kPointsPicture).string(), image, points);
   WriteImageOverlay((dir / kResidualsPicture).string(), image, residuals);
 }
@@ -249,10 +237,10 @@ RouteOutcome CalibrateFromPointsFile(const CalibrateControllerOptions& options,
   (*calibration)["num_points"] = points.points3D.size();
   (*calibration)["pixel_convention"] = options.pixel_convention;
   (*calibration)["clicked"] = PointsCalibrationJson(raw);
-  *summary << points.points3D.size() << " points: DLT mean " << Fixed(raw.dlt_errors.mean, 3)
-           << " px, RMS " << Fixed(raw.dlt_errors.rms, 3) << " px (" << KLine(raw.dlt.K)
-           << "); Gold Standard mean " << Fixed(raw.gold_standard.error_summary.mean, 3)
-           << " px, RMS " << Fixed(raw.gold_standard.error_summary.rms, 3) << " px ("
+  *summary << points.points3D.size() << " points: DLT mean " << FormatFixed(raw.dlt_errors.mean, 3)
+           << " px, RMS " << FormatFixed(raw.dlt_errors.rms, 3) << " px (" << KLine(raw.dlt.K)
+           << "); Gold Standard mean " << FormatFixed(raw.gold_standard.error_summary.mean, 3)
+           << " px, RMS " << FormatFixed(raw.gold_standard.error_summary.rms, 3) << " px ("
            << KLine(raw.gold_standard.camera.K) << ")\n";
 
   const PointsCalibration* chosen = &raw;
@@ -271,11 +259,11 @@ RouteOutcome CalibrateFromPointsFile(const CalibrateControllerOptions& options,
     (*calibration)["refined"]["num_refined"] = corners.num_refined;
     (*calibration)["refined"]["mean_shift_px"] = mean_shift;
     *summary << "refined " << corners.num_refined << " of " << points.points2D.size()
-             << " points to sub-pixel corners (mean shift " << Fixed(mean_shift, 2)
-             << " px): DLT mean " << Fixed(refined.dlt_errors.mean, 3) << " px, RMS "
-             << Fixed(refined.dlt_errors.rms, 3) << " px; Gold Standard mean "
-             << Fixed(refined.gold_standard.error_summary.mean, 3) << " px, RMS "
-             << Fixed(refined.gold_standard.error_summary.rms, 3) << " px ("
+             << " points to sub-pixel corners (mean shift " << FormatFixed(mean_shift, 2)
+             << " px): DLT mean " << FormatFixed(refined.dlt_errors.mean, 3) << " px, RMS "
+             << FormatFixed(refined.dlt_errors.rms, 3) << " px; Gold Standard mean "
+             << FormatFixed(refined.gold_standard.error_summary.mean, 3) << " px, RMS "
+             << FormatFixed(refined.gold_standard.error_summary.rms, 3) << " px ("
              << KLine(refined.gold_standard.camera.K) << ")\n";
   }
   if (outcome.image.IsEmpty()) {
@@ -288,7 +276,7 @@ RouteOutcome CalibrateFromPointsFile(const CalibrateControllerOptions& options,
   outcome.name = fs::path(options.image_path).stem().string();
   (*calibration)["camera_from"] =
       options.refine_points ? "refined points, no skew" : "points, no skew";
-  *summary << "camera without skew: RMS " << Fixed(chosen->camera_fit.error_summary.rms, 3)
+  *summary << "camera without skew: RMS " << FormatFixed(chosen->camera_fit.error_summary.rms, 3)
            << " px\n";
   const CalibrationPoints& shown = options.refine_points ? refined_points : points;
   fs::create_directories(options.output_path);
@@ -391,7 +379,7 @@ RouteOutcome CalibrateFromChessboards(const CalibrateControllerOptions& options,
                    ? std::string()
                    : " (not in " + not_found.front() + (not_found.size() > 1 ? ", ..." : "") + ")")
            << "; " << result.num_used_corners << " corners used, " << result.num_removed_corners
-           << " removed as outliers; RMS " << Fixed(result.rms_px, 3) << " px\n";
+           << " removed as outliers; RMS " << FormatFixed(result.rms_px, 3) << " px\n";
   if (views.size() >= 6) {
     const PlanarCrossValidation validation =
         CrossValidatePlanar(views, observations.width, observations.height, planar);
@@ -399,9 +387,9 @@ RouteOutcome CalibrateFromChessboards(const CalibrateControllerOptions& options,
                                           {"rms_predicted_px", validation.rms_predicted_px},
                                           {"ratio", validation.ratio}};
     *summary << "cross-validation (even against odd views): projections differ by "
-             << Fixed(validation.rms_difference_px, 3) << " px RMS over the image, "
-             << Fixed(validation.rms_predicted_px, 3) << " px predicted (ratio "
-             << Fixed(validation.ratio, 2)
+             << FormatFixed(validation.rms_difference_px, 3) << " px RMS over the image, "
+             << FormatFixed(validation.rms_predicted_px, 3) << " px predicted (ratio "
+             << FormatFixed(validation.ratio, 2)
              << (validation.ratio <= 2 ? ", consistent" : ", TOO LARGE") << ")\n";
   } else {
     *summary << "cross-validation needs 6 views; not done\n";
@@ -490,8 +478,9 @@ CalibrateControllerResult RunCalibrateController(const CalibrateControllerOption
                        "projection std of the calibrated camera",
                        "px");
     summary << "camera " << model << " " << result.camera.width << "x" << result.camera.height
-            << " " << ParamsText(result.camera) << "; projection std " << Fixed(map.minCoeff(), 2)
-            << "-" << Fixed(map.maxCoeff(), 2) << " px over the image\n";
+            << " " << ParamsText(result.camera) << "; projection std "
+            << FormatFixed(map.minCoeff(), 2) << "-" << FormatFixed(map.maxCoeff(), 2)
+            << " px over the image\n";
     if (!options.database_path.empty()) {
       const auto [camera_id, backup_path] =
           WriteCameraIntoDatabase(options, result.camera, result.params_covariance);

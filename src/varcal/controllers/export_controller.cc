@@ -105,7 +105,7 @@ void WriteJson(const std::vector<Camera>& cameras,
                   {"tvec", NullableArray(pose, pose ? Tvec(*pose) : std::vector<double>{})}};
     if (pair.covariance) {
       const TwoViewCovariance& c = *pair.covariance;
-      entry["covariance"] = CovarianceJson(c.covariance);
+      entry["covariance"] = MatrixJson(c.covariance);
       entry["scaling"] = c.scaling;
       entry["method"] = c.method;
       entry["chi2"] = c.chi2;

@@ -11,11 +11,11 @@ std::vector<double> Tvec(const Rigid3d& pose) {
   return {pose.translation.x(), pose.translation.y(), pose.translation.z()};
 }
 
-nlohmann::ordered_json CovarianceJson(const Matrix6d& covariance) {
+nlohmann::ordered_json MatrixJson(const Eigen::MatrixXd& matrix) {
   nlohmann::ordered_json rows = nlohmann::ordered_json::array();
-  for (int r = 0; r < 6; ++r) {
-    std::vector<double> row(6);
-    for (int c = 0; c < 6; ++c) row[c] = covariance(r, c);
+  for (int r = 0; r < matrix.rows(); ++r) {
+    std::vector<double> row(matrix.cols());
+    for (int c = 0; c < matrix.cols(); ++c) row[c] = matrix(r, c);
     rows.push_back(row);
   }
   return rows;

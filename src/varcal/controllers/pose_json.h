@@ -16,7 +16,8 @@ namespace varcal {
 
 std::vector<double> Qvec(const Rigid3d& pose);
 std::vector<double> Tvec(const Rigid3d& pose);
-nlohmann::ordered_json CovarianceJson(const Matrix6d& covariance);
+// A matrix as nested rows (the 6x6 covariance of a pose, a camera's parameter covariance, K, R).
+nlohmann::ordered_json MatrixJson(const Eigen::MatrixXd& matrix);
 // Adds rotation_deg, rotation_std_deg (per axis), rotation_angle_deg, rotation_angle_std_deg,
 // azimuth_deg, azimuth_std_deg, elevation_deg and elevation_std_deg to *object.
 void AddPoseAnglesJson(const PoseAngles& angles, nlohmann::ordered_json* object);

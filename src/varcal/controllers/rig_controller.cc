@@ -9,6 +9,7 @@
 #include "varcal/controllers/refine_controller.h"
 #include "varcal/controllers/rig_report.h"
 #include "varcal/util/logging.h"
+#include "varcal/util/text_file.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -145,12 +146,6 @@ std::optional<Rigid3d> ReferencePose(const RigControllerOptions& options) {
   return Rigid3d(q.normalized(), t.normalized());
 }
 
-std::string Format(double value, int precision) {
-  std::ostringstream stream;
-  stream << std::fixed << std::setprecision(precision) << value;
-  return stream.str();
-}
-
 }  // namespace
 
 RigControllerResult RunRigController(const RigControllerOptions& options,
@@ -266,7 +261,7 @@ RigControllerResult RunRigController(const RigControllerOptions& options,
                                {"p_value", outcome.dispersion.p_value},
                                {"factor_applied", dispersion_factor}};
   if (!intrinsics_covariance.isZero()) {
-    calibration["intrinsics_covariance"] = CovarianceJson(intrinsics_covariance);
+    calibration["intrinsics_covariance"] = MatrixJson(intrinsics_covariance);
   }
   if (options.systematic_rotation_std_deg > 0 || options.systematic_direction_std_deg > 0) {
     json statistical = RigPoseJson(outcome.estimate, statistical_covariance);
@@ -344,30 +339,33 @@ RigControllerResult RunRigController(const RigControllerOptions& options,
           << outcome.num_in_estimate << " in the estimate; " << num_correspondences
           << " correspondences";
   if (outcome.angle_deg) summary << ", at angle " << *outcome.angle_deg << " deg";
-  summary << "): rotation [" << Format(angles.rotation_deg(0), 4) << ", "
-          << Format(angles.rotation_deg(1), 4) << ", " << Format(angles.rotation_deg(2), 4)
-          << "] +- [" << Format(angles.rotation_std_deg(0), 4) << ", "
-          << Format(angles.rotation_std_deg(1), 4) << ", " << Format(angles.rotation_std_deg(2), 4)
-          << "] deg, azimuth " << Format(angles.azimuth_deg, 3) << " +- "
-          << Format(angles.azimuth_std_deg, 3) << " deg, elevation "
-          << Format(angles.elevation_deg, 3) << " +- " << Format(angles.elevation_std_deg, 3)
-          << " deg, vergence " << Format(VergenceDeg(outcome.estimate), 4) << " deg; "
-          << outcome.change_rows.size() << " changes detected"
+  summary << "): rotation [" << FormatFixed(angles.rotation_deg(0), 4) << ", "
+          << FormatFixed(angles.rotation_deg(1), 4) << ", "
+          << FormatFixed(angles.rotation_deg(2), 4) << "] +- ["
+          << FormatFixed(angles.rotation_std_deg(0), 4) << ", "
+          << FormatFixed(angles.rotation_std_deg(1), 4) << ", "
+          << FormatFixed(angles.rotation_std_deg(2), 4) << "] deg, azimuth "
+          << FormatFixed(angles.azimuth_deg, 3) << " +- " << FormatFixed(angles.azimuth_std_deg, 3)
+          << " deg, elevation " << FormatFixed(angles.elevation_deg, 3) << " +- "
+          << FormatFixed(angles.elevation_std_deg, 3) << " deg, vergence "
+          << FormatFixed(VergenceDeg(outcome.estimate), 4) << " deg; " << outcome.change_rows.size()
+          << " changes detected"
           << (calibration.contains("statistical") ? " (std with the systematic error)" : "")
           << "\n";
-  summary << "pairs' disagreement: innovations chi2 " << Format(outcome.dispersion.chi2, 1)
+  summary << "pairs' disagreement: innovations chi2 " << FormatFixed(outcome.dispersion.chi2, 1)
           << " over " << outcome.dispersion.dof << " dof, Birge ratio^2 "
-          << Format(outcome.dispersion.birge_ratio2, 2)
+          << FormatFixed(outcome.dispersion.birge_ratio2, 2)
           << (dispersion_factor > 1 ? "; covariance scaled by it" : "; covariance not scaled")
           << "\n";
   if (reference) {
     const json& difference = calibration["reference"];
     summary << "difference from the reference: rotation "
-            << Format(difference["rotation_difference_deg"].get<double>(), 4) << " deg, direction "
-            << Format(difference["direction_difference_deg"].get<double>(), 4)
+            << FormatFixed(difference["rotation_difference_deg"].get<double>(), 4)
+            << " deg, direction "
+            << FormatFixed(difference["direction_difference_deg"].get<double>(), 4)
             << " deg, Mahalanobis distance "
-            << Format(difference["mahalanobis_distance"].get<double>(), 2)
-            << " (5 dof, p = " << Format(difference["p_value"].get<double>(), 3) << ")\n";
+            << FormatFixed(difference["mahalanobis_distance"].get<double>(), 2)
+            << " (5 dof, p = " << FormatFixed(difference["p_value"].get<double>(), 3) << ")\n";
   }
   summary << "wrote " << (dir / kCalibrationFile).string() << ", " << kTrajectoryFile << ", "
           << kPlotFile;

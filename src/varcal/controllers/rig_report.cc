@@ -31,7 +31,7 @@ json RigPoseJson(const Rigid3d& pose, const Matrix6d& covariance) {
   json out;
   out["qvec"] = Qvec(pose);
   out["tvec"] = Tvec(pose);
-  out["covariance"] = CovarianceJson(covariance);
+  out["covariance"] = MatrixJson(covariance);
   AddPoseAnglesJson(angles, &out);
   out["vergence_deg"] = VergenceDeg(pose);
   out["vergence_std_deg"] = VergenceStdDeg(pose, covariance);

@@ -3,6 +3,8 @@
 #include "varcal/util/logging.h"
 
 #include <fstream>
+#include <iomanip>
+#include <sstream>
 
 namespace varcal {
 
@@ -20,6 +22,12 @@ void WriteTextFile(const std::string& path, const std::string& text, const std::
   stream << text;
   stream.close();
   if (!stream) throw InputError("writing " + path + " failed" + suffix);
+}
+
+std::string FormatFixed(double value, int precision) {
+  std::ostringstream stream;
+  stream << std::fixed << std::setprecision(precision) << value;
+  return stream.str();
 }
 
 }  // namespace varcal

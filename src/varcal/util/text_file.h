@@ -10,6 +10,10 @@ namespace varcal {
 // newline.
 std::string CsvField(const std::string& text);
 
+// value with `precision` digits after the point (std::fixed), e.g. FormatFixed(0.12345, 3) =
+// "0.123".
+std::string FormatFixed(double value, int precision);
+
 // Writes text to path, replacing the file. Throws InputError naming the path (and `hint`, e.g.
 // "check --output_path", when given) when the file cannot be written.
 void WriteTextFile(const std::string& path, const std::string& text, const std::string& hint = "");

@@ -35,5 +35,11 @@ TEST(WriteTextFile, WritesAndNamesTheHintOnFailure) {
   }
 }
 
+TEST(FormatFixed, DigitsAfterThePoint) {
+  EXPECT_EQ(FormatFixed(0.12345, 3), "0.123");
+  EXPECT_EQ(FormatFixed(-2.5, 0), "-2");  // round half to even, as printf
+  EXPECT_EQ(FormatFixed(1330.2049, 2), "1330.20");
+}
+
 }  // namespace
 }  // namespace varcal
