@@ -12,7 +12,8 @@ namespace {
 
 TEST(RefineCorners, WholePixelClicksMoveOntoTheTrueCorners) {
   // A rendered checkerboard (noise 1 grey level) with known corner positions; clicks moved by up to
-  // 1.5 px and rounded to whole pixels come back: RMS under 0.1 px, none off by 0.15 px.
+  // 1.5 px and rounded to whole pixels come back: RMS under 0.075 px, none off by 0.1 px (measured
+  // 0.055 and 0.072).
   SyntheticCheckerboardOptions options;
   const SyntheticCornerImage board = RenderCheckerboard(options);
   ASSERT_GT(board.corners_px.size(), 10u);
@@ -35,8 +36,8 @@ TEST(RefineCorners, WholePixelClicksMoveOntoTheTrueCorners) {
   std::cout << "largest error before " << before << " px, after " << after << " px, RMS " << rms
             << " px\n";
   EXPECT_GT(before, 1.0);
-  EXPECT_LT(after, 0.15);
-  EXPECT_LT(rms, 0.1);  // 0.06 here
+  EXPECT_LT(after, 0.1);
+  EXPECT_LT(rms, 0.075);
 }
 
 TEST(RefineCorners, PointsOutsideTheImageAreBadInput) {
