@@ -34,6 +34,28 @@ GrayImage::GrayImage(int width, int height, float value)
       data(static_cast<size_t>(std::max(width, 0)) * static_cast<size_t>(std::max(height, 0)),
            value) {}
 
+float SampleBilinear(const GrayImage& image, double x_px, double y_px) {
+  const double ax = x_px - 0.5;
+  const double ay = y_px - 0.5;
+  const double fx0 = std::floor(ax);
+  const double fy0 = std::floor(ay);
+  const float tx = static_cast<float>(ax - fx0);
+  const float ty = static_cast<float>(ay - fy0);
+  const auto clamp_x = [&](double v) {
+    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(image.width - 1)));
+  };
+  const auto clamp_y = [&](double v) {
+    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(image.height - 1)));
+  };
+  const int x0 = clamp_x(fx0);
+  const int x1 = clamp_x(fx0 + 1);
+  const int y0 = clamp_y(fy0);
+  const int y1 = clamp_y(fy0 + 1);
+  const float top = (1.f - tx) * image.At(x0, y0) + tx * image.At(x1, y0);
+  const float bottom = (1.f - tx) * image.At(x0, y1) + tx * image.At(x1, y1);
+  return (1.f - ty) * top + ty * bottom;
+}
+
 GrayImage DownscaleGrayImage(const GrayImage& image, int max_image_size, Eigen::Vector2d* scale) {
   THROW_CHECK_GE(max_image_size, 0);
   THROW_CHECK_EQ(image.data.size(), static_cast<size_t>(image.width) * image.height);

@@ -29,6 +29,11 @@ struct GrayImage {
   float* Row(int y) { return data.data() + static_cast<size_t>(y) * width; }
 };
 
+// Bilinear interpolation of the image at a point in COLMAP's pixel convention (the centre of pixel
+// (x, y) is (x + 0.5, y + 0.5)); outside the image the border pixels repeat. The image must not be
+// empty.
+float SampleBilinear(const GrayImage& image, double x_px, double y_px);
+
 // Shrinks the image by area averaging (cv::INTER_AREA) so that its longer side is at most
 // max_image_size (0 = never shrink; an image already small enough is returned as it is).
 // scale (may be null) receives the factor per axis from the input's pixels to the result's:

@@ -1,12 +1,13 @@
 set(FOLDER_NAME "matching")
 # Correlation matching of Harris corners (docs/method.md section 2): the matcher, the epipolar band
-# of guided matching and the temporal loop consistency of a stereo rig. The library itself needs no
+# of guided matching, the temporal loop consistency of a stereo rig and least-squares matching. The library itself needs no
 # OpenCV; the tests and the benchmark use it to render, warp and read images.
 varcal_add_library(NAME varcal_matching
   SRCS
     correlation_matcher.h correlation_matcher.cc
     epipolar_band.h epipolar_band.cc
     temporal_consistency.h temporal_consistency.cc
+    least_squares_matching.h least_squares_matching.cc
   PUBLIC_LINK_LIBS varcal_features varcal_geometry varcal_util Eigen3::Eigen)
 # Synthetic images, real pairs with ground truth and judges of matches, for the tests and the
 # benchmark only.
@@ -21,6 +22,8 @@ varcal_add_test(NAME correlation_matcher_test SRCS correlation_matcher_test.cc
 varcal_add_test(NAME epipolar_band_test SRCS epipolar_band_test.cc
   LINK_LIBS varcal_matching_evaluation varcal_testing)
 varcal_add_test(NAME temporal_consistency_test SRCS temporal_consistency_test.cc
+  LINK_LIBS varcal_matching_evaluation varcal_testing)
+varcal_add_test(NAME least_squares_matching_test SRCS least_squares_matching_test.cc
   LINK_LIBS varcal_matching_evaluation varcal_testing)
 varcal_add_test(NAME real_pairs_test SRCS real_pairs_test.cc
   LINK_LIBS varcal_matching_evaluation varcal_testing ${OpenCV_LIBS})

@@ -28,30 +28,6 @@ constexpr double kZnccAmbiguityMargin = 0.05;
 // correlates with nothing (M = 0 fails any sensible absolute cut).
 constexpr double kMinPatchNorm = 1e-6;
 
-// Bilinear interpolation of the image at a point in COLMAP's pixel convention (the centre of pixel
-// (x, y) is (x + 0.5, y + 0.5)); outside the image the border pixels repeat.
-float SampleBilinear(const GrayImage& image, double x_px, double y_px) {
-  const double ax = x_px - 0.5;
-  const double ay = y_px - 0.5;
-  const double fx0 = std::floor(ax);
-  const double fy0 = std::floor(ay);
-  const float tx = static_cast<float>(ax - fx0);
-  const float ty = static_cast<float>(ay - fy0);
-  const auto clamp_x = [&](double v) {
-    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(image.width - 1)));
-  };
-  const auto clamp_y = [&](double v) {
-    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(image.height - 1)));
-  };
-  const int x0 = clamp_x(fx0);
-  const int x1 = clamp_x(fx0 + 1);
-  const int y0 = clamp_y(fy0);
-  const int y1 = clamp_y(fy0 + 1);
-  const float top = (1.f - tx) * image.At(x0, y0) + tx * image.At(x1, y0);
-  const float bottom = (1.f - tx) * image.At(x0, y1) + tx * image.At(x1, y1);
-  return (1.f - ty) * top + ty * bottom;
-}
-
 // The lowest correlation a candidate list holds: rho, or rho - delta when runner-ups below rho
 // count for the ambiguity cut (lower ones cannot reach M12 - delta of a pair above rho).
 double CandidateFloor(const CorrelationMatchingOptions& options) {

@@ -277,17 +277,6 @@ struct TexturedPlane {
   }
 };
 
-// Bilinear sample at a COLMAP position, border repeated.
-float SampleBilinear(const GrayImage& image, const Eigen::Vector2d& uv) {
-  const double x = std::clamp(uv.x() - 0.5, 0.0, image.width - 1.0);
-  const double y = std::clamp(uv.y() - 0.5, 0.0, image.height - 1.0);
-  const int x0 = std::min(static_cast<int>(x), image.width - 2);
-  const int y0 = std::min(static_cast<int>(y), image.height - 2);
-  const double fx = x - x0, fy = y - y0;
-  return static_cast<float>((1 - fy) * ((1 - fx) * image.At(x0, y0) + fx * image.At(x0 + 1, y0)) +
-                            fy * ((1 - fx) * image.At(x0, y0 + 1) + fx * image.At(x0 + 1, y0 + 1)));
-}
-
 // A background plane and a nearer panel in front of its left half, both with their own random
 // polygon textures; camera 1 at the origin, camera 2 moved mostly sideways (0.4 units, the
 // planes are at 3 and 5) and turned by about 2.7 degrees.
@@ -341,7 +330,8 @@ struct TwoPlaneScene {
                 camera.CamFromImg(Eigen::Vector2d(x + dx, y + dy)).homogeneous();
             const TexturedPlane* plane = nullptr;
             if (const auto point = CastRay(cam1_from_cam.translation, ray, &plane)) {
-              sum += SampleBilinear(plane->texture, plane->TextureCoordinates(*point));
+              const Eigen::Vector2d uv = plane->TextureCoordinates(*point);
+              sum += SampleBilinear(plane->texture, uv.x(), uv.y());
             }
           }
         }
