@@ -167,6 +167,31 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
                    &options->temporal,
                    "Keep stereo matches that close temporal loops; the pairs file lists the stereo "
                    "pairs 'left right' in time order, 0 or 1");
+  AddDefaultOption("LeastSquares.enabled",
+                   &options->least_squares_matching,
+                   "Refine every inlier by affine least-squares matching and estimate the pose "
+                   "again from the refined points with their own covariances, 0 or 1");
+  AddDefaultOption("LeastSquares.covariances",
+                   &options->least_squares_covariances,
+                   "Weight the refined points by their own covariances from the fit (0: by "
+                   "Trivedi.sigma_px, as the corners), 0 or 1");
+  AddDefaultOption("LeastSquares.floor_px",
+                   &options->least_squares_floor_px,
+                   "Added to each refined point's standard deviation (in quadrature), pixels: "
+                   "the error the patch fit does not see");
+  AddDefaultOption("LeastSquares.patch_radius",
+                   &options->least_squares.patch_radius,
+                   "Patch radius r of least-squares matching: (2 r + 1)^2 pixels");
+  AddDefaultOption("LeastSquares.fit_affine",
+                   &options->least_squares.fit_affine,
+                   "Fit the affine warp of the patch (0: its start, from the neighbouring "
+                   "inliers, is kept), 0 or 1");
+  AddDefaultOption("LeastSquares.max_shift_px",
+                   &options->least_squares.max_shift_px,
+                   "A refined point farther than this from its corner is refused, pixels");
+  AddDefaultOption("LeastSquares.min_correlation",
+                   &options->least_squares.min_correlation,
+                   "Correlation (ZNCC) of the fitted patches below this: refused");
   AddRelativePoseOptions(&options->relative_pose);
 }
 

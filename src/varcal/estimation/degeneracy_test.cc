@@ -422,6 +422,8 @@ TEST(CheckRivalPose, RivalOffTheDominantPlaneIsAmbiguous) {
                                            scene.camera,
                                            scene.points1_px,
                                            scene.points2_px,
+                                           {},
+                                           {},
                                            trivedi,
                                            /*min_num_matches=*/8,
                                            &matches)
@@ -440,10 +442,16 @@ TEST(CheckRivalPose, RivalOffTheDominantPlaneIsAmbiguous) {
     options.outlier_ratio = 0.2;
     const SyntheticTwoView view = SynthesizeTwoView(options, &rng);
     internal::PreparedMatches matches;
-    ASSERT_TRUE(
-        internal::PrepareMatches(
-            view.camera1, view.camera2, view.points1_px, view.points2_px, trivedi, 8, &matches)
-            .ok());
+    ASSERT_TRUE(internal::PrepareMatches(view.camera1,
+                                         view.camera2,
+                                         view.points1_px,
+                                         view.points2_px,
+                                         {},
+                                         {},
+                                         trivedi,
+                                         8,
+                                         &matches)
+                    .ok());
     EXPECT_TRUE(internal::CheckRivalPose(matches, view.cam2_from_cam1, 1, ransac).ok());
   }
 }

@@ -152,13 +152,25 @@ TrivediCorrespondence MakeTrivediCorrespondence(const Camera& camera1,
   const double sy = options.sigma_px;
   const double sx = options.aspect_ratio * sy;
   const Eigen::Matrix2d cov_px = Eigen::Vector2d(sx * sx, sy * sy).asDiagonal();
+  return MakeTrivediCorrespondence(
+      camera1, camera2, point1_px, point2_px, cov_px, cov_px, cam_from_img1, cam_from_img2);
+}
+
+TrivediCorrespondence MakeTrivediCorrespondence(const Camera& camera1,
+                                                const Camera& camera2,
+                                                const Eigen::Vector2d& point1_px,
+                                                const Eigen::Vector2d& point2_px,
+                                                const Eigen::Matrix2d& covariance1_px,
+                                                const Eigen::Matrix2d& covariance2_px,
+                                                Eigen::Matrix2d* cam_from_img1,
+                                                Eigen::Matrix2d* cam_from_img2) {
   const Eigen::Matrix2d j1 = camera1.CamFromImgJacobian(point1_px);
   const Eigen::Matrix2d j2 = camera2.CamFromImgJacobian(point2_px);
   TrivediCorrespondence c;
   c.x1 = camera1.CamFromImg(point1_px).homogeneous();
   c.x2 = camera2.CamFromImg(point2_px).homogeneous();
-  c.cov1 = j1 * cov_px * j1.transpose();
-  c.cov2 = j2 * cov_px * j2.transpose();
+  c.cov1 = j1 * covariance1_px * j1.transpose();
+  c.cov2 = j2 * covariance2_px * j2.transpose();
   if (cam_from_img1 != nullptr) *cam_from_img1 = j1;
   if (cam_from_img2 != nullptr) *cam_from_img2 = j2;
   return c;
@@ -196,8 +208,20 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
                                         const std::vector<Eigen::Vector2d>& points1_px,
                                         const std::vector<Eigen::Vector2d>& points2_px,
                                         const RelativePoseOptions& options) {
+  return EstimateRelativePose(camera1, camera2, points1_px, points2_px, {}, {}, options);
+}
+
+RelativePoseResult EstimateRelativePose(const Camera& camera1,
+                                        const Camera& camera2,
+                                        const std::vector<Eigen::Vector2d>& points1_px,
+                                        const std::vector<Eigen::Vector2d>& points2_px,
+                                        const std::vector<Eigen::Matrix2d>& covariances1_px,
+                                        const std::vector<Eigen::Matrix2d>& covariances2_px,
+                                        const RelativePoseOptions& options) {
   THROW_CHECK(options.Check());
   THROW_CHECK_EQ(points1_px.size(), points2_px.size());
+  THROW_CHECK(covariances1_px.empty() || covariances1_px.size() == points1_px.size());
+  THROW_CHECK_EQ(covariances1_px.size(), covariances2_px.size());
   camera1.CheckSupported();
   camera2.CheckSupported();
   for (const auto& [covariance, camera] :
@@ -217,8 +241,15 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
 
   // 1. Normalized points and their covariances.
   internal::PreparedMatches matches;
-  internal::StepStatus step = internal::PrepareMatches(
-      camera1, camera2, points1_px, points2_px, options.trivedi, options.min_num_matches, &matches);
+  internal::StepStatus step = internal::PrepareMatches(camera1,
+                                                       camera2,
+                                                       points1_px,
+                                                       points2_px,
+                                                       covariances1_px,
+                                                       covariances2_px,
+                                                       options.trivedi,
+                                                       options.min_num_matches,
+                                                       &matches);
   if (!step.ok()) return fail(step);
 
   // 2. The start: the prior, or 5-point RANSAC.

@@ -113,6 +113,15 @@ TrivediCorrespondence MakeTrivediCorrespondence(const Camera& camera1,
                                                 const TrivediOptions& options,
                                                 Eigen::Matrix2d* cam_from_img1 = nullptr,
                                                 Eigen::Matrix2d* cam_from_img2 = nullptr);
+// As above, with the points' own pixel covariances S_px (COLMAP pixels) instead of sigma_px.
+TrivediCorrespondence MakeTrivediCorrespondence(const Camera& camera1,
+                                                const Camera& camera2,
+                                                const Eigen::Vector2d& point1_px,
+                                                const Eigen::Vector2d& point2_px,
+                                                const Eigen::Matrix2d& covariance1_px,
+                                                const Eigen::Matrix2d& covariance2_px,
+                                                Eigen::Matrix2d* cam_from_img1 = nullptr,
+                                                Eigen::Matrix2d* cam_from_img2 = nullptr);
 
 // Angles derived from a pose and its covariance, in degrees, standard deviations to first order.
 struct PoseAngles {
@@ -167,6 +176,16 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
                                         const Camera& camera2,
                                         const std::vector<Eigen::Vector2d>& points1_px,
                                         const std::vector<Eigen::Vector2d>& points2_px,
+                                        const RelativePoseOptions& options);
+// As above, with a pixel covariance for every point (COLMAP pixels; e.g. from least-squares
+// matching) in place of options.trivedi.sigma_px and aspect_ratio: the a-priori covariance, the
+// rogue test and the variance factor then rest on them. Empty vectors: sigma_px for all.
+RelativePoseResult EstimateRelativePose(const Camera& camera1,
+                                        const Camera& camera2,
+                                        const std::vector<Eigen::Vector2d>& points1_px,
+                                        const std::vector<Eigen::Vector2d>& points2_px,
+                                        const std::vector<Eigen::Matrix2d>& covariances1_px,
+                                        const std::vector<Eigen::Matrix2d>& covariances2_px,
                                         const RelativePoseOptions& options);
 
 namespace internal {

@@ -21,6 +21,8 @@ StepStatus PrepareMatches(const Camera& camera1,
                           const Camera& camera2,
                           const std::vector<Eigen::Vector2d>& points1_px,
                           const std::vector<Eigen::Vector2d>& points2_px,
+                          const std::vector<Eigen::Matrix2d>& covariances1_px,
+                          const std::vector<Eigen::Matrix2d>& covariances2_px,
                           const TrivediOptions& trivedi,
                           int min_num_matches,
                           PreparedMatches* matches) {
@@ -40,13 +42,21 @@ StepStatus PrepareMatches(const Camera& camera1,
   for (int i = 0; i < num_points; ++i) {
     TrivediCorrespondence& c = correspondences[i];
     PointData& data = point_data[i];
-    c = MakeTrivediCorrespondence(camera1,
-                                  camera2,
-                                  points1_px[i],
-                                  points2_px[i],
-                                  trivedi,
-                                  &data.cam_from_img1,
-                                  &data.cam_from_img2);
+    c = covariances1_px.empty() ? MakeTrivediCorrespondence(camera1,
+                                                            camera2,
+                                                            points1_px[i],
+                                                            points2_px[i],
+                                                            trivedi,
+                                                            &data.cam_from_img1,
+                                                            &data.cam_from_img2)
+                                : MakeTrivediCorrespondence(camera1,
+                                                            camera2,
+                                                            points1_px[i],
+                                                            points2_px[i],
+                                                            covariances1_px[i],
+                                                            covariances2_px[i],
+                                                            &data.cam_from_img1,
+                                                            &data.cam_from_img2);
     data.valid = c.x1.allFinite() && c.x2.allFinite() && c.cov1.allFinite() && c.cov2.allFinite() &&
                  c.cov1.determinant() > 0 && c.cov2.determinant() > 0;
     if (data.valid) valid_indices.push_back(i);

@@ -66,12 +66,15 @@ struct PreparedMatches {
 };
 
 // Step 1. Normalized coordinates and their covariances: S = J S_px J^T, S_px = diag(sx^2, sy^2),
-// sy = sigma_px, sx = aspect_ratio * sy, J = d CamFromImg / d pixel (MakeTrivediCorrespondence).
+// sy = sigma_px, sx = aspect_ratio * sy, J = d CamFromImg / d pixel (MakeTrivediCorrespondence);
+// or S_px of each point, when covariances1_px and covariances2_px are not empty.
 // kTooFewMatches when there are fewer than min_num_matches matches, or valid matches.
 StepStatus PrepareMatches(const Camera& camera1,
                           const Camera& camera2,
                           const std::vector<Eigen::Vector2d>& points1_px,
                           const std::vector<Eigen::Vector2d>& points2_px,
+                          const std::vector<Eigen::Matrix2d>& covariances1_px,
+                          const std::vector<Eigen::Matrix2d>& covariances2_px,
                           const TrivediOptions& trivedi,
                           int min_num_matches,
                           PreparedMatches* matches);

@@ -42,6 +42,8 @@ internal::PreparedMatches Prepare(const SyntheticTwoView& view,
                                        view.camera2,
                                        view.points1_px,
                                        view.points2_px,
+                                       {},
+                                       {},
                                        options.trivedi,
                                        options.min_num_matches,
                                        &matches)
@@ -93,6 +95,8 @@ TEST(PrepareMatches, NormalizedPointsCovariancesAndPixelScales) {
                                      seven.camera2,
                                      seven.points1_px,
                                      seven.points2_px,
+                                     {},
+                                     {},
                                      options.trivedi,
                                      8,
                                      &unused)
@@ -102,6 +106,8 @@ TEST(PrepareMatches, NormalizedPointsCovariancesAndPixelScales) {
                                                                   view.camera2,
                                                                   view.points1_px,
                                                                   view.points2_px,
+                                                                  {},
+                                                                  {},
                                                                   options.trivedi,
                                                                   /*min_num_matches=*/49,
                                                                   &unused);

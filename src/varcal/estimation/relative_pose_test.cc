@@ -193,6 +193,70 @@ TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithDistortedCameras)
   CheckMonteCarloConsistency(/*aspect_ratio=*/1.0, {-0.25, 0.05, 0.001, -0.0005}, 302);
 }
 
+// Every point with a covariance of its own (anisotropic, 0.1 to 1 px, turned at random, as
+// least-squares matching reports them): the covariance from the per-point overload is consistent,
+// and the estimate is more accurate than one that weights all points alike.
+TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithPerPointCovariances) {
+  constexpr int kNumRealisations = 400;
+  std::mt19937_64 rng(77);
+  const SyntheticTwoView view = SynthesizeTwoView(SceneOptions(100, 0.0), &rng);
+  std::uniform_real_distribution<double> uniform(0, 1);
+  std::vector<Eigen::Matrix2d> covariances1, covariances2;
+  for (size_t i = 0; i < view.points1_px.size(); ++i) {
+    for (auto* covariances : {&covariances1, &covariances2}) {
+      const double angle = kPi * uniform(rng);
+      Eigen::Matrix2d rotation;
+      rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+      const Eigen::Vector2d sigmas(0.1 + 0.9 * uniform(rng), 0.1 + 0.4 * uniform(rng));
+      covariances->push_back(rotation * sigmas.array().square().matrix().asDiagonal() *
+                             rotation.transpose());
+    }
+  }
+  const auto draw = [&](const std::vector<Eigen::Vector2d>& points,
+                        const std::vector<Eigen::Matrix2d>& covariances) {
+    std::normal_distribution<double> normal(0, 1);
+    std::vector<Eigen::Vector2d> noisy = points;
+    for (size_t i = 0; i < points.size(); ++i) {
+      noisy[i] += covariances[i].llt().matrixL() * Eigen::Vector2d(normal(rng), normal(rng));
+    }
+    return noisy;
+  };
+  RelativePoseOptions options = EstimatorOptions(0.5);
+  options.trivedi.covariance_scaling = CovarianceScaling::kAPriori;
+  double nees_sum = 0;
+  double weighted_error = 0;
+  double uniform_error = 0;
+  int num_ok = 0;
+  for (int k = 0; k < kNumRealisations; ++k) {
+    const std::vector<Eigen::Vector2d> p1 = draw(view.points1_px, covariances1);
+    const std::vector<Eigen::Vector2d> p2 = draw(view.points2_px, covariances2);
+    const RelativePoseResult weighted = EstimateRelativePose(
+        view.camera1, view.camera2, p1, p2, covariances1, covariances2, options);
+    const RelativePoseResult alike =
+        EstimateRelativePose(view.camera1, view.camera2, p1, p2, options);
+    if (weighted.status != RelativePoseStatus::kSuccess ||
+        alike.status != RelativePoseStatus::kSuccess) {
+      continue;
+    }
+    ++num_ok;
+    const Error5 e = ErrorInTrueChart(view.cam2_from_cam1, weighted);
+    nees_sum += e.error.dot(e.covariance.ldlt().solve(e.error));
+    weighted_error += e.error.squaredNorm();
+    uniform_error += RelativePoseMinus(alike.cam2_from_cam1, view.cam2_from_cam1).squaredNorm();
+  }
+  ASSERT_GE(num_ok, kNumRealisations - 5);
+  const double mean_nees = nees_sum / num_ok;
+  EXPECT_GE(mean_nees, 4.6);
+  EXPECT_LE(mean_nees, 5.5);
+  // Measured: mean NEES 5.15; the weighted estimate's mean squared error is 0.61 of the unweighted
+  // one's.
+  EXPECT_LT(weighted_error, 0.8 * uniform_error);
+  EXPECT_THROW(
+      EstimateRelativePose(
+          view.camera1, view.camera2, view.points1_px, view.points2_px, covariances1, {}, options),
+      std::invalid_argument);
+}
+
 TEST(EstimateRelativePose, DistortedPairAsAccurateAsPinholePair) {
   constexpr int kNumScenes = 30;
   double sum_sq_pinhole = 0;

@@ -242,6 +242,8 @@ RogueProblem MakeRogueProblem(double outlier_ratio, uint64_t seed) {
                                        problem.view.camera2,
                                        problem.view.points1_px,
                                        problem.view.points2_px,
+                                       {},
+                                       {},
                                        options.trivedi,
                                        options.min_num_matches,
                                        &problem.matches)

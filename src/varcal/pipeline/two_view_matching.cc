@@ -4,10 +4,13 @@
 #include "varcal/pipeline/pose_support.h"
 #include "varcal/util/logging.h"
 
+#include <cmath>
 #include <optional>
 #include <set>
 #include <sstream>
 #include <utility>
+
+#include <Eigen/LU>
 
 namespace varcal {
 namespace {
@@ -28,6 +31,79 @@ void MatchedPoints(const std::vector<Corner>& corners1,
     points1_px->push_back(corners1[match.point2D_idx1].xy_px);
     points2_px->push_back(corners2[match.point2D_idx2].xy_px);
   }
+}
+
+// Step 3 of MatchTwoView: least-squares matching of the inliers, and the pose from the refined
+// points with their covariances.
+void RefineByLeastSquaresMatching(const Camera& camera1,
+                                  const ImageFeatures& features1,
+                                  const Camera& camera2,
+                                  const ImageFeatures& features2,
+                                  const TwoViewMatchingOptions& options,
+                                  TwoViewMatchingResult* result) {
+  std::vector<Eigen::Vector2d> points1_px;
+  std::vector<Eigen::Vector2d> points2_px;
+  MatchedPoints(features1.corners, features2.corners, result->matches, &points1_px, &points2_px);
+  std::vector<int> inliers;
+  std::vector<Eigen::Vector2d> inlier_points1, inlier_points2;
+  for (size_t i = 0; i < result->matches.size(); ++i) {
+    if (!result->pose.inlier_mask[i]) continue;
+    inliers.push_back(static_cast<int>(i));
+    inlier_points1.push_back(points1_px[i]);
+    inlier_points2.push_back(points2_px[i]);
+  }
+  const double turn = options.matching.image2_rotation_deg * M_PI / 180;
+  const Eigen::Matrix2d turn_affine = (Eigen::Matrix2d() << std::round(std::cos(turn)),
+                                       -std::round(std::sin(turn)),
+                                       std::round(std::sin(turn)),
+                                       std::round(std::cos(turn)))
+                                          .finished();
+  std::vector<int> refined;  // indices into matches
+  std::vector<Eigen::Vector2d> refined1, refined2;
+  std::vector<Eigen::Matrix2d> covariances1, covariances2;
+  for (size_t k = 0; k < inliers.size(); ++k) {
+    const Eigen::Matrix2d start = LocalAffine(inlier_points1,
+                                              inlier_points2,
+                                              static_cast<int>(k),
+                                              options.least_squares_neighbours,
+                                              options.least_squares_radius_px,
+                                              turn_affine);
+    const LeastSquaresMatch fit = MatchLeastSquares(features1.image,
+                                                    inlier_points1[k],
+                                                    features2.image,
+                                                    inlier_points2[k],
+                                                    start,
+                                                    options.least_squares);
+    if (fit.status != LeastSquaresMatchStatus::kSuccess) continue;
+    const Eigen::Matrix2d half =
+        0.5 * (fit.covariance_px + options.least_squares_floor_px * options.least_squares_floor_px *
+                                       Eigen::Matrix2d::Identity());
+    const Eigen::Matrix2d back = fit.affine.inverse();
+    refined.push_back(inliers[k]);
+    refined1.push_back(inlier_points1[k]);
+    refined2.push_back(fit.point2_px);
+    covariances1.push_back(back * half * back.transpose());
+    covariances2.push_back(half);
+  }
+  result->num_least_squares_refined = static_cast<int>(refined.size());
+  RelativePoseOptions pose_options = options.relative_pose;
+  pose_options.prior_cam2_from_cam1 = result->pose.cam2_from_cam1;
+  if (!options.least_squares_covariances) {
+    covariances1.clear();
+    covariances2.clear();
+  }
+  RelativePoseResult pose = EstimateRelativePose(
+      camera1, camera2, refined1, refined2, covariances1, covariances2, pose_options);
+  VLOG(2) << "least-squares matching: " << refined.size() << " of " << inliers.size()
+          << " inliers refined, " << RelativePoseStatusToString(pose.status) << ", "
+          << pose.num_inliers << " inliers";
+  if (pose.status != RelativePoseStatus::kSuccess) return;
+  // The mask over the matches: the refined points that stayed inliers.
+  std::vector<char> mask(result->matches.size(), 0);
+  for (size_t k = 0; k < refined.size(); ++k) mask[refined[k]] = pose.inlier_mask[k];
+  pose.inlier_mask = std::move(mask);
+  result->pose = std::move(pose);
+  result->least_squares_pose = true;
 }
 
 TwoViewMatchingRound SummarizeRound(bool guided,
@@ -68,6 +144,10 @@ bool TwoViewMatchingOptions::Check() const {
   CHECK_OPTION_GT(band_probability, 0.0);
   CHECK_OPTION_LT(band_probability, 1.0);
   CHECK_OPTION(AreDistinctQuarterTurns(image_rotations_deg));
+  CHECK_OPTION(least_squares.Check());
+  CHECK_OPTION_GE(least_squares_neighbours, 4);
+  CHECK_OPTION_GT(least_squares_radius_px, 0.0);
+  CHECK_OPTION_GE(least_squares_floor_px, 0.0);
   const bool upright_only = image_rotations_deg == std::vector<int>{0};
   CHECK_OPTION(!temporal || upright_only);
   return true;
@@ -237,6 +317,9 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
     band_pose = result.pose.cam2_from_cam1;
     band_covariance = BandCovariance(result.pose);
     previous_refined = true;
+  }
+  if (options.least_squares_matching && result.pose.status == RelativePoseStatus::kSuccess) {
+    RefineByLeastSquaresMatching(camera1, features1, camera2, features2, options, &result);
   }
   return result;
 }

@@ -14,6 +14,7 @@
 #include "varcal/features/image.h"
 #include "varcal/geometry/camera_models.h"
 #include "varcal/matching/correlation_matcher.h"
+#include "varcal/matching/least_squares_matching.h"
 #include "varcal/util/types.h"
 
 #include <vector>
@@ -59,6 +60,24 @@ struct TwoViewMatchingOptions {
   // (pipeline/stereo_sequence.h) before the first estimate. MatchTwoView itself ignores it. A rig
   // is upright: Check() rejects it together with image turns other than {0}.
   bool temporal = false;
+  // Least-squares matching of the final inliers (matching/least_squares_matching.h): each inlier's
+  // point in image 2 is refined against image 1's patch under an affine warp, started from the
+  // local affine of its neighbouring inliers (the turn's rotation where they give none), and the
+  // pose is estimated once more, from the last pose, with each refined point's own covariance
+  // (half on each image, the half of image 1 carried back through the affine). Matches whose fit
+  // fails are left out of that estimate; if it fails, the correlation estimate stands.
+  bool least_squares_matching = false;
+  LeastSquaresMatchingOptions least_squares;
+  // The refined points' own covariances in that estimate (false: relative_pose.trivedi's sigma_px
+  // for all, the refined positions only).
+  bool least_squares_covariances = true;
+  // Added to each refined point's covariance as sigma^2 I (pixels): the error a patch fit does not
+  // see (a point off the patch's plane, lens model, unmodelled image noise).
+  double least_squares_floor_px = 0;
+  // The neighbours (nearest inliers in image 1, within least_squares_radius_px) of the start
+  // affine.
+  int least_squares_neighbours = 10;
+  double least_squares_radius_px = 60;
 
   bool Check() const;
 };
@@ -103,6 +122,10 @@ struct TwoViewMatchingResult {
   // entry per counted round, in order.
   int num_rounds = 0;
   std::vector<TwoViewMatchingRound> rounds;
+  // With least_squares_matching: the inliers it refined, and whether the pose is the estimate from
+  // them (false: it failed, and the pose is the correlation matches').
+  int num_least_squares_refined = 0;
+  bool least_squares_pose = false;
 };
 
 // Matches the corners of two images and estimates their relative pose cam2_from_cam1:
@@ -122,6 +145,8 @@ struct TwoViewMatchingResult {
 //      rounds: the previous round's matches and pose are returned (a failure if the first
 //      estimate failed). A second guided round adds under 1 % of inliers on the test pairs,
 //      hence the default of one.
+//   3. With options.least_squares_matching, the final inliers refined by least-squares matching
+//      and the pose estimated from them (see the option).
 // Corners are in the pixels of the cameras (COLMAP's convention). Throws std::invalid_argument on
 // invalid options, InputError for a camera model varcal does not support.
 TwoViewMatchingResult MatchTwoView(const Camera& camera1,

@@ -414,6 +414,46 @@ TEST(MatchTwoView, TwoTexturedPlanesRecoverThePose) {
   EXPECT_GE(num_right_inliers, 0.98 * result.pose.num_inliers);
 }
 
+// Least-squares matching of the final inliers (step 3) on the rendered two-plane scene: the corners
+// of a perspective pair do not sit on the same surface point, the refined points do; the pose from
+// them with their own covariances.
+TEST(MatchTwoView, LeastSquaresMatchingRefinesTheInliers) {
+  const TwoPlaneScene scene;
+  TwoViewMatchingOptions options;
+  options.harris.num_threads = 2;
+  options.matching.max_disparity_x_px = 80;
+  options.matching.disparity_offset_x_px = -60;
+  options.matching.max_disparity_y_px = 50;
+  const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
+  const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
+  const TwoViewMatchingResult corners =
+      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+  options.least_squares_matching = true;
+  const TwoViewMatchingResult refined =
+      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+  ASSERT_EQ(corners.pose.status, RelativePoseStatus::kSuccess);
+  ASSERT_EQ(refined.pose.status, RelativePoseStatus::kSuccess) << refined.pose.message;
+  EXPECT_FALSE(corners.least_squares_pose);
+  EXPECT_TRUE(refined.least_squares_pose);
+  EXPECT_EQ(refined.matches, corners.matches);
+  const Rigid3d truth(scene.cam2_from_cam1.rotation, scene.cam2_from_cam1.translation.normalized());
+  const auto rotation_error_deg = [&](const TwoViewMatchingResult& result) {
+    return kRadToDeg * RotationAngleBetween(result.pose.cam2_from_cam1.rotation, truth.rotation);
+  };
+  const double nees =
+      RelativePoseNees(refined.pose.cam2_from_cam1, refined.pose.covariance_a_priori, truth);
+  std::cout << "least-squares matching: " << refined.num_least_squares_refined << " of "
+            << corners.pose.num_inliers << " inliers refined, " << refined.pose.num_inliers
+            << " inliers; rotation error " << rotation_error_deg(refined) << " deg (corners "
+            << rotation_error_deg(corners) << "), NEES " << nees << "\n";
+  EXPECT_GE(refined.num_least_squares_refined, 0.8 * corners.pose.num_inliers);
+  EXPECT_GE(refined.pose.num_inliers, 0.7 * corners.pose.num_inliers);
+  // Measured: 493 of 583 refined, 480 inliers; rotation error 0.0022 deg against the corners'
+  // 0.026 deg; NEES 7.9 (one draw; chi2_5(0.999) = 20.5).
+  EXPECT_LT(rotation_error_deg(refined), 0.3 * rotation_error_deg(corners));
+  EXPECT_LT(nees, 20.5);
+}
+
 // The two-plane scene with camera 2 rolled about its optical axis by 90 or 180 degrees (the image
 // turned in its plane, as the upside-down views of the Middlebury temple ring). Upright matching
 // finds no pose; trying the turns of image_rotations_deg finds the roll and recovers the pose as
