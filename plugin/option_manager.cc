@@ -171,10 +171,6 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
                    &options->least_squares_matching,
                    "Refine every inlier by affine least-squares matching and estimate the pose "
                    "again from the refined points with their own covariances, 0 or 1");
-  AddDefaultOption("LeastSquares.covariances",
-                   &options->least_squares_covariances,
-                   "Weight the refined points by their own covariances from the fit (0: by "
-                   "Trivedi.sigma_px, as the corners), 0 or 1");
   AddDefaultOption("LeastSquares.floor_px",
                    &options->least_squares_floor_px,
                    "Added to each refined point's standard deviation (in quadrature), pixels: "

@@ -101,7 +101,7 @@ constexpr const char* kCreateCovarianceTableSql =
     "CREATE TABLE IF NOT EXISTS varcal_two_view_covariances (pair_id INTEGER PRIMARY KEY NOT NULL, "
     "rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL, num_inliers INTEGER NOT "
     "NULL, chi2 REAL NOT NULL, variance_factor REAL NOT NULL, sigma_px REAL NOT NULL, scaling TEXT "
-    "NOT NULL, method TEXT NOT NULL, intrinsics_data BLOB);";
+    "NOT NULL, method TEXT NOT NULL, intrinsics_data BLOB, points_data BLOB);";
 constexpr const char* kCovarianceTable = "varcal_two_view_covariances";
 constexpr const char* kCreateCameraCovarianceTableSql =
     "CREATE TABLE IF NOT EXISTS varcal_camera_covariances (camera_id INTEGER PRIMARY KEY NOT "
@@ -630,6 +630,10 @@ TwoViewCovariance TwoViewCovariance::Inverted(const Rigid3d& cam2_from_cam1) con
   };
   inverted.covariance = transform(covariance);
   inverted.covariance_intrinsics = transform(covariance_intrinsics);
+  for (TwoViewPoint& point : inverted.points) {
+    std::swap(point.point1_px, point.point2_px);
+    std::swap(point.covariance1_px, point.covariance2_px);
+  }
   return inverted;
 }
 
@@ -1244,6 +1248,8 @@ std::optional<TwoViewCovariance> Database::ReadTwoViewCovariance(image_t image_i
                   "sigma_px, scaling, method, ") +
           (HasColumn(TableColumns(db_, kCovarianceTable), "intrinsics_data") ? "intrinsics_data"
                                                                              : "NULL") +
+          ", " +
+          (HasColumn(TableColumns(db_, kCovarianceTable), "points_data") ? "points_data" : "NULL") +
           " FROM varcal_two_view_covariances WHERE pair_id = ?");
   stmt.BindInt64(1, static_cast<int64_t>(pair_id));
   if (!stmt.Step()) return std::nullopt;
@@ -1273,6 +1279,26 @@ std::optional<TwoViewCovariance> Database::ReadTwoViewCovariance(image_t image_i
     RowMajorMatrix6d intrinsics_row_major;
     std::memcpy(intrinsics_row_major.data(), intrinsics.data, intrinsics.num_bytes);
     covariance.covariance_intrinsics = intrinsics_row_major;
+  }
+  const BlobView points = stmt.ColumnBlob(10);
+  if (points.num_bytes > 0) {
+    constexpr size_t kPointBytes = 10 * sizeof(double);
+    if (points.num_bytes % kPointBytes != 0) {
+      throw InputError(label + " points_data: " + std::to_string(points.num_bytes) +
+                       " bytes, not a whole number of points of 10 doubles; delete the row and "
+                       "estimate the pair again");
+    }
+    std::vector<double> values(points.num_bytes / sizeof(double));
+    std::memcpy(values.data(), points.data, points.num_bytes);
+    for (size_t i = 0; i < values.size(); i += 10) {
+      const double* v = values.data() + i;
+      TwoViewPoint point;
+      point.point1_px = Eigen::Vector2d(v[0], v[1]);
+      point.point2_px = Eigen::Vector2d(v[2], v[3]);
+      point.covariance1_px << v[4], v[5], v[5], v[6];
+      point.covariance2_px << v[7], v[8], v[8], v[9];
+      covariance.points.push_back(point);
+    }
   }
   if (!ShouldSwapImagePair(image_id1, image_id2)) return covariance;
 
@@ -1323,16 +1349,27 @@ void Database::WriteTwoViewCovariance(image_t image_id1,
           PairRowLabel("pair", pair_id));
     }
   }
+  if (!canonical.points.empty() &&
+      (!geometry || geometry->inlier_matches.size() != canonical.points.size())) {
+    throw std::invalid_argument(
+        "WriteTwoViewCovariance: " + std::to_string(canonical.points.size()) +
+        " points for the inliers of " + PairRowLabel("pair", pair_id) + ", which has " +
+        std::to_string(geometry ? geometry->inlier_matches.size() : 0));
+  }
 
   Exec(db_, kCreateCovarianceTableSql);
-  // Tables written before the column existed gain it (NULL in their rows: no intrinsics part).
-  if (!HasColumn(TableColumns(db_, kCovarianceTable), "intrinsics_data")) {
-    Exec(db_, "ALTER TABLE varcal_two_view_covariances ADD COLUMN intrinsics_data BLOB");
+  // Tables written before a column existed gain it (NULL in their rows: no intrinsics part, no
+  // points).
+  for (const char* column : {"intrinsics_data", "points_data"}) {
+    if (!HasColumn(TableColumns(db_, kCovarianceTable), column)) {
+      Exec(db_,
+           std::string("ALTER TABLE varcal_two_view_covariances ADD COLUMN ") + column + " BLOB");
+    }
   }
   Statement stmt(db_,
                  "INSERT OR REPLACE INTO varcal_two_view_covariances(pair_id, rows, cols, data, "
-                 "num_inliers, chi2, variance_factor, sigma_px, scaling, method, intrinsics_data) "
-                 "VALUES(?, 6, 6, ?, ?, ?, ?, ?, ?, ?, ?)");
+                 "num_inliers, chi2, variance_factor, sigma_px, scaling, method, intrinsics_data, "
+                 "points_data) VALUES(?, 6, 6, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
   const RowMajorMatrix6d row_major = canonical.covariance;
   stmt.BindInt64(1, static_cast<int64_t>(pair_id));
   stmt.BindBlob(2, row_major.data(), 36 * sizeof(double));
@@ -1347,6 +1384,26 @@ void Database::WriteTwoViewCovariance(image_t image_id1,
     stmt.BindNull(9);
   } else {
     stmt.BindBlob(9, intrinsics_row_major.data(), 36 * sizeof(double));
+  }
+  std::vector<double> points;
+  for (const TwoViewPoint& point : canonical.points) {
+    for (const double value : {point.point1_px.x(),
+                               point.point1_px.y(),
+                               point.point2_px.x(),
+                               point.point2_px.y(),
+                               point.covariance1_px(0, 0),
+                               point.covariance1_px(0, 1),
+                               point.covariance1_px(1, 1),
+                               point.covariance2_px(0, 0),
+                               point.covariance2_px(0, 1),
+                               point.covariance2_px(1, 1)}) {
+      points.push_back(value);
+    }
+  }
+  if (points.empty()) {
+    stmt.BindNull(10);
+  } else {
+    stmt.BindBlob(10, points.data(), points.size() * sizeof(double));
   }
   stmt.Run();
 }

@@ -52,6 +52,15 @@ struct TwoViewGeometry {
 // A row of varcal_two_view_covariances: the 6x6 covariance of [dtheta (3); dt (3)] about the pair's
 // stored cam2_from_cam1 (R, t), |t| = 1: the true pose is Exp([dtheta]x) R and (t + dt)/|t + dt|
 // with dt orthogonal to t (rank 5).
+// One inlier of a pair whose pose was estimated from refined points (least-squares matching): the
+// two points it was estimated with (COLMAP pixels) and their pixel covariances.
+struct TwoViewPoint {
+  Eigen::Vector2d point1_px = Eigen::Vector2d::Zero();
+  Eigen::Vector2d point2_px = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d covariance1_px = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d covariance2_px = Eigen::Matrix2d::Zero();
+};
+
 struct TwoViewCovariance {
   Matrix6d covariance = Matrix6d::Zero();
   // The part of `covariance` that comes from the cameras' intrinsics (column intrinsics_data,
@@ -64,9 +73,14 @@ struct TwoViewCovariance {
   double sigma_px = 0;
   std::string scaling;  // "a_priori", "a_posteriori", "conservative" or "empirical"
   std::string method;   // e.g. "trivedi_lm"
+  // Column points_data (NULL: empty, the pose came from the keypoints with sigma_px): one entry
+  // per inlier match of the pair's two_view_geometries row, in its order, as 10 doubles x1 y1 x2
+  // y2, S1 xx xy yy, S2 xx xy yy.
+  std::vector<TwoViewPoint> points;
 
   // The covariance of the inverse pair (image_id2, image_id1), about the inverse pose
-  // (R^T, -R^T t), where cam2_from_cam1 = (R, t) is the pose this covariance is about. Linearised:
+  // (R^T, -R^T t), where cam2_from_cam1 = (R, t) is the pose this covariance is about (the points'
+  // two images swap places). Linearised:
   //   dtheta' = -R^T dtheta,  dt' = -R^T [t]x dtheta - R^T dt,
   // i.e. C' = J C J^T with J = [[-R^T, 0], [-R^T [t]x, -R^T]] (also for covariance_intrinsics).
   // Other fields are copied.

@@ -1371,13 +1371,14 @@ TEST(Database, CovarianceTableRoundTripInBothOrders) {
                                       "sigma_px",
                                       "scaling",
                                       "method",
-                                      "intrinsics_data"}));
+                                      "intrinsics_data",
+                                      "points_data"}));
   EXPECT_EQ(raw.QueryText("SELECT sql FROM sqlite_master WHERE name = "
                           "'varcal_two_view_covariances'"),
             "CREATE TABLE varcal_two_view_covariances (pair_id INTEGER PRIMARY KEY NOT NULL, rows "
             "INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL, num_inliers INTEGER NOT "
             "NULL, chi2 REAL NOT NULL, variance_factor REAL NOT NULL, sigma_px REAL NOT NULL, "
-            "scaling TEXT NOT NULL, method TEXT NOT NULL, intrinsics_data BLOB)");
+            "scaling TEXT NOT NULL, method TEXT NOT NULL, intrinsics_data BLOB, points_data BLOB)");
   EXPECT_EQ(raw.QueryInt("SELECT COUNT(*) FROM varcal_two_view_covariances WHERE intrinsics_data "
                          "IS NULL"),
             2);
@@ -1452,6 +1453,64 @@ TEST(Database, CovarianceIntrinsicsPartRoundTripsAndOldTablesGainTheColumn) {
   const auto inverted = database.ReadTwoViewCovariance(2, 1);
   ASSERT_TRUE(inverted.has_value());
   EXPECT_TRUE(inverted->covariance_intrinsics.isApprox(0.25 * inverted->covariance, 1e-9));
+}
+
+// The refined points of a least-squares-matched pair: one per inlier, swapped with the pair's
+// order; a count that differs from the inliers is refused.
+TEST(Database, CovariancePointsRoundTripInBothOrders) {
+  const std::string path = CreateDatabaseWithImages(CreateTestDir(), 3);
+  std::mt19937 rng(5);
+  const Rigid3d pose = MakePose(0.2, {0, 1, 0.1}, {-1, 0, 0.1});
+  TwoViewCovariance covariance = MakeCovariance(pose.translation, &rng);
+  for (int i = 0; i < 3; ++i) {
+    TwoViewPoint point;
+    point.point1_px = Eigen::Vector2d(10.5 + i, 20.25);
+    point.point2_px = Eigen::Vector2d(30.125, 40.5 - i);
+    point.covariance1_px << 0.01 * (i + 1), 0.002, 0.002, 0.02;
+    point.covariance2_px << 0.03, -0.001 * i, -0.001 * i, 0.04;
+    covariance.points.push_back(point);
+  }
+  Database database(path, Database::OpenMode::kReadWrite);
+  TwoViewGeometry geometry;
+  geometry.cam2_from_cam1 = pose;
+  geometry.inlier_matches = {{0, 1}, {2, 3}};
+  {
+    Database::Transaction transaction(&database);
+    database.WriteTwoViewGeometry(1, 2, geometry);
+    EXPECT_THROW(database.WriteTwoViewCovariance(1, 2, pose, covariance), std::invalid_argument);
+    geometry.inlier_matches.push_back({4, 5});
+    database.WriteTwoViewGeometry(1, 2, geometry);
+    database.WriteTwoViewCovariance(1, 2, pose, covariance);
+    transaction.Commit();
+  }
+  const auto read = database.ReadTwoViewCovariance(1, 2);
+  ASSERT_TRUE(read.has_value());
+  ASSERT_EQ(read->points.size(), 3u);
+  const auto inverted = database.ReadTwoViewCovariance(2, 1);
+  ASSERT_TRUE(inverted.has_value());
+  ASSERT_EQ(inverted->points.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(read->points[i].point1_px, covariance.points[i].point1_px);
+    EXPECT_EQ(read->points[i].point2_px, covariance.points[i].point2_px);
+    EXPECT_EQ(read->points[i].covariance1_px, covariance.points[i].covariance1_px);
+    EXPECT_EQ(read->points[i].covariance2_px, covariance.points[i].covariance2_px);
+    EXPECT_EQ(inverted->points[i].point1_px, covariance.points[i].point2_px);
+    EXPECT_EQ(inverted->points[i].covariance2_px, covariance.points[i].covariance1_px);
+  }
+  // A row without points reads as none.
+  covariance.points.clear();
+  {
+    Database::Transaction transaction(&database);
+    database.WriteTwoViewCovariance(1, 2, pose, covariance);
+    transaction.Commit();
+  }
+  EXPECT_TRUE(database.ReadTwoViewCovariance(1, 2)->points.empty());
+  // A blob that is not a whole number of points: a clear error.
+  {
+    RawDatabase raw(path);
+    raw.Exec("UPDATE varcal_two_view_covariances SET points_data = x'0011223344'");
+  }
+  EXPECT_THROW(database.ReadTwoViewCovariance(1, 2), InputError);
 }
 
 TEST(Database, CovarianceChecksAgainstTheStoredPose) {

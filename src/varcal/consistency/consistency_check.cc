@@ -47,25 +47,55 @@ struct PairData {
   bool has_influence = false;
 };
 
+// Inlier k of the pair: the pair's own points and covariances when it has them, else the
+// keypoints (covariances null: the pair's sigma_px).
+struct InlierPoints {
+  Eigen::Vector2d point1_px;
+  Eigen::Vector2d point2_px;
+  const Eigen::Matrix2d* covariance1_px = nullptr;
+  const Eigen::Matrix2d* covariance2_px = nullptr;
+};
+InlierPoints GetInlierPoints(const std::map<image_t, ConsistencyView>& views,
+                             const ConsistencyPair& pair,
+                             size_t k) {
+  if (!pair.points1_px.empty()) {
+    return {pair.points1_px.at(k),
+            pair.points2_px.at(k),
+            &pair.covariances1_px.at(k),
+            &pair.covariances2_px.at(k)};
+  }
+  const FeatureMatch& match = pair.inlier_matches[k];
+  return {views.at(pair.image_id1).keypoints.at(match.point2D_idx1),
+          views.at(pair.image_id2).keypoints.at(match.point2D_idx2)};
+}
+
 PairData ComputePairData(const std::map<image_t, ConsistencyView>& views,
                          const ConsistencyPair& pair) {
   const ConsistencyView& view1 = views.at(pair.image_id1);
   const ConsistencyView& view2 = views.at(pair.image_id2);
   std::vector<TrivediCorrespondence> correspondences;
   std::vector<FeatureMatch> used;
-  for (const FeatureMatch& match : pair.inlier_matches) {
+  std::vector<Eigen::Vector2d> points1, points2;
+  for (size_t k = 0; k < pair.inlier_matches.size(); ++k) {
+    const InlierPoints inlier = GetInlierPoints(views, pair, k);
     const TrivediCorrespondence c =
-        MakeTrivediCorrespondence(view1.camera,
-                                  view2.camera,
-                                  view1.keypoints.at(match.point2D_idx1),
-                                  view2.keypoints.at(match.point2D_idx2),
-                                  pair.trivedi);
+        inlier.covariance1_px == nullptr
+            ? MakeTrivediCorrespondence(
+                  view1.camera, view2.camera, inlier.point1_px, inlier.point2_px, pair.trivedi)
+            : MakeTrivediCorrespondence(view1.camera,
+                                        view2.camera,
+                                        inlier.point1_px,
+                                        inlier.point2_px,
+                                        *inlier.covariance1_px,
+                                        *inlier.covariance2_px);
     if (!c.x1.allFinite() || !c.x2.allFinite() || !c.cov1.allFinite() || !c.cov2.allFinite() ||
         c.cov1.determinant() <= 0 || c.cov2.determinant() <= 0) {
       continue;
     }
     correspondences.push_back(c);
-    used.push_back(match);
+    used.push_back(pair.inlier_matches[k]);
+    points1.push_back(inlier.point1_px);
+    points2.push_back(inlier.point2_px);
   }
   PairData data;
   if (correspondences.size() < 6) return data;
@@ -87,11 +117,6 @@ PairData ComputePairData(const std::map<image_t, ConsistencyView>& views,
   // The intrinsics' part of the judged covariance, and each camera's influence for the cross terms.
   Eigen::Matrix3d intrinsics = Eigen::Matrix3d::Zero();
   if (view1.params_covariance.size() > 0 || view2.params_covariance.size() > 0) {
-    std::vector<Eigen::Vector2d> points1, points2;
-    for (const FeatureMatch& match : used) {
-      points1.push_back(view1.keypoints[match.point2D_idx1]);
-      points2.push_back(view2.keypoints[match.point2D_idx2]);
-    }
     const IntrinsicsPoseJacobian jacobian = ComputeIntrinsicsPoseJacobian(
         view1.camera, view2.camera, points1, points2, correspondences, pair.cam2_from_cam1);
     const auto add = [&](const ConsistencyView& view, const Matrix5Xd& g) {
@@ -395,12 +420,18 @@ SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
   RelativePoseResult halves[2];
   for (int h = 0; h < 2; ++h) {
     std::vector<Eigen::Vector2d> x1, x2;
+    std::vector<Eigen::Matrix2d> covariances1, covariances2;
     for (size_t k = h * order.size() / 2; k < (h + 1) * order.size() / 2; ++k) {
-      const FeatureMatch& match = pair.inlier_matches[order[k]];
-      x1.push_back(view1.keypoints.at(match.point2D_idx1));
-      x2.push_back(view2.keypoints.at(match.point2D_idx2));
+      const InlierPoints inlier = GetInlierPoints(views, pair, order[k]);
+      x1.push_back(inlier.point1_px);
+      x2.push_back(inlier.point2_px);
+      if (inlier.covariance1_px != nullptr) {
+        covariances1.push_back(*inlier.covariance1_px);
+        covariances2.push_back(*inlier.covariance2_px);
+      }
     }
-    halves[h] = EstimateRelativePose(view1.camera, view2.camera, x1, x2, pose_options);
+    halves[h] = EstimateRelativePose(
+        view1.camera, view2.camera, x1, x2, covariances1, covariances2, pose_options);
     if (halves[h].status != RelativePoseStatus::kSuccess) {
       check.message = "half " + std::to_string(h + 1) + ": " +
                       RelativePoseStatusToString(halves[h].status) + " (" + halves[h].message + ")";
@@ -500,6 +531,14 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
     for (const FeatureMatch& match : pair.inlier_matches) {
       THROW_CHECK_LT(match.point2D_idx1, n1);
       THROW_CHECK_LT(match.point2D_idx2, n2);
+    }
+    if (!pair.points1_px.empty()) {
+      for (const size_t size : {pair.points1_px.size(),
+                                pair.points2_px.size(),
+                                pair.covariances1_px.size(),
+                                pair.covariances2_px.size()}) {
+        THROW_CHECK_EQ(size, pair.inlier_matches.size());
+      }
     }
   }
   ConsistencyReport report;
@@ -621,7 +660,15 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
     entry.trivedi = trivedi;
     entry.trivedi.covariance_scaling = CovarianceScaling::kConservative;
     for (size_t k = 0; k < pair.matches->size(); ++k) {
-      if (pair.result->inlier_mask[k]) entry.inlier_matches.push_back((*pair.matches)[k]);
+      if (!pair.result->inlier_mask[k]) continue;
+      const FeatureMatch& match = (*pair.matches)[k];
+      entry.inlier_matches.push_back(match);
+      if (pair.refined_points2_px != nullptr) {
+        entry.points1_px.push_back(views.at(pair.image_id1).keypoints.at(match.point2D_idx1));
+        entry.points2_px.push_back(pair.refined_points2_px->at(k));
+        entry.covariances1_px.push_back(pair.refined_covariances1_px->at(k));
+        entry.covariances2_px.push_back(pair.refined_covariances2_px->at(k));
+      }
     }
     checked.push_back(std::move(entry));
     scaled.push_back(pair.result);

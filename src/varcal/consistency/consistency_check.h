@@ -73,6 +73,13 @@ struct ConsistencyPair {
   // applied variance factor, k below) is measured against it.
   TrivediOptions trivedi;
   std::vector<FeatureMatch> inlier_matches;
+  // The inliers' own points and pixel covariances (one per inlier match, in that order) when the
+  // pair was estimated from refined points (least-squares matching): the halves and the
+  // influences use them. Empty: the keypoints, with trivedi's sigma_px.
+  std::vector<Eigen::Vector2d> points1_px;
+  std::vector<Eigen::Vector2d> points2_px;
+  std::vector<Eigen::Matrix2d> covariances1_px;
+  std::vector<Eigen::Matrix2d> covariances2_px;
 };
 
 struct ConsistencyCheckOptions {
@@ -180,6 +187,11 @@ struct EstimatedPair {
   image_t image_id2 = 0;
   const std::vector<FeatureMatch>* matches = nullptr;
   RelativePoseResult* result = nullptr;
+  // With least-squares matching (else null): per match, the refined point in image 2 and the two
+  // points' pixel covariances that the pose was estimated with (image 1's point is its keypoint).
+  const std::vector<Eigen::Vector2d>* refined_points2_px = nullptr;
+  const std::vector<Eigen::Matrix2d>* refined_covariances1_px = nullptr;
+  const std::vector<Eigen::Matrix2d>* refined_covariances2_px = nullptr;
 };
 ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, ConsistencyView>& views,
                                                const std::vector<EstimatedPair>& pairs,

@@ -142,6 +142,20 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
                          names.at(id2) + " has sigma_px " + std::to_string(covariance->sigma_px) +
                          "; re-run varcal refine on the database");
       }
+      if (!covariance->points.empty()) {
+        if (covariance->points.size() != pair.inlier_matches.size()) {
+          throw InputError("varcal_two_view_covariances: pair " + names.at(id1) + " " +
+                           names.at(id2) + " holds " + std::to_string(covariance->points.size()) +
+                           " refined points for " + std::to_string(pair.inlier_matches.size()) +
+                           " inliers; re-run varcal match on the database");
+        }
+        for (const TwoViewPoint& point : covariance->points) {
+          pair.points1_px.push_back(point.point1_px);
+          pair.points2_px.push_back(point.point2_px);
+          pair.covariances1_px.push_back(point.covariance1_px);
+          pair.covariances2_px.push_back(point.covariance2_px);
+        }
+      }
       used.insert(id1);
       used.insert(id2);
       pairs.push_back(std::move(pair));

@@ -288,10 +288,16 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
     }
     std::vector<EstimatedPair> estimated;
     for (auto& task : tasks) {
-      estimated.push_back({entries[task.index1].image.image_id,
-                           entries[task.index2].image.image_id,
-                           &task.result.matches,
-                           &task.result.pose});
+      EstimatedPair pair{entries[task.index1].image.image_id,
+                         entries[task.index2].image.image_id,
+                         &task.result.matches,
+                         &task.result.pose};
+      if (task.result.least_squares_pose) {
+        pair.refined_points2_px = &task.result.refined_points2_px;
+        pair.refined_covariances1_px = &task.result.refined_covariances1_px;
+        pair.refined_covariances2_px = &task.result.refined_covariances2_px;
+      }
+      estimated.push_back(pair);
     }
     empirical_line = ApplyEmpiricalScaling(
         views, estimated, options.matching.relative_pose, options.num_threads, progress);
@@ -329,6 +335,16 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       const ImageEntry& entry1 = entries[task.index1];
       const ImageEntry& entry2 = entries[task.index2];
       database.WriteMatches(entry1.image.image_id, entry2.image.image_id, task.result.matches);
+      std::vector<TwoViewPoint> match_points;
+      if (task.result.least_squares_pose) {
+        for (size_t i = 0; i < task.result.matches.size(); ++i) {
+          match_points.push_back(
+              {entry1.features.corners[task.result.matches[i].point2D_idx1].xy_px,
+               task.result.refined_points2_px[i],
+               task.result.refined_covariances1_px[i],
+               task.result.refined_covariances2_px[i]});
+        }
+      }
       WriteTwoViewResult(entry1.image.image_id,
                          entry2.image.image_id,
                          cameras[entry1.camera_index],
@@ -336,7 +352,8 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
                          task.result.matches,
                          task.result.pose,
                          options.matching.relative_pose.trivedi,
-                         &database);
+                         &database,
+                         match_points);
     }
     transaction.Commit();
   }

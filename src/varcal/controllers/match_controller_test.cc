@@ -4,6 +4,7 @@
 #include "varcal/controllers/match_controller.h"
 
 #include "varcal/colmap_io/database.h"
+#include "varcal/controllers/consistency_controller.h"
 #include "varcal/controllers/import_controller.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
@@ -106,6 +107,75 @@ TEST(MatchController, TwoStereoPairsOfOneRigAgree) {
   overwrite.overwrite = true;
   overwrite.backup = false;
   EXPECT_EQ(RunMatchController(overwrite).num_failed, 0);
+}
+
+// With least-squares matching every verified pair stores its refined points (one per inlier,
+// image 1's the keypoint), with the empirical scaling too, and check judges the pairs from
+// them: moving the keypoints of image 2 afterwards changes none of its split halves.
+TEST(MatchController, LeastSquaresMatchingStoresThePointsThatCheckUses) {
+  const auto project = ImportProject();
+  if (!project) GTEST_SKIP() << "opencv-doc images not installed";
+  MatchControllerOptions options = Options(*project);
+  options.matching.least_squares_matching = true;
+  options.matching.relative_pose.trivedi.covariance_scaling = CovarianceScaling::kEmpirical;
+  const MatchControllerResult result = RunMatchController(options);
+  EXPECT_EQ(result.num_failed, 0) << result.summary;
+  std::vector<image_t> right_ids;
+  {
+    const Database database(project->database_path, Database::OpenMode::kReadOnly);
+    for (const auto& [left, right] :
+         {std::pair{"left01.jpg", "right01.jpg"}, std::pair{"left02.jpg", "right02.jpg"}}) {
+      const image_t id1 = database.ReadImageWithName(left)->image_id;
+      const image_t id2 = database.ReadImageWithName(right)->image_id;
+      right_ids.push_back(id2);
+      const auto geometry = database.ReadTwoViewGeometry(id1, id2);
+      const auto covariance = database.ReadTwoViewCovariance(id1, id2);
+      ASSERT_TRUE(geometry && covariance) << left;
+      EXPECT_EQ(covariance->method, "trivedi_lm_lsm");
+      ASSERT_EQ(covariance->points.size(), geometry->inlier_matches.size());
+      EXPECT_GT(covariance->points.size(), 40u);
+      const std::vector<Eigen::Vector2d> keypoints1 = database.ReadKeypoints(id1);
+      const std::vector<Eigen::Vector2d> keypoints2 = database.ReadKeypoints(id2);
+      double moved = 0;
+      for (size_t k = 0; k < covariance->points.size(); ++k) {
+        const FeatureMatch& match = geometry->inlier_matches[k];
+        // The keypoint table holds float32: equal to its precision.
+        EXPECT_LT((covariance->points[k].point1_px - keypoints1[match.point2D_idx1]).norm(), 1e-4);
+        moved += (covariance->points[k].point2_px - keypoints2[match.point2D_idx2]).norm();
+        EXPECT_GT(covariance->points[k].covariance2_px.determinant(), 0);
+      }
+      // The refined points sit a few tenths of a pixel from image 2's corners.
+      EXPECT_GT(moved / covariance->points.size(), 0.05);
+      EXPECT_LT(moved / covariance->points.size(), 1.0);
+    }
+  }
+  ConsistencyControllerOptions check;
+  check.database_path = project->database_path;
+  check.output_path = project->dir + "/check";
+  const ConsistencyControllerResult before = RunConsistencyController(check);
+  ASSERT_EQ(before.report.split_halves.size(), 2u);
+  {
+    Database database(project->database_path, Database::OpenMode::kReadWrite);
+    Database::Transaction transaction(&database);
+    for (const image_t id : right_ids) {
+      std::vector<Eigen::Vector2d> keypoints = database.ReadKeypoints(id);
+      for (Eigen::Vector2d& keypoint : keypoints) keypoint.y() += 3;
+      database.WriteKeypoints(id, keypoints);
+    }
+    transaction.Commit();
+  }
+  const ConsistencyControllerResult after = RunConsistencyController(check);
+  ASSERT_EQ(after.report.split_halves.size(), 2u);
+  int num_split = 0;
+  for (size_t p = 0; p < 2; ++p) {
+    num_split += before.report.split_halves[p].success;
+    EXPECT_EQ(after.report.split_halves[p].success, before.report.split_halves[p].success);
+    EXPECT_EQ(after.report.split_halves[p].message, before.report.split_halves[p].message);
+    EXPECT_EQ(after.report.split_halves[p].distance2, before.report.split_halves[p].distance2);
+  }
+  // On these chessboards one of the two pairs keeps too few inliers in a half (a half of 13 after
+  // rogue removal, the fit's covariances being too small on this JPEG board).
+  EXPECT_GE(num_split, 1);
 }
 
 TEST(MatchController, BadInputIsRefusedWithTheDatabaseUnchanged) {

@@ -17,7 +17,8 @@ void WriteTwoViewResult(image_t image_id1,
                         const std::vector<FeatureMatch>& matches,
                         const RelativePoseResult& result,
                         const TrivediOptions& trivedi_options,
-                        Database* database) {
+                        Database* database,
+                        const std::vector<TwoViewPoint>& match_points) {
   TwoViewGeometry geometry;
   const bool degenerate = result.status == RelativePoseStatus::kDegeneratePureRotation ||
                           result.status == RelativePoseStatus::kDegeneratePlanar;
@@ -65,6 +66,13 @@ void WriteTwoViewResult(image_t image_id1,
   covariance.scaling = CovarianceScalingToString(trivedi_options.covariance_scaling);
   covariance.method =
       trivedi_options.minimizer == TrivediMinimizer::kNelderMead ? "trivedi_nm" : "trivedi_lm";
+  if (!match_points.empty()) {
+    THROW_CHECK_EQ(match_points.size(), matches.size());
+    covariance.method += "_lsm";
+    for (size_t i = 0; i < matches.size(); ++i) {
+      if (result.inlier_mask[i]) covariance.points.push_back(match_points[i]);
+    }
+  }
   database->WriteTwoViewCovariance(image_id1, image_id2, result.cam2_from_cam1, covariance);
 }
 

@@ -24,7 +24,9 @@ inline uint64_t PairSeed(uint64_t seed, image_t image_id1, image_t image_id2) {
 // rotation, with H) or PLANAR with its inliers and no pose; for any other failure what COLMAP
 // writes for a pair it could not verify (no inliers, config UNDEFINED, NULL geometry). The
 // covariance row is written for a verified pair and deleted otherwise. matches[i] goes with
-// result.inlier_mask[i].
+// result.inlier_mask[i]. match_points (one per match, or empty): the points and covariances the
+// pose was estimated with, when they are not the keypoints with sigma_px (least-squares matching);
+// the inliers' go into the covariance row.
 void WriteTwoViewResult(image_t image_id1,
                         image_t image_id2,
                         const Camera& camera1,
@@ -32,7 +34,8 @@ void WriteTwoViewResult(image_t image_id1,
                         const std::vector<FeatureMatch>& matches,
                         const RelativePoseResult& result,
                         const TrivediOptions& trivedi_options,
-                        Database* database);
+                        Database* database,
+                        const std::vector<TwoViewPoint>& match_points = {});
 
 // How well a camera's parameters are known, for the pose covariances: from
 // --ImageReader.camera_params_std (one standard deviation per parameter of the camera's model,

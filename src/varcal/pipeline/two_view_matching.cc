@@ -88,10 +88,6 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
   result->num_least_squares_refined = static_cast<int>(refined.size());
   RelativePoseOptions pose_options = options.relative_pose;
   pose_options.prior_cam2_from_cam1 = result->pose.cam2_from_cam1;
-  if (!options.least_squares_covariances) {
-    covariances1.clear();
-    covariances2.clear();
-  }
   RelativePoseResult pose = EstimateRelativePose(
       camera1, camera2, refined1, refined2, covariances1, covariances2, pose_options);
   VLOG(2) << "least-squares matching: " << refined.size() << " of " << inliers.size()
@@ -99,8 +95,17 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
           << pose.num_inliers << " inliers";
   if (pose.status != RelativePoseStatus::kSuccess) return;
   // The mask over the matches: the refined points that stayed inliers.
-  std::vector<char> mask(result->matches.size(), 0);
-  for (size_t k = 0; k < refined.size(); ++k) mask[refined[k]] = pose.inlier_mask[k];
+  const size_t num_matches = result->matches.size();
+  std::vector<char> mask(num_matches, 0);
+  result->refined_points2_px = points2_px;
+  result->refined_covariances1_px.assign(num_matches, Eigen::Matrix2d::Zero());
+  result->refined_covariances2_px.assign(num_matches, Eigen::Matrix2d::Zero());
+  for (size_t k = 0; k < refined.size(); ++k) {
+    mask[refined[k]] = pose.inlier_mask[k];
+    result->refined_points2_px[refined[k]] = refined2[k];
+    result->refined_covariances1_px[refined[k]] = covariances1[k];
+    result->refined_covariances2_px[refined[k]] = covariances2[k];
+  }
   pose.inlier_mask = std::move(mask);
   result->pose = std::move(pose);
   result->least_squares_pose = true;

@@ -68,12 +68,12 @@ struct TwoViewMatchingOptions {
   // fails are left out of that estimate; if it fails, the correlation estimate stands.
   bool least_squares_matching = false;
   LeastSquaresMatchingOptions least_squares;
-  // The refined points' own covariances in that estimate (false: relative_pose.trivedi's sigma_px
-  // for all, the refined positions only).
-  bool least_squares_covariances = true;
   // Added to each refined point's covariance as sigma^2 I (pixels): the error a patch fit does not
-  // see (a point off the patch's plane, lens model, unmodelled image noise).
-  double least_squares_floor_px = 0;
+  // see (a point off the patch's plane, noise correlated between neighbouring pixels by
+  // demosaicing and compression). On the Middlebury temple ring (examples/temple.sh) the fit's
+  // covariance alone is too small: variance factors of 1.2-17 per pair, split halves of `check`
+  // at 9.0 (5 expected); with 0.1 px the split halves give 4.9 and the loops 3.4 (3).
+  double least_squares_floor_px = 0.1;
   // The neighbours (nearest inliers in image 1, within least_squares_radius_px) of the start
   // affine.
   int least_squares_neighbours = 10;
@@ -126,6 +126,12 @@ struct TwoViewMatchingResult {
   // them (false: it failed, and the pose is the correlation matches').
   int num_least_squares_refined = 0;
   bool least_squares_pose = false;
+  // With least_squares_pose, one per match: the refined point in image 2 and the pixel covariances
+  // of the two points the pose was estimated with (the corner of image 1 stays where it is); the
+  // entries of matches that were not refined are not inliers and unused. Empty otherwise.
+  std::vector<Eigen::Vector2d> refined_points2_px;
+  std::vector<Eigen::Matrix2d> refined_covariances1_px;
+  std::vector<Eigen::Matrix2d> refined_covariances2_px;
 };
 
 // Matches the corners of two images and estimates their relative pose cam2_from_cam1:
