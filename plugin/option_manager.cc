@@ -1,11 +1,15 @@
 #include "plugin/option_manager.h"
 
+#include "varcal/estimation/relative_pose.h"
+#include "varcal/pipeline/two_view_matching.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
 #include <iostream>
 #include <set>
 #include <sstream>
+
+#include <CLI/CLI.hpp>
 
 namespace varcal {
 namespace {
@@ -26,6 +30,14 @@ class SectionPrefixedIni : public CLI::ConfigINI {
   }
 };
 
+template <typename T>
+CLI::Option* AddOptionWithDefault(CLI::App* app,
+                                  const std::string& name,
+                                  T* value,
+                                  const std::string& help) {
+  return app->add_option("--" + name, *value, help)->capture_default_str();
+}
+
 }  // namespace
 
 OptionManager::OptionManager(const std::string& command, const std::string& description)
@@ -37,6 +49,67 @@ OptionManager::OptionManager(const std::string& command, const std::string& desc
   // A preset holds the options of every command; each command takes the ones it knows.
   app_->allow_config_extras(CLI::config_extras_mode::ignore);
   app_->set_help_flag("-h,--help", "Print the options with their defaults and exit");
+}
+
+OptionManager::~OptionManager() = default;
+
+void OptionManager::AddRequiredOption(const std::string& name,
+                                      std::string* value,
+                                      const std::string& help) {
+  app_->add_option("--" + name, *value, help)->required();
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     bool* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help);
+}
+
+void OptionManager::AddDefaultOption(const std::string& name, int* value, const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help);
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     uint32_t* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help);
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     uint64_t* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help);
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     double* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help);
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     std::string* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help);
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     std::string* value,
+                                     const std::string& help,
+                                     const std::vector<std::string>& choices) {
+  AddOptionWithDefault(app_.get(), name, value, help)->check(CLI::IsMember(choices));
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     std::vector<int>* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help)->delimiter(',');
+}
+
+void OptionManager::AddDefaultOption(const std::string& name,
+                                     std::vector<double>* value,
+                                     const std::string& help) {
+  AddOptionWithDefault(app_.get(), name, value, help)->delimiter(',');
 }
 
 void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
@@ -62,16 +135,18 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
                    &trivedi.aspect_ratio,
                    "Noise aspect ratio: sx = aspect_ratio * sigma_px");
   trivedi_minimizer_ = TrivediMinimizerToString(trivedi.minimizer);
-  AddDefaultOption("Trivedi.minimizer", &trivedi_minimizer_, "Minimizer")
-      ->check(CLI::IsMember({"levenberg_marquardt", "nelder_mead"}));
+  AddDefaultOption("Trivedi.minimizer",
+                   &trivedi_minimizer_,
+                   "Minimizer",
+                   {"levenberg_marquardt", "nelder_mead"});
   trivedi_scaling_ = CovarianceScalingToString(trivedi.covariance_scaling);
   AddDefaultOption("Trivedi.covariance_scaling",
                    &trivedi_scaling_,
                    "Stored covariance: conservative (a priori scaled by max(1, variance "
                    "factor)), a_posteriori (scaled by the variance factor), a_priori, or "
                    "empirical (conservative, then all pairs scaled by the factor their rotation "
-                   "loops and split halves call for, if above 1)")
-      ->check(CLI::IsMember({"a_posteriori", "a_priori", "conservative", "empirical"}));
+                   "loops and split halves call for, if above 1)",
+                   {"a_posteriori", "a_priori", "conservative", "empirical"});
   AddDefaultOption(
       "Trivedi.max_iterations", &trivedi.max_iterations, "Iterations of one minimisation at most");
   AddDefaultOption("Trivedi.rogue_probability",
@@ -119,9 +194,9 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
   matching_measure_ = CorrelationMeasureToString(matching.measure);
   AddDefaultOption("Matching.measure",
                    &matching_measure_,
-                   "Correlation: zero-mean NCC or the paper's Gaussian-weighted measure")
-      ->check(CLI::IsMember({CorrelationMeasureToString(CorrelationMeasure::kZeroMeanNCC),
-                             CorrelationMeasureToString(CorrelationMeasure::kGaussianWeighted)}));
+                   "Correlation: zero-mean NCC or the paper's Gaussian-weighted measure",
+                   {CorrelationMeasureToString(CorrelationMeasure::kZeroMeanNCC),
+                    CorrelationMeasureToString(CorrelationMeasure::kGaussianWeighted)});
   AddDefaultOption(
       "Matching.patch_radius", &matching.patch_radius, "Correlation window (2r+1)^2 pixels");
   AddDefaultOption(
@@ -155,8 +230,7 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
                    &options->image_rotations_deg,
                    "In-plane turns of the second image tried for each pair, degrees (0, 90, 180, "
                    "270), e.g. 0,180 for upside-down views: the turn with the most matches is "
-                   "kept; the disparity window turns with it")
-      ->delimiter(',');
+                   "kept; the disparity window turns with it");
   AddDefaultOption("Matching.num_guided_rounds",
                    &options->num_guided_rounds,
                    "Rounds of matching inside the epipolar band of the estimate");
@@ -213,7 +287,7 @@ std::string WriteIniPreset(const std::vector<const OptionManager*>& managers) {
   std::vector<std::pair<std::string, std::vector<std::string>>> sections;
   std::set<std::string> seen;
   for (const OptionManager* manager : managers) {
-    for (const CLI::Option* option : manager->App().get_options()) {
+    for (const CLI::Option* option : manager->app_->get_options()) {
       if (option->get_lnames().empty()) continue;
       const std::string name = option->get_lnames().front();
       if (name == "help" || name == "project_path" || !seen.insert(name).second) continue;

@@ -3,35 +3,50 @@
 // COLMAP-style options for every command: `--database_path`, `--image_path`, `--pairs_path`,
 // `--output_path`, and `--Section.option` for algorithm options; `--project_path FILE` reads an INI
 // preset (`[Section]` then `option = value`, or `Section.option = value`), and the command line
-// wins over the preset. Built on CLI11.
+// wins over the preset. Built on CLI11, which only option_manager.cc sees: its templates are
+// instantiated once there rather than in every command's file.
 
-#include "varcal/estimation/relative_pose.h"
-#include "varcal/pipeline/two_view_matching.h"
-
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
+namespace CLI {
+class App;
+}  // namespace CLI
 
 namespace varcal {
+
+struct RelativePoseOptions;
+struct TwoViewMatchingOptions;
 
 class OptionManager {
  public:
   OptionManager(const std::string& command, const std::string& description);
+  ~OptionManager();
+  OptionManager(const OptionManager&) = delete;
+  OptionManager& operator=(const OptionManager&) = delete;
 
-  CLI::App& App() { return *app_; }
-  const CLI::App& App() const { return *app_; }
+  // A required option (no default).
+  void AddRequiredOption(const std::string& name, std::string* value, const std::string& help);
 
-  // A required option (no default) or one whose current value is its default.
-  template <typename T>
-  CLI::Option* AddRequiredOption(const std::string& name, T* value, const std::string& help) {
-    return app_->add_option("--" + name, *value, help)->required();
-  }
-  template <typename T>
-  CLI::Option* AddDefaultOption(const std::string& name, T* value, const std::string& help) {
-    return app_->add_option("--" + name, *value, help)->capture_default_str();
-  }
+  // An option whose current value is its default (listed by -h and by the preset writer).
+  void AddDefaultOption(const std::string& name, bool* value, const std::string& help);
+  void AddDefaultOption(const std::string& name, int* value, const std::string& help);
+  void AddDefaultOption(const std::string& name, uint32_t* value, const std::string& help);
+  void AddDefaultOption(const std::string& name, uint64_t* value, const std::string& help);
+  void AddDefaultOption(const std::string& name, double* value, const std::string& help);
+  void AddDefaultOption(const std::string& name, std::string* value, const std::string& help);
+  // A string that must be one of `choices` (-h lists them; anything else is a parse error).
+  void AddDefaultOption(const std::string& name,
+                        std::string* value,
+                        const std::string& help,
+                        const std::vector<std::string>& choices);
+  // Lists, comma-separated on the command line ("0,180").
+  void AddDefaultOption(const std::string& name, std::vector<int>* value, const std::string& help);
+  void AddDefaultOption(const std::string& name,
+                        std::vector<double>* value,
+                        const std::string& help);
 
   // An object that lives as long as this manager (for options registered only to list defaults).
   template <typename T>
@@ -52,6 +67,8 @@ class OptionManager {
   int Parse(int argc, char** argv);
 
  private:
+  friend std::string WriteIniPreset(const std::vector<const OptionManager*>& managers);
+
   std::unique_ptr<CLI::App> app_;
   std::vector<std::shared_ptr<void>> owned_;
   std::string trivedi_minimizer_;

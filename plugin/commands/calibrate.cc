@@ -23,20 +23,19 @@ void AddCalibrateOptions(OptionManager* manager, CalibrateControllerOptions* opt
       "board_size", &options->board_size, "Chessboard: inner corners COLSxROWS, e.g. 9x6");
   manager->AddDefaultOption(
       "square_size_m", &options->square_size_m, "Chessboard: side of a square, metres");
-  manager
-      ->AddDefaultOption("corner_refiner",
-                         &options->corner_refiner,
-                         "Chessboard: last refinement of the corners, opencv (cornerSubPix) or "
-                         "harris (varcal's Harris sub-pixel fit)")
-      ->check(CLI::IsMember({"opencv", "harris"}));
+  manager->AddDefaultOption("corner_refiner",
+                            &options->corner_refiner,
+                            "Chessboard: last refinement of the corners, opencv (cornerSubPix) or "
+                            "harris (varcal's Harris sub-pixel fit)",
+                            {"opencv", "harris"});
   manager->AddRequiredOption(
       "output_path", &options->output_path, "Folder for calibration.json, camera lines, pictures");
-  manager
-      ->AddDefaultOption("pixel_convention",
-                         &options->pixel_convention,
-                         "Pixel convention of the points file: colmap (top-left pixel's centre at "
-                         "0.5, 0.5), matlab (1, 1) or opencv (0, 0)")
-      ->check(CLI::IsMember({"colmap", "matlab", "opencv"}));
+  manager->AddDefaultOption(
+      "pixel_convention",
+      &options->pixel_convention,
+      "Pixel convention of the points file: colmap (top-left pixel's centre at "
+      "0.5, 0.5), matlab (1, 1) or opencv (0, 0)",
+      {"colmap", "matlab", "opencv"});
   manager->AddDefaultOption(
       "refine_points",
       &options->refine_points,

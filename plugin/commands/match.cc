@@ -34,12 +34,11 @@ void AddMatchOptions(OptionManager* manager, MatchControllerOptions* options) {
   manager->AddDefaultOption("ImageReader.camera_params",
                             &options->camera_params,
                             "Camera parameters, comma-separated (default: guessed, uncalibrated)");
-  manager
-      ->AddDefaultOption("ImageReader.camera_params_std",
-                         &options->camera_params_std,
-                         "Standard deviations of every camera's parameters, comma-separated, added "
-                         "to the pose covariances (default: varcal_camera_covariances, if any)")
-      ->delimiter(',');
+  manager->AddDefaultOption(
+      "ImageReader.camera_params_std",
+      &options->camera_params_std,
+      "Standard deviations of every camera's parameters, comma-separated, added "
+      "to the pose covariances (default: varcal_camera_covariances, if any)");
   manager->AddDefaultOption(
       "ImageReader.single_camera", &options->single_camera, "One camera for all images, 0 or 1");
   manager->AddDefaultOption("ImageReader.single_camera_per_folder",

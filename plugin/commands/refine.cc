@@ -24,26 +24,19 @@ void AddRefineOptions(OptionManager* options_manager, RefineControllerOptions* o
   manager.AddDefaultOption(
       "backup", &options.backup, "Copy the database before replacing results, 0 or 1");
   manager.AddDefaultOption("num_threads", &options.num_threads, "Threads, -1 for all cores");
-  manager
-      .AddDefaultOption("Refine.prior",
-                        &options.prior,
-                        "Start: none (5-point RANSAC), side_by_side (R = I, t = -x) or given")
-      ->check(CLI::IsMember({"none", "side_by_side", "given"}));
-  manager
-      .AddDefaultOption(
-          "Refine.prior_qvec", &options.prior_qvec, "Given start rotation w,x,y,z (cam2_from_cam1)")
-      ->delimiter(',');
-  manager
-      .AddDefaultOption("Refine.prior_tvec",
-                        &options.prior_tvec,
-                        "Given start translation x,y,z (cam2_from_cam1)")
-      ->delimiter(',');
-  manager
-      .AddDefaultOption("ImageReader.camera_params_std",
-                        &options.camera_params_std,
-                        "Standard deviations of every camera's parameters, comma-separated, added "
-                        "to the pose covariances (default: varcal_camera_covariances, if any)")
-      ->delimiter(',');
+  manager.AddDefaultOption("Refine.prior",
+                           &options.prior,
+                           "Start: none (5-point RANSAC), side_by_side (R = I, t = -x) or given",
+                           {"none", "side_by_side", "given"});
+  manager.AddDefaultOption(
+      "Refine.prior_qvec", &options.prior_qvec, "Given start rotation w,x,y,z (cam2_from_cam1)");
+  manager.AddDefaultOption(
+      "Refine.prior_tvec", &options.prior_tvec, "Given start translation x,y,z (cam2_from_cam1)");
+  manager.AddDefaultOption(
+      "ImageReader.camera_params_std",
+      &options.camera_params_std,
+      "Standard deviations of every camera's parameters, comma-separated, added "
+      "to the pose covariances (default: varcal_camera_covariances, if any)");
   manager.AddRelativePoseOptions(&options.relative_pose);
 }
 

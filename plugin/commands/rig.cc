@@ -36,15 +36,11 @@ void AddRigOptions(OptionManager* options_manager, RigCommandOptions* command) {
   manager.AddDefaultOption("num_threads", &options.num_threads, "Threads, -1 for all cores");
   manager.AddDefaultOption(
       "baseline_m", &options.baseline_m, "Baseline length, metres, for the rig configuration");
-  manager
-      .AddDefaultOption(
-          "reference_qvec", &options.reference_qvec, "Reference rotation w,x,y,z to compare with")
-      ->delimiter(',');
-  manager
-      .AddDefaultOption("reference_tvec",
-                        &options.reference_tvec,
-                        "Reference translation x,y,z to compare with (direction)")
-      ->delimiter(',');
+  manager.AddDefaultOption(
+      "reference_qvec", &options.reference_qvec, "Reference rotation w,x,y,z to compare with");
+  manager.AddDefaultOption("reference_tvec",
+                           &options.reference_tvec,
+                           "Reference translation x,y,z to compare with (direction)");
   manager.AddDefaultOption("Fusion.dispersion_scaling",
                            &options.dispersion_scaling,
                            "Scale the fused covariance by the pairs' Birge ratio (innovations' "
@@ -75,16 +71,13 @@ void AddRigOptions(OptionManager* options_manager, RigCommandOptions* command) {
   manager.AddDefaultOption("Fusion.change_min_consecutive",
                            &fusion.change_min_consecutive,
                            "Inconsistent pairs in a row that declare a change");
-  manager
-      .AddDefaultOption("Fusion.change_policy",
-                        &command->change_policy,
-                        "On a change: flag (keep fusing) or restart from the new pairs")
-      ->check(CLI::IsMember({"flag", "restart"}));
-  manager
-      .AddDefaultOption("Fusion.knot_angles",
-                        &options.fusion.knot_angles,
-                        "Moving head: knot angles, degrees (default: num_knots over the range)")
-      ->delimiter(',');
+  manager.AddDefaultOption("Fusion.change_policy",
+                           &command->change_policy,
+                           "On a change: flag (keep fusing) or restart from the new pairs",
+                           {"flag", "restart"});
+  manager.AddDefaultOption("Fusion.knot_angles",
+                           &options.fusion.knot_angles,
+                           "Moving head: knot angles, degrees (default: num_knots over the range)");
   manager.AddDefaultOption("Fusion.num_knots",
                            &options.fusion.num_knots,
                            "Moving head: knots evenly over the pairs' angles");
