@@ -1,6 +1,7 @@
 set(FOLDER_NAME "estimation")
 varcal_add_library(NAME varcal_estimation
   SRCS
+    five_point.h five_point.cc
     relative_pose_ransac.h relative_pose_ransac.cc
     relative_pose.h relative_pose.cc
     relative_pose_steps.h relative_pose_steps.cc
@@ -11,6 +12,8 @@ varcal_add_library(NAME varcal_estimation
     trivedi_refinement.h trivedi_refinement.cc
     intrinsics_uncertainty.h intrinsics_uncertainty.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres Threads::Threads)
+varcal_add_test(NAME five_point_test SRCS five_point_test.cc
+  LINK_LIBS varcal_estimation varcal_testing)
 varcal_add_test(NAME relative_pose_ransac_test SRCS relative_pose_ransac_test.cc
   LINK_LIBS varcal_estimation varcal_testing)
 varcal_add_benchmark(NAME relative_pose_ransac_benchmark SRCS relative_pose_ransac_benchmark.cc

@@ -1,9 +1,9 @@
 #pragma once
 
-// Robust start for the relative pose: the minimal 5-point solver (Nister, PAMI 2004; Stewenius,
-// Engels and Nister 2006) in a RANSAC loop with local optimisation, cheirality to choose among the
-// decompositions of E.
+// Robust start for the relative pose: the minimal 5-point solver (five_point.h) in a RANSAC loop
+// with local optimisation, cheirality to choose among the decompositions of E.
 
+#include "varcal/estimation/five_point.h"
 #include "varcal/geometry/rigid3.h"
 
 #include <cstdint>
@@ -36,10 +36,6 @@ struct RansacReport {
   int num_inliers = 0;
   int num_trials = 0;
 };
-
-// Up to 10 essential matrices from 5 correspondences of normalized points (z = 1).
-std::vector<Eigen::Matrix3d> EssentialMatrixFivePoint(const Eigen::Vector3d* x1,
-                                                      const Eigen::Vector3d* x2);
 
 // The decomposition of E into (R, t), |t| = 1, that puts most of the given points in front of both
 // cameras; returns that number of points.

@@ -1,5 +1,7 @@
 #include "varcal/estimation/relative_pose_ransac.h"
 
+#include "varcal/estimation/two_view_test_problem.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,108 +17,15 @@
 namespace varcal {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDegToRad = kPi / 180.0;
-
-// Test data generated here (independent of varcal/testing/synthetic_two_view, which is being
-// written in parallel): a PINHOLE pair, f = 800 px, 640 x 480, principal point at the centre.
-constexpr double kFocalPx = 800.0;
-constexpr double kWidth = 640.0;
-constexpr double kHeight = 480.0;
-
-enum class Motion { RANDOM, SIDEWAYS, FORWARD };
-
-Eigen::Vector3d RandomUnitVector(std::mt19937_64* rng) {
-  std::normal_distribution<double> normal(0.0, 1.0);
-  Eigen::Vector3d v;
-  do {
-    v = Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng));
-  } while (v.norm() < 1e-6);
-  return v.normalized();
-}
-
-// A random relative pose with |t| = 1. SIDEWAYS: t close to the x axis (within 1 degree);
-// FORWARD: t close to the optical axis (within 1 degree).
-Rigid3d RandomPose(Motion motion, double max_rotation_deg, std::mt19937_64* rng) {
-  std::uniform_real_distribution<double> uniform(0.0, 1.0);
-  const double angle = max_rotation_deg * kDegToRad * uniform(*rng);
-  const Eigen::Quaterniond rotation(Eigen::AngleAxisd(angle, RandomUnitVector(rng)));
-  Eigen::Vector3d t = RandomUnitVector(rng);
-  const double wobble = 1.0 * kDegToRad;
-  if (motion == Motion::SIDEWAYS) {
-    t = (Eigen::Vector3d(uniform(*rng) < 0.5 ? -1 : 1, 0, 0) + wobble * RandomUnitVector(rng));
-  } else if (motion == Motion::FORWARD) {
-    t = (Eigen::Vector3d(0, 0, uniform(*rng) < 0.5 ? -1 : 1) + wobble * RandomUnitVector(rng));
-  }
-  return Rigid3d(rotation, t.normalized());
-}
-
-struct TwoViewProblem {
-  Rigid3d cam2_from_cam1;
-  std::vector<Eigen::Vector3d> x1, x2;  // normalized, z = 1
-  std::vector<double> pixel_scales;
-  std::vector<char> is_inlier;
-};
-
-Eigen::Vector3d PixelToNormalized(const Eigen::Vector2d& px) {
-  return Eigen::Vector3d(
-      (px.x() - 0.5 * kWidth) / kFocalPx, (px.y() - 0.5 * kHeight) / kFocalPx, 1);
-}
-
-// Points seen in both images (depth min_depth..max_depth in camera 1, baseline |t| = 1), pixel
-// noise sigma = noise_px on both coordinates of both points, and a share of outliers whose second
-// point is uniform over the second image.
-TwoViewProblem MakeProblem(const Rigid3d& cam2_from_cam1,
-                           int num_points,
-                           double noise_px,
-                           double outlier_ratio,
-                           std::mt19937_64* rng,
-                           double min_depth = 4.0,
-                           double max_depth = 12.0) {
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  std::normal_distribution<double> noise(0.0, noise_px);
-  TwoViewProblem problem;
-  problem.cam2_from_cam1 = cam2_from_cam1;
-  const int num_outliers = static_cast<int>(std::round(outlier_ratio * num_points));
-  while (static_cast<int>(problem.x1.size()) < num_points) {
-    const Eigen::Vector2d px1(kWidth * u(*rng), kHeight * u(*rng));
-    const double depth = min_depth + (max_depth - min_depth) * u(*rng);
-    const Eigen::Vector3d point_in_cam1 = depth * PixelToNormalized(px1);
-    const Eigen::Vector3d point_in_cam2 = cam2_from_cam1 * point_in_cam1;
-    if (point_in_cam2.z() < 0.5) continue;
-    const Eigen::Vector2d px2 =
-        kFocalPx * point_in_cam2.hnormalized() + Eigen::Vector2d(0.5 * kWidth, 0.5 * kHeight);
-    if (px2.x() < 0 || px2.x() > kWidth || px2.y() < 0 || px2.y() > kHeight) continue;
-    const bool outlier = static_cast<int>(problem.x1.size()) < num_outliers;
-    const Eigen::Vector2d noisy1 = px1 + Eigen::Vector2d(noise(*rng), noise(*rng));
-    const Eigen::Vector2d noisy2 = outlier ? Eigen::Vector2d(kWidth * u(*rng), kHeight * u(*rng))
-                                           : px2 + Eigen::Vector2d(noise(*rng), noise(*rng));
-    problem.x1.push_back(PixelToNormalized(noisy1));
-    problem.x2.push_back(PixelToNormalized(noisy2));
-    problem.pixel_scales.push_back(kFocalPx);
-    problem.is_inlier.push_back(outlier ? 0 : 1);
-  }
-  // Shuffle so that outliers are not the first indices.
-  std::vector<int> order(num_points);
-  for (int i = 0; i < num_points; ++i) order[i] = i;
-  std::shuffle(order.begin(), order.end(), *rng);
-  TwoViewProblem shuffled = problem;
-  for (int i = 0; i < num_points; ++i) {
-    shuffled.x1[i] = problem.x1[order[i]];
-    shuffled.x2[i] = problem.x2[order[i]];
-    shuffled.is_inlier[i] = problem.is_inlier[order[i]];
-  }
-  return shuffled;
-}
-
-Eigen::Matrix3d NormalizedEssential(const Eigen::Matrix3d& E) { return E / E.norm(); }
-
-// min over s = +-1 of |E_a - s E_b| for unit-norm matrices: the relative distance up to scale.
-double EssentialDistance(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  const Eigen::Matrix3d na = NormalizedEssential(a);
-  const Eigen::Matrix3d nb = NormalizedEssential(b);
-  return std::min((na - nb).norm(), (na + nb).norm());
-}
+using two_view_test::EssentialDistance;
+using two_view_test::kDegToRad;
+using two_view_test::kFocalPx;
+using two_view_test::kPi;
+using two_view_test::MakeProblem;
+using two_view_test::Motion;
+using two_view_test::MotionForSeed;
+using two_view_test::RandomPose;
+using two_view_test::TwoViewProblem;
 
 double SampsonDistancePx(const Eigen::Matrix3d& E,
                          const Eigen::Vector3d& x1,
@@ -127,82 +36,6 @@ double SampsonDistancePx(const Eigen::Matrix3d& E,
   const double f = x2.dot(ex1);
   return scale * std::abs(f) /
          std::sqrt(ex1.head<2>().squaredNorm() + etx2.head<2>().squaredNorm());
-}
-
-Motion MotionForSeed(int seed) {
-  return seed % 3 == 0 ? Motion::RANDOM : (seed % 3 == 1 ? Motion::SIDEWAYS : Motion::FORWARD);
-}
-
-TEST(EssentialMatrixFivePoint, ContainsTrueSolutionOverManySeeds) {
-  constexpr int kNumSeeds = 1000;
-  constexpr double kTolerance = 1e-6;  // relative, Frobenius, up to sign
-  constexpr double kMaxFailureRate = 0.005;
-  int num_failures = 0;
-  int num_above_1e9 = 0;
-  std::vector<double> errors;
-  size_t total_solutions = 0;
-  for (int seed = 0; seed < kNumSeeds; ++seed) {
-    std::mt19937_64 rng(seed);
-    const Rigid3d pose = RandomPose(MotionForSeed(seed), /*max_rotation_deg=*/30.0, &rng);
-    const TwoViewProblem problem =
-        MakeProblem(pose, /*num_points=*/5, /*noise_px=*/0.0, /*outlier_ratio=*/0.0, &rng);
-    const Eigen::Matrix3d true_E = EssentialMatrixFromPose(pose);
-    const std::vector<Eigen::Matrix3d> solutions =
-        EssentialMatrixFivePoint(problem.x1.data(), problem.x2.data());
-    total_solutions += solutions.size();
-    double best = std::numeric_limits<double>::infinity();
-    for (const Eigen::Matrix3d& E : solutions) best = std::min(best, EssentialDistance(E, true_E));
-    errors.push_back(best);
-    if (!(best < kTolerance)) ++num_failures;
-    if (!(best < 1e-9)) ++num_above_1e9;
-  }
-  std::sort(errors.begin(), errors.end());
-  const double failure_rate = static_cast<double>(num_failures) / kNumSeeds;
-  std::printf(
-      "[ five-point ] %d seeds: failure rate %.2f %% at %.0e, %.2f %% above 1e-9; error median "
-      "%.2e, 99th percentile %.2e; %.2f real solutions per call\n",
-      kNumSeeds,
-      100.0 * failure_rate,
-      kTolerance,
-      100.0 * num_above_1e9 / kNumSeeds,
-      errors[kNumSeeds / 2],
-      errors[kNumSeeds * 99 / 100],
-      static_cast<double>(total_solutions) / kNumSeeds);
-  EXPECT_LE(failure_rate, kMaxFailureRate);
-}
-
-TEST(EssentialMatrixFivePoint, EverySolutionIsEssential) {
-  constexpr int kNumSeeds = 200;
-  constexpr double kMaxDet = 1e-9;               // |det E| for |E| = 1
-  constexpr double kMaxSingularValueGap = 1e-8;  // (s1 - s2) / s1
-  constexpr double kMaxEpipolar = 1e-9;          // |x2^T E x1| for |E| = 1
-  for (int seed = 0; seed < kNumSeeds; ++seed) {
-    std::mt19937_64 rng(seed);
-    const Rigid3d pose = RandomPose(MotionForSeed(seed), /*max_rotation_deg=*/30.0, &rng);
-    const TwoViewProblem problem =
-        MakeProblem(pose, /*num_points=*/5, /*noise_px=*/0.0, /*outlier_ratio=*/0.0, &rng);
-    const std::vector<Eigen::Matrix3d> solutions =
-        EssentialMatrixFivePoint(problem.x1.data(), problem.x2.data());
-    EXPECT_LE(solutions.size(), 10u);
-    for (const Eigen::Matrix3d& E : solutions) {
-      EXPECT_NEAR(E.norm(), 1.0, 1e-12);
-      EXPECT_LT(std::abs(E.determinant()), kMaxDet) << "seed " << seed;
-      const Eigen::Vector3d s = Eigen::JacobiSVD<Eigen::Matrix3d>(E).singularValues();
-      EXPECT_LT((s(0) - s(1)) / s(0), kMaxSingularValueGap) << "seed " << seed;
-      for (int i = 0; i < 5; ++i) {
-        EXPECT_LT(std::abs(problem.x2[i].dot(E * problem.x1[i])), kMaxEpipolar) << "seed " << seed;
-      }
-    }
-  }
-}
-
-TEST(EssentialMatrixFivePoint, NoSolutionForDegenerateInput) {
-  // Five identical correspondences: rank-1 epipolar system. The solver must not crash; whatever
-  // it returns must be finite.
-  const std::vector<Eigen::Vector3d> x(5, Eigen::Vector3d(0.1, 0.2, 1.0));
-  for (const Eigen::Matrix3d& E : EssentialMatrixFivePoint(x.data(), x.data())) {
-    EXPECT_TRUE(E.allFinite());
-  }
 }
 
 // Depths of the point along x1 and x2 by linear triangulation (DLT, SVD): independent of the
