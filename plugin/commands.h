@@ -23,19 +23,16 @@ struct Command {
 const std::vector<Command>& Commands();
 
 // Each command's work is a library controller (src/varcal/controllers/); its options struct is
-// the controller's, registered by Add<Cmd>Options (also for `varcal project_generator`).
-struct ExportControllerOptions;
-struct RefineControllerOptions;
-struct MatchControllerOptions;
-struct ConsistencyControllerOptions;
+// the controller's. Add<Cmd>DefaultOptions registers the command's options on a struct of defaults
+// that the manager owns (for `varcal project_generator`).
 
 // varcal match: Harris corners, correlation matching and the relative pose of image pairs, the
 // full substitute for COLMAP's feature extraction, matching and verification.
-void AddMatchOptions(OptionManager* manager, MatchControllerOptions* options);
+void AddMatchDefaultOptions(OptionManager* manager);
 int RunMatch(int argc, char** argv);
 
 // varcal refine: relative pose and covariance of every matched pair (or of the listed pairs).
-void AddRefineOptions(OptionManager* manager, RefineControllerOptions* options);
+void AddRefineDefaultOptions(OptionManager* manager);
 int RunRefine(int argc, char** argv);
 
 // varcal rig: the fused calibration of a stereo rig from its pairs' estimates.
@@ -47,7 +44,7 @@ int RunCompare(int argc, char** argv);
 void AddCompareDefaultOptions(OptionManager* manager);
 
 // varcal check: rotation loops of triplets and split halves of pairs against the covariances.
-void AddCheckOptions(OptionManager* manager, ConsistencyControllerOptions* options);
+void AddCheckDefaultOptions(OptionManager* manager);
 int RunCheck(int argc, char** argv);
 
 // varcal calibrate: a camera's intrinsics with their covariance, from known 3-D points or from
@@ -60,7 +57,7 @@ int RunImport(int argc, char** argv);
 void AddImportDefaultOptions(OptionManager* manager);
 
 // varcal export: cameras, images and pairs of a database as JSON or CSV (by the file's extension).
-void AddExportOptions(OptionManager* manager, ExportControllerOptions* options);
+void AddExportDefaultOptions(OptionManager* manager);
 int RunExport(int argc, char** argv);
 
 // varcal project_generator --output_path FILE: an INI preset with every option and its default.

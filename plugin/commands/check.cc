@@ -12,6 +12,7 @@
 #include <iostream>
 
 namespace varcal {
+namespace {
 
 void AddCheckOptions(OptionManager* options_manager, ConsistencyControllerOptions* options_ptr) {
   OptionManager& manager = *options_manager;
@@ -37,6 +38,12 @@ void AddCheckOptions(OptionManager* options_manager, ConsistencyControllerOption
   manager.AddDefaultOption("Trivedi.aspect_ratio",
                            &check.split_pose.trivedi.aspect_ratio,
                            "sx / sy of the corner noise the pairs were estimated with");
+}
+
+}  // namespace
+
+void AddCheckDefaultOptions(OptionManager* manager) {
+  AddCheckOptions(manager, manager->MakeOwned<ConsistencyControllerOptions>());
 }
 
 int RunCheck(int argc, char** argv) {

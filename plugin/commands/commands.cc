@@ -1,36 +1,24 @@
 #include "plugin/commands.h"
 
 #include "plugin/option_manager.h"
-#include "varcal/controllers/consistency_controller.h"
-#include "varcal/controllers/export_controller.h"
-#include "varcal/controllers/match_controller.h"
-#include "varcal/controllers/refine_controller.h"
 #include "varcal/util/logging.h"
 
 #include <fstream>
 #include <iostream>
+#include <memory>
 
 namespace varcal {
-namespace {
-
-// Registers a command's options on an options struct that the manager owns, for the preset writer.
-template <typename Options, void (*Add)(OptionManager*, Options*)>
-void AddDefaults(OptionManager* manager) {
-  Add(manager, manager->MakeOwned<Options>());
-}
-
-}  // namespace
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"match",
        "detect Harris corners, match by correlation, estimate pose and covariance of pairs",
        &RunMatch,
-       &AddDefaults<MatchControllerOptions, &AddMatchOptions>},
+       &AddMatchDefaultOptions},
       {"refine",
        "estimate relative pose and covariance of matched pairs (Trivedi)",
        &RunRefine,
-       &AddDefaults<RefineControllerOptions, &AddRefineOptions>},
+       &AddRefineDefaultOptions},
       {"rig",
        "fuse the pairs of a stereo rig into one calibration with covariance",
        &RunRig,
@@ -42,7 +30,7 @@ const std::vector<Command>& Commands() {
       {"check",
        "check the covariances against the data: rotation loops of triplets, split halves",
        &RunCheck,
-       &AddDefaults<ConsistencyControllerOptions, &AddCheckOptions>},
+       &AddCheckDefaultOptions},
       {"calibrate",
        "calibrate a camera's intrinsics with their covariance (DLT, Gold Standard, chessboards)",
        &RunCalibrate,
@@ -54,7 +42,7 @@ const std::vector<Command>& Commands() {
       {"export",
        "write cameras, images and pairs of a database as JSON or CSV",
        &RunExport,
-       &AddDefaults<ExportControllerOptions, &AddExportOptions>},
+       &AddExportDefaultOptions},
       {"project_generator",
        "write an INI preset with every option and its default",
        &RunProjectGenerator,

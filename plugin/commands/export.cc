@@ -8,11 +8,18 @@
 #include <iostream>
 
 namespace varcal {
+namespace {
 
 void AddExportOptions(OptionManager* manager, ExportControllerOptions* options) {
   manager->AddRequiredOption(
       "database_path", &options->database_path, "COLMAP database (read only)");
   manager->AddRequiredOption("output_path", &options->output_path, "Output file, .json or .csv");
+}
+
+}  // namespace
+
+void AddExportDefaultOptions(OptionManager* manager) {
+  AddExportOptions(manager, manager->MakeOwned<ExportControllerOptions>());
 }
 
 int RunExport(int argc, char** argv) {

@@ -11,6 +11,7 @@
 #include <iostream>
 
 namespace varcal {
+namespace {
 
 void AddMatchOptions(OptionManager* manager, MatchControllerOptions* options) {
   manager->AddRequiredOption(
@@ -45,6 +46,12 @@ void AddMatchOptions(OptionManager* manager, MatchControllerOptions* options) {
                             &options->single_camera_per_folder,
                             "One camera per folder, 0 or 1");
   manager->AddTwoViewMatchingOptions(&options->matching);
+}
+
+}  // namespace
+
+void AddMatchDefaultOptions(OptionManager* manager) {
+  AddMatchOptions(manager, manager->MakeOwned<MatchControllerOptions>());
 }
 
 int RunMatch(int argc, char** argv) {

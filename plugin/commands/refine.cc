@@ -10,6 +10,7 @@
 #include <iostream>
 
 namespace varcal {
+namespace {
 
 void AddRefineOptions(OptionManager* options_manager, RefineControllerOptions* options_ptr) {
   OptionManager& manager = *options_manager;
@@ -38,6 +39,12 @@ void AddRefineOptions(OptionManager* options_manager, RefineControllerOptions* o
       "Standard deviations of every camera's parameters, comma-separated, added "
       "to the pose covariances (default: varcal_camera_covariances, if any)");
   manager.AddRelativePoseOptions(&options.relative_pose);
+}
+
+}  // namespace
+
+void AddRefineDefaultOptions(OptionManager* manager) {
+  AddRefineOptions(manager, manager->MakeOwned<RefineControllerOptions>());
 }
 
 int RunRefine(int argc, char** argv) {
