@@ -8,7 +8,7 @@ varcal_add_library(NAME varcal_estimation
     rogue_removal.h rogue_removal.cc
     degeneracy.h degeneracy.cc
     nelder_mead.h nelder_mead.cc
-    pose_manifold.h trivedi_cost.h
+    pose_manifold.h trivedi_correspondence.h trivedi_cost.h
     trivedi_refinement.h trivedi_refinement.cc
     intrinsics_uncertainty.h intrinsics_uncertainty.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util Eigen3::Eigen Ceres::ceres Threads::Threads)

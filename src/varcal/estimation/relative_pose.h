@@ -6,7 +6,7 @@
 // iterative rogue-point removal, and the 5x5 information matrix at the optimum.
 
 #include "varcal/estimation/relative_pose_ransac.h"
-#include "varcal/estimation/trivedi_cost.h"
+#include "varcal/estimation/trivedi_correspondence.h"
 #include "varcal/geometry/camera_models.h"
 #include "varcal/geometry/rigid3.h"
 #include "varcal/util/types.h"

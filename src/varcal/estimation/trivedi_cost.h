@@ -16,6 +16,7 @@
 // pose to first order.
 
 #include "varcal/estimation/pose_manifold.h"
+#include "varcal/estimation/trivedi_correspondence.h"
 #include "varcal/geometry/rigid3.h"
 
 #include <vector>
@@ -24,14 +25,6 @@
 #include <ceres/autodiff_cost_function.h>
 
 namespace varcal {
-
-// One correspondence in normalized coordinates with the covariances of its two points.
-struct TrivediCorrespondence {
-  Eigen::Vector3d x1 = Eigen::Vector3d::UnitZ();  // (u, v, 1)
-  Eigen::Vector3d x2 = Eigen::Vector3d::UnitZ();
-  Eigen::Matrix2d cov1 = Eigen::Matrix2d::Identity();
-  Eigen::Matrix2d cov2 = Eigen::Matrix2d::Identity();
-};
 
 // Smallest s^2 accepted (normalized units^2); below it the correspondence carries no information
 // about the pose (E x1 and E^T x2 both along z) and its residual is clamped rather than divided by

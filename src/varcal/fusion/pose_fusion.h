@@ -10,7 +10,7 @@
 // null space of the dt block; colmap_io/database.h TwoViewCovariance); internally the filter works
 // on the 5 tangent coordinates of RelativePosePlus / RelativePoseMinus.
 
-#include "varcal/estimation/trivedi_cost.h"
+#include "varcal/estimation/trivedi_correspondence.h"
 #include "varcal/geometry/rigid3.h"
 #include "varcal/util/types.h"
 
