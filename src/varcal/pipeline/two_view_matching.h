@@ -70,10 +70,11 @@ struct TwoViewMatchingOptions {
   LeastSquaresMatchingOptions least_squares;
   // Added to each refined point's covariance as sigma^2 I (pixels): the error a patch fit does not
   // see (a point off the patch's plane, noise correlated between neighbouring pixels by
-  // demosaicing and compression). On the Middlebury temple ring (examples/temple.sh) the fit's
-  // covariance alone is too small: variance factors of 1.2-17 per pair, split halves of `check`
-  // at 9.0 (5 expected); with 0.1 px the split halves give 4.9 and the loops 3.4 (3).
-  double least_squares_floor_px = 0.1;
+  // demosaicing and compression). The fit's covariance alone is too small on real images: on the
+  // Middlebury temple ring (examples/temple.sh) variance factors of 1.2-17 per pair and split
+  // halves of `check` at 9.0 (5 expected); with 0.1 px 10.7, 0.15 px 6.9, 0.2 px 3.1 (loops 3.3,
+  // 3 expected), 0.3 px 3.7. On EuRoC's stereo pairs 0.2 px still leaves the split halves at 8.4.
+  double least_squares_floor_px = 0.2;
   // The neighbours (nearest inliers in image 1, within least_squares_radius_px) of the start
   // affine.
   int least_squares_neighbours = 10;

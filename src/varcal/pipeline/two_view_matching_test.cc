@@ -354,16 +354,22 @@ struct TwoPlaneScene {
   }
 };
 
+// The matching options of the two-plane scene: disparities x2 - x1 lie in about [-110, -20] px,
+// y2 - y1 in [-40, 40] px.
+TwoViewMatchingOptions TwoPlaneOptions() {
+  TwoViewMatchingOptions options;
+  options.harris.num_threads = 2;
+  options.matching.max_disparity_x_px = 80;
+  options.matching.disparity_offset_x_px = -60;
+  options.matching.max_disparity_y_px = 50;
+  return options;
+}
+
 // On the rendered two-plane scene the pose is recovered to a fraction of a degree, the covariance
 // is consistent with the error, and the inliers are right correspondences to the corner accuracy.
 TEST(MatchTwoView, TwoTexturedPlanesRecoverThePose) {
   const TwoPlaneScene scene;
-  TwoViewMatchingOptions options;
-  options.harris.num_threads = 2;
-  // Disparities x2 - x1 lie in about [-110, -20] px, y2 - y1 in [-40, 40] px.
-  options.matching.max_disparity_x_px = 80;
-  options.matching.disparity_offset_x_px = -60;
-  options.matching.max_disparity_y_px = 50;
+  const TwoViewMatchingOptions options = TwoPlaneOptions();
   const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
   const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
 
@@ -419,16 +425,14 @@ TEST(MatchTwoView, TwoTexturedPlanesRecoverThePose) {
 // them with their own covariances.
 TEST(MatchTwoView, LeastSquaresMatchingRefinesTheInliers) {
   const TwoPlaneScene scene;
-  TwoViewMatchingOptions options;
-  options.harris.num_threads = 2;
-  options.matching.max_disparity_x_px = 80;
-  options.matching.disparity_offset_x_px = -60;
-  options.matching.max_disparity_y_px = 50;
+  TwoViewMatchingOptions options = TwoPlaneOptions();
   const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
   const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
   const TwoViewMatchingResult corners =
       MatchTwoView(scene.camera, features1, scene.camera, features2, options);
   options.least_squares_matching = true;
+  // The render's noise is the fit's own: no floor.
+  options.least_squares_floor_px = 0;
   const TwoViewMatchingResult refined =
       MatchTwoView(scene.camera, features1, scene.camera, features2, options);
   ASSERT_EQ(corners.pose.status, RelativePoseStatus::kSuccess);
@@ -452,6 +456,15 @@ TEST(MatchTwoView, LeastSquaresMatchingRefinesTheInliers) {
   // 0.026 deg; NEES 7.9 (one draw; chi2_5(0.999) = 20.5).
   EXPECT_LT(rotation_error_deg(refined), 0.3 * rotation_error_deg(corners));
   EXPECT_LT(nees, 20.5);
+
+  // The default floor (0.2 px, for real images) weights the points more alike and claims less:
+  // measured error 0.011 deg, NEES 0.6.
+  options.least_squares_floor_px = TwoViewMatchingOptions().least_squares_floor_px;
+  const TwoViewMatchingResult floored =
+      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+  ASSERT_EQ(floored.pose.status, RelativePoseStatus::kSuccess) << floored.pose.message;
+  EXPECT_LT(rotation_error_deg(floored), 0.6 * rotation_error_deg(corners));
+  EXPECT_GT(floored.pose.covariance_a_priori.trace(), 4 * refined.pose.covariance_a_priori.trace());
 }
 
 // The two-plane scene with camera 2 rolled about its optical axis by 90 or 180 degrees (the image
