@@ -136,9 +136,11 @@ TEST(ComputeStartPose, RansacOrPriorPulledIn) {
     ASSERT_TRUE(internal::ComputeStartPose(matches, options, &prior).ok());
     EXPECT_EQ(prior.ransac_support, -1);
     EXPECT_EQ(Count(prior.inlier_mask), 200);
-    // Without outliers the first fit pulls the prior in to within the noise. (Its Cauchy loss acts
-    // on the residual block of all points together, one Ceres block, so with outliers present it
-    // is a plain least-squares fit; the rogue rounds that follow remove them.)
+    // The first fit's Cauchy loss (one Ceres residual block per point) pulls the prior in despite
+    // the 10 % outliers, which a least-squares fit follows: measured 0.0006-0.0029 rad over the
+    // five scenes, and 0.063-0.40 rad when the loss acted on one block of all points.
+    EXPECT_LT(RotationError(prior.pose, view.cam2_from_cam1), 0.01);
+    // Without outliers the first fit pulls the prior in to within the noise.
     const SyntheticTwoView clean = Scene(200, 0, 100 + seed);
     RelativePoseOptions clean_options = EstimatorOptions();
     clean_options.prior_cam2_from_cam1 = RelativePosePlus(clean.cam2_from_cam1, perturbation);

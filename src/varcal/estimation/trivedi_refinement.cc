@@ -37,12 +37,21 @@ bool SolveLevenbergMarquardt(const std::vector<TrivediCorrespondence>& correspon
                              int* num_iterations) {
   delta->setZero();
   ceres::Problem problem;
-  ceres::LossFunction* loss = nullptr;
+  // A Ceres loss acts on the squared norm of a whole residual block: the robust cost needs one
+  // block per point (sum_i rho(e_i), as Nelder-Mead evaluates it), the plain one a single block.
+  std::vector<std::vector<int>> singles;
   if (options.cauchy_scale > 0) {
-    loss = new ceres::CauchyLoss(options.cauchy_scale);
+    ceres::LossFunction* loss = new ceres::CauchyLoss(options.cauchy_scale);  // shared, owned once
+    singles.reserve(indices.size());
+    for (const int i : indices) {
+      singles.push_back({i});
+      problem.AddResidualBlock(
+          TrivediCostFunctor::Create(&correspondences, &singles.back(), pose), loss, delta->data());
+    }
+  } else {
+    problem.AddResidualBlock(
+        TrivediCostFunctor::Create(&correspondences, &indices, pose), nullptr, delta->data());
   }
-  problem.AddResidualBlock(
-      TrivediCostFunctor::Create(&correspondences, &indices, pose), loss, delta->data());
   ceres::Solver::Options solver_options;
   solver_options.minimizer_type = ceres::TRUST_REGION;
   solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
