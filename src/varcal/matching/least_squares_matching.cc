@@ -286,8 +286,8 @@ Eigen::Matrix2d LocalAffine(const std::vector<Eigen::Vector2d>& points1_px,
     s11 += a * a.transpose();
     s21 += (points2_px[i] - mean2) * a.transpose();
   }
-  const Eigen::Vector2d spread = SingularValues(s11);
-  if (!(spread(1) > 1e-6 * spread(0)) || spread(1) < near.size() * 1.0) return fallback;
+  // Neighbours within an RMS of 1 px of a line do not fix an affine map.
+  if (!(SingularValues(s11)(1) >= static_cast<double>(near.size()))) return fallback;
   const Eigen::Matrix2d a = s21 * s11.inverse();
   const Eigen::Vector2d values = SingularValues(a);
   if (!a.allFinite() || values(0) > 3 || values(1) < 1.0 / 3 ||

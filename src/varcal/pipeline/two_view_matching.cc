@@ -5,6 +5,7 @@
 #include "varcal/util/logging.h"
 
 #include <cmath>
+#include <map>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -58,7 +59,8 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
                                        std::round(std::sin(turn)),
                                        std::round(std::cos(turn)))
                                           .finished();
-  std::vector<int> refined;  // indices into matches
+  std::vector<int> refined;             // indices into matches
+  std::map<std::string, int> refusals;  // by status, for the log
   std::vector<Eigen::Vector2d> refined1, refined2;
   std::vector<Eigen::Matrix2d> covariances1, covariances2;
   for (size_t k = 0; k < inliers.size(); ++k) {
@@ -74,7 +76,10 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
                                                     inlier_points2[k],
                                                     start,
                                                     options.least_squares);
-    if (fit.status != LeastSquaresMatchStatus::kSuccess) continue;
+    if (fit.status != LeastSquaresMatchStatus::kSuccess) {
+      ++refusals[LeastSquaresMatchStatusToString(fit.status)];
+      continue;
+    }
     const Eigen::Matrix2d half =
         0.5 * (fit.covariance_px + options.least_squares_floor_px * options.least_squares_floor_px *
                                        Eigen::Matrix2d::Identity());
@@ -90,9 +95,13 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
   pose_options.prior_cam2_from_cam1 = result->pose.cam2_from_cam1;
   RelativePoseResult pose = EstimateRelativePose(
       camera1, camera2, refined1, refined2, covariances1, covariances2, pose_options);
-  VLOG(2) << "least-squares matching: " << refined.size() << " of " << inliers.size()
-          << " inliers refined, " << RelativePoseStatusToString(pose.status) << ", "
-          << pose.num_inliers << " inliers";
+  if (VLOG_IS_ON(2)) {
+    std::ostringstream refused;
+    for (const auto& [status, count] : refusals) refused << " " << count << " " << status;
+    VLOG(2) << "least-squares matching: " << refined.size() << " of " << inliers.size()
+            << " inliers refined (refused:" << refused.str() << "), "
+            << RelativePoseStatusToString(pose.status) << ", " << pose.num_inliers << " inliers";
+  }
   if (pose.status != RelativePoseStatus::kSuccess) return;
   // The mask over the matches: the refined points that stayed inliers.
   const size_t num_matches = result->matches.size();
