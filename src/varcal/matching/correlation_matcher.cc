@@ -94,6 +94,14 @@ bool IsQuarterTurn(int degrees) {
   return degrees == 0 || degrees == 90 || degrees == 180 || degrees == 270;
 }
 
+Eigen::Matrix2d QuarterTurnMatrix(int degrees) {
+  THROW_CHECK(IsQuarterTurn(degrees));
+  Eigen::Matrix2d turn;
+  turn.col(0) = Turn(Eigen::Vector2d::UnitX().eval(), degrees);
+  turn.col(1) = Turn(Eigen::Vector2d::UnitY().eval(), degrees);
+  return turn;
+}
+
 double DefaultMinCorrelation(CorrelationMeasure measure) {
   return measure == CorrelationMeasure::kGaussianWeighted ? kGaussianMinCorrelation
                                                           : kZnccMinCorrelation;

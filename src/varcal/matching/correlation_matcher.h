@@ -55,6 +55,8 @@ bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* m
 
 // Whether degrees is one of the turns the matcher supports: 0, 90, 180 or 270.
 bool IsQuarterTurn(int degrees);
+// The matrix R of that turn, R u as CorrelationMatchingOptions::image2_rotation_deg defines it.
+Eigen::Matrix2d QuarterTurnMatrix(int degrees);
 
 // Defaults of the absolute cut rho and the ambiguity margin delta for each measure, chosen from the
 // measurements of matching_benchmark (see the comments in correlation_matcher.cc and the report

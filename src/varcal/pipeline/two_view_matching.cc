@@ -4,7 +4,6 @@
 #include "varcal/pipeline/pose_support.h"
 #include "varcal/util/logging.h"
 
-#include <cmath>
 #include <map>
 #include <optional>
 #include <set>
@@ -53,12 +52,7 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
     inlier_points1.push_back(points1_px[i]);
     inlier_points2.push_back(points2_px[i]);
   }
-  const double turn = options.matching.image2_rotation_deg * M_PI / 180;
-  const Eigen::Matrix2d turn_affine = (Eigen::Matrix2d() << std::round(std::cos(turn)),
-                                       -std::round(std::sin(turn)),
-                                       std::round(std::sin(turn)),
-                                       std::round(std::cos(turn)))
-                                          .finished();
+  const Eigen::Matrix2d turn_affine = QuarterTurnMatrix(options.matching.image2_rotation_deg);
   std::vector<int> refined;             // indices into matches
   std::map<std::string, int> refusals;  // by status, for the log
   std::vector<Eigen::Vector2d> refined1, refined2;
