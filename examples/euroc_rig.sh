@@ -23,6 +23,12 @@
 # the first-order effect of the intrinsics, which `varcal rig` adds to the fused covariance
 # without averaging it over the pairs (all of them share it).
 #
+# The fourth run assumes nothing: it measures that error on the pairs themselves. `varcal refine
+# --Trivedi.covariance_scaling empirical` runs `varcal check`'s tests on the fresh estimates; the
+# spatial halves (each pair's inliers split into left and right of the image, and into top and
+# bottom) disagree by 3.8 times their covariance where random halves agree, and that factor goes
+# into every pair's covariance as the cameras' share, which `varcal rig` does not average either.
+#
 # Usage: examples/euroc_rig.sh [output folder (default out/euroc_rig)]; VARCAL=path/to/varcal to
 # use another build than build/varcal.
 set -euo pipefail
@@ -83,5 +89,15 @@ mkdir -p "$out/rig_intrinsics"
 "$varcal" rig --database_path "$out/intrinsics.db" --pairs_path "$out/pairs.txt" \
   --output_path "$out/rig_intrinsics" --baseline_m "$baseline" --reference_qvec "$qvec" \
   --reference_tvec "$tvec" 2> "$out/rig_intrinsics.log"
+echo
+echo "== the statistical covariance scaled by the factor the pairs' own spatial halves call for"
+cp "$out/database.db" "$out/empirical.db"
+"$varcal" refine --database_path "$out/empirical.db" --overwrite 1 --backup 0 \
+  --Trivedi.sigma_px 0.3 --Trivedi.covariance_scaling empirical > "$out/empirical_refine.log" 2>&1
+grep "empirical variance factor" "$out/empirical_refine.log" || true
+mkdir -p "$out/rig_empirical"
+"$varcal" rig --database_path "$out/empirical.db" --pairs_path "$out/pairs.txt" \
+  --output_path "$out/rig_empirical" --baseline_m "$baseline" --reference_qvec "$qvec" \
+  --reference_tvec "$tvec" 2> "$out/rig_empirical.log"
 echo
 echo "euroc_rig: results in $out/rig (calibration.json, trajectory.csv, trajectory.png, rig_config.json)"

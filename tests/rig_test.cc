@@ -392,11 +392,22 @@ TEST(Rig, EuRoCScriptWithinTheStatedSystematicError) {
     EXPECT_TRUE(std::filesystem::exists(dir + "/out/rig/" + file)) << file;
   }
   // varcal check's split halves of the 95 pairs (measured 4.6 with the conservative default, 8.8
-  // with a_posteriori; 5 expected).
+  // with a_posteriori; 5 expected) agree; its spatial halves do not (measured 19.2 over the 95
+  // left-right splits; the floor in the bottom half makes the top-bottom halves planar).
   const json check = ReadJson(dir + "/out/check/summary.json");
   EXPECT_EQ(check["split_halves"]["count"].get<int>(), 95);
   EXPECT_GE(check["split_halves"]["mean"].get<double>(), 3.5);
   EXPECT_LE(check["split_halves"]["mean"].get<double>(), 7.0);
+  EXPECT_GE(check["spatial_halves"]["count"].get<int>(), 95);
+  EXPECT_GT(check["spatial_halves"]["mean"].get<double>(), 12.0);
+  EXPECT_EQ(check["verdict"], "overconfident");
+  // That factor, measured on the pairs and applied as the cameras' share, covers the difference
+  // from Kalibr without any stated or assumed error (measured: d^2 9.4, Mahalanobis 3.06).
+  const json empirical = ReadJson(dir + "/out/rig_empirical/calibration.json");
+  EXPECT_EQ(empirical["num_pairs_fused"].get<int>(), 95);
+  EXPECT_LT(empirical["reference"]["mahalanobis_distance2"].get<double>(),
+            ChiSquareQuantile(0.95, 5));
+  EXPECT_GT(empirical["reference"]["mahalanobis_distance2"].get<double>(), 0.5);
 }
 
 TEST(Rig, BadInputIsOneLine) {

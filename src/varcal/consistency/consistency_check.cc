@@ -401,8 +401,10 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
 
 SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
                                 const ConsistencyPair& pair,
-                                const ConsistencyCheckOptions& options) {
+                                const ConsistencyCheckOptions& options,
+                                HalvesSplit split) {
   SplitHalfCheck check;
+  check.split = split;
   check.image_id1 = pair.image_id1;
   check.image_id2 = pair.image_id2;
   check.num_inliers = static_cast<int>(pair.inlier_matches.size());
@@ -413,6 +415,17 @@ SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
   std::mt19937_64 rng(options.random_seed ^
                       (ImagePairToPairId(pair.image_id1, pair.image_id2) * 0x9E3779B97F4A7C15ULL));
   std::shuffle(order.begin(), order.end(), rng);
+  if (split != HalvesSplit::kRandom) {
+    // Halves on either side of the median x (or y) of image 1's points.
+    const int axis = split == HalvesSplit::kLeftRight ? 0 : 1;
+    std::vector<double> coordinate(order.size());
+    for (size_t k = 0; k < order.size(); ++k) {
+      coordinate[k] = GetInlierPoints(views, pair, k).point1_px[axis];
+    }
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return coordinate[a] < coordinate[b];
+    });
+  }
   RelativePoseOptions pose_options = options.split_pose;
   pose_options.trivedi = pair.trivedi;
   pose_options.prior_cam2_from_cam1 = pair.cam2_from_cam1;
@@ -462,6 +475,18 @@ bool ConsistencyCheckOptions::Check() const {
   CHECK_OPTION_GT(interval_probability, 0.0);
   CHECK_OPTION_LT(interval_probability, 1.0);
   return split_pose.Check();
+}
+
+std::string HalvesSplitToString(HalvesSplit split) {
+  switch (split) {
+    case HalvesSplit::kRandom:
+      return "random";
+    case HalvesSplit::kLeftRight:
+      return "left_right";
+    case HalvesSplit::kTopBottom:
+      return "top_bottom";
+  }
+  return "unknown";
 }
 
 std::string ConsistencyVerdictToString(ConsistencyVerdict verdict) {
@@ -550,22 +575,37 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
       }
     }
     report.split_halves.resize(splittable.size());
+    report.spatial_halves.resize(2 * splittable.size());
     ParallelFor(
-        splittable.size(),
+        3 * splittable.size(),
         options.num_threads,
         [&](size_t k) {
-          report.split_halves[k] = CheckSplitHalves(views, pairs[splittable[k]], options);
+          const ConsistencyPair& pair = pairs[splittable[k / 3]];
+          if (k % 3 == 0) {
+            report.split_halves[k / 3] =
+                CheckSplitHalves(views, pair, options, HalvesSplit::kRandom);
+          } else {
+            report.spatial_halves[2 * (k / 3) + k % 3 - 1] =
+                CheckSplitHalves(views,
+                                 pair,
+                                 options,
+                                 k % 3 == 1 ? HalvesSplit::kLeftRight : HalvesSplit::kTopBottom);
+          }
         },
         StageProgress(progress, "split halves"));
-    std::vector<double> distance2;
-    for (const auto& check : report.split_halves) {
-      if (check.success) distance2.push_back(check.distance2);
-    }
-    report.split_summary = SummarizeChiSquareTest(distance2,
-                                                  5,
-                                                  static_cast<double>(distance2.size()),
-                                                  options.gate_probability,
-                                                  options.interval_probability);
+    const auto summarize = [&](const std::vector<SplitHalfCheck>& checks) {
+      std::vector<double> distance2;
+      for (const auto& check : checks) {
+        if (check.success) distance2.push_back(check.distance2);
+      }
+      return SummarizeChiSquareTest(distance2,
+                                    5,
+                                    static_cast<double>(distance2.size()),
+                                    options.gate_probability,
+                                    options.interval_probability);
+    };
+    report.split_summary = summarize(report.split_halves);
+    report.spatial_summary = summarize(report.spatial_halves);
   }
 
   if (options.check_triplets) {
@@ -624,19 +664,22 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
                                                                 options.interval_probability);
   }
 
-  const ConsistencyVerdict verdicts[2] = {report.triplet_summary.verdict,
-                                          report.split_summary.verdict};
+  const ConsistencyVerdict verdicts[3] = {
+      report.triplet_summary.verdict, report.split_summary.verdict, report.spatial_summary.verdict};
   const auto any = [&](ConsistencyVerdict verdict) {
-    return verdicts[0] == verdict || verdicts[1] == verdict;
+    return std::find(std::begin(verdicts), std::end(verdicts), verdict) != std::end(verdicts);
   };
   report.verdict = any(ConsistencyVerdict::kOverconfident)  ? ConsistencyVerdict::kOverconfident
                    : any(ConsistencyVerdict::kConservative) ? ConsistencyVerdict::kConservative
                    : any(ConsistencyVerdict::kConsistent)   ? ConsistencyVerdict::kConsistent
                                                             : ConsistencyVerdict::kNotJudged;
+  // The triplets see errors that random halves share; spatial halves see errors that depend on
+  // where a point lies in the image, which random halves average and loops may not close on.
   report.suggested_variance_factor =
-      report.triplet_summary.count > 0 ? report.triplet_summary.variance_factor
-      : report.split_summary.count > 0 ? report.split_summary.variance_factor
-                                       : 0;
+      std::max(report.triplet_summary.count > 0 ? report.triplet_summary.variance_factor
+               : report.split_summary.count > 0 ? report.split_summary.variance_factor
+                                                : 0.0,
+               report.spatial_summary.count > 0 ? report.spatial_summary.variance_factor : 0.0);
   return report;
 }
 
@@ -675,9 +718,15 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
   }
   const ConsistencyReport report = CheckConsistency(views, checked, options, progress);
   *factor = std::max(1.0, report.suggested_variance_factor);
+  // When the spatial halves call for the factor, the excess is an error of the lens model that
+  // every pair of these cameras carries alike: it joins the cameras' share, which fusion does not
+  // average over pairs. An excess that only loops or random halves see stays each pair's own.
+  const bool shared = report.spatial_summary.count > 0 &&
+                      report.spatial_summary.variance_factor >= report.suggested_variance_factor;
   for (RelativePoseResult* result : scaled) {
-    result->covariance = *factor * (result->covariance - result->covariance_intrinsics) +
-                         result->covariance_intrinsics;
+    const Matrix6d added = (*factor - 1.0) * (result->covariance - result->covariance_intrinsics);
+    result->covariance += added;
+    if (shared) result->covariance_intrinsics += added;
   }
   return report;
 }

@@ -28,6 +28,14 @@
 //   estimates (each from the stored pose, refined as the pair was); their difference against the
 //   sum of their covariances is chi-square(5). It tests the per-correspondence noise model; it is
 //   blind to errors the two halves share (intrinsics, a common systematic shift).
+// - Spatial halves. The same with the inliers split at the median x of their points in image 1
+//   (left and right halves), and again at the median y (top and bottom): two tests per pair.
+//   Errors that depend on where a point lies (a lens model that fits one part of the image better
+//   than another, a scene that moves in one region) pull the two sides apart, while random halves
+//   hold the same mix of such errors and agree. On rigid real scenes seen through wide-angle
+//   lenses (EuRoC, opencv-doc's stereo pairs) the spatial halves disagree by about four times
+//   their covariance where the random halves agree (README, `varcal check`). The two tests of a
+//   pair are taken as independent (to first order they are, for halves of equal information).
 //
 // Both give a mean, a median and the fraction inside the 95 % gate, the interval that holds the
 // mean of that many independent chi-square variables, and the variance factor that would make the
@@ -114,8 +122,14 @@ struct TripletCheck {
   int num_shared_corners = 0;        // corners shared by at least two of the three pairs
 };
 
+// How a pair's inliers are split in two: at random, or by image region (see the top of the file).
+enum class HalvesSplit { kRandom, kLeftRight, kTopBottom };
+// "random", "left_right", "top_bottom".
+std::string HalvesSplitToString(HalvesSplit split);
+
 struct SplitHalfCheck {
   image_t image_id1 = 0, image_id2 = 0;
+  HalvesSplit split = HalvesSplit::kRandom;
   int num_inliers = 0;
   bool success = false;  // both halves estimated
   std::string message;   // why not, when not
@@ -155,16 +169,19 @@ ChiSquareTestSummary SummarizeChiSquareTest(const std::vector<double>& distance2
 struct ConsistencyReport {
   std::vector<TripletCheck> triplets;
   std::vector<SplitHalfCheck> split_halves;
+  // The same pairs, in the same order, split by image region: left_right, then top_bottom.
+  std::vector<SplitHalfCheck> spatial_halves;
   int num_triplets_found = 0;  // before sampling down to max_triplets
   ChiSquareTestSummary triplet_summary;
   // Over the same triplets with the pairs taken as independent (for comparison).
   ChiSquareTestSummary triplet_summary_independent;
   ChiSquareTestSummary split_summary;
-  // kOverconfident if either test is, else kConservative if either is, else kConsistent if any
-  // test was judged.
+  ChiSquareTestSummary spatial_summary;
+  // kOverconfident if any test is, else kConservative if any is, else kConsistent if any test was
+  // judged.
   ConsistencyVerdict verdict = ConsistencyVerdict::kNotJudged;
-  // The variance factor that would make the covariances consistent: the triplets' (they see every
-  // error source), else the split halves'; 0 when neither was judged.
+  // The variance factor that would make the covariances consistent: the larger of the triplets'
+  // (else the random halves') and the spatial halves'; 0 when nothing was judged.
   double suggested_variance_factor = 0;
 };
 
@@ -180,8 +197,10 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 // result's inlier_mask goes with `matches`) are checked as CheckConsistency does, and the part of
 // every successful pair's covariance that comes from its own data (covariance less
 // covariance_intrinsics) is multiplied by max(1, suggested_variance_factor): never below the
-// per-pair covariances. trivedi is the noise model they were estimated with. Returns the report;
-// *factor receives the factor applied.
+// per-pair covariances. When the spatial halves set that factor, the added part is also added to
+// covariance_intrinsics, the share the cameras give every pair alike (a lens error; `varcal rig`
+// adds it to the fused covariance unaveraged). trivedi is the noise model they were estimated
+// with. Returns the report; *factor receives the factor applied.
 struct EstimatedPair {
   image_t image_id1 = 0;
   image_t image_id2 = 0;

@@ -2,6 +2,8 @@
 
 #include "varcal/util/chi_square.h"
 
+#include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <limits>
 #include <random>
@@ -21,27 +23,33 @@ struct Scene {
 
 // With params_std, the images are taken with a camera whose parameters are off by one draw from
 // those standard deviations, and the pairs are estimated with the nominal camera, and with that
-// covariance when claim_intrinsics.
+// covariance when claim_intrinsics. Four standard deviations: a PINHOLE camera; eight: OPENCV
+// (fx, fy, cx, cy, k1, k2, p1, p2) without distortion in the nominal camera. With region_shift_px,
+// the points in the right half of every image are moved by that much in y, down in even views and
+// up in odd ones: an error that depends on where a point lies (a local lens defect, a part of the
+// scene that moved).
 Scene MakeScene(uint64_t seed,
                 int num_views,
                 double noise_px,
                 double claimed_sigma_px,
                 CovarianceScaling scaling = CovarianceScaling::kAPriori,
-                const Eigen::Vector4d& params_std = Eigen::Vector4d::Zero(),
-                bool claim_intrinsics = true) {
+                const Eigen::VectorXd& params_std = Eigen::Vector4d::Zero(),
+                bool claim_intrinsics = true,
+                double region_shift_px = 0) {
   const bool intrinsics = claim_intrinsics && !params_std.isZero();
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> box(-2, 2);
   std::normal_distribution<double> noise(0, noise_px);
   Camera camera;
   camera.camera_id = 1;
-  camera.model_id = CameraModelId::kPinhole;
+  camera.model_id = params_std.size() == 8 ? CameraModelId::kOpenCV : CameraModelId::kPinhole;
   camera.width = 640;
   camera.height = 480;
   camera.params = {800, 800, 320, 240};
+  camera.params.resize(params_std.size(), 0.0);
   Camera true_camera = camera;
   std::normal_distribution<double> unit;
-  for (int p = 0; p < 4; ++p) true_camera.params[p] += params_std[p] * unit(rng);
+  for (int p = 0; p < params_std.size(); ++p) true_camera.params[p] += params_std[p] * unit(rng);
   std::vector<Eigen::Vector3d> points(150);
   for (auto& point : points) point = Eigen::Vector3d(box(rng), box(rng), box(rng));
   std::vector<Rigid3d> cam_from_world;
@@ -63,7 +71,8 @@ Scene MakeScene(uint64_t seed,
     for (const auto& point : points) {
       const Eigen::Vector2d px =
           true_camera.ImgFromCam((cam_from_world.back() * point).hnormalized());
-      view.keypoints.emplace_back(px.x() + noise(rng), px.y() + noise(rng));
+      const double shift = px.x() > 320 ? (v % 2 == 0 ? 1 : -1) * region_shift_px : 0.0;
+      view.keypoints.emplace_back(px.x() + noise(rng), px.y() + shift + noise(rng));
     }
     scene.views[v + 1] = view;
   }
@@ -102,7 +111,7 @@ Scene MakeScene(uint64_t seed,
 
 // The distances of several scenes pooled.
 struct Pooled {
-  std::vector<double> triplet, triplet_independent, split;
+  std::vector<double> triplet, triplet_independent, split, spatial;
   double num_independent = 0;
   int num_triplets = 0;
 };
@@ -123,6 +132,10 @@ Pooled RunScenes(int num_scenes, double noise_px, double claimed_sigma_px) {
       EXPECT_TRUE(h.success) << h.message;
       if (h.success) pooled.split.push_back(h.distance2);
     }
+    for (const auto& h : report.spatial_halves) {
+      EXPECT_TRUE(h.success) << h.message;
+      if (h.success) pooled.spatial.push_back(h.distance2);
+    }
     pooled.num_independent += report.triplet_summary.num_independent;
     pooled.num_triplets += static_cast<int>(report.triplets.size());
   }
@@ -140,7 +153,7 @@ TEST(CheckConsistency, RightCovariancesAreConsistent) {
   const Pooled pooled = RunScenes(12, /*noise_px=*/0.5, /*claimed_sigma_px=*/0.5);
   std::cout << "triplet mean d2 " << Mean(pooled.triplet) << " (as independent "
             << Mean(pooled.triplet_independent) << "), split-half mean d2 " << Mean(pooled.split)
-            << "\n";
+            << ", spatial halves " << Mean(pooled.spatial) << "\n";
   ASSERT_EQ(pooled.num_triplets, 12 * 35);
   std::cout << "effective number of independent triplets " << pooled.num_independent << "\n";
   // At most the 15 independent loops of each scene's graph.
@@ -152,6 +165,9 @@ TEST(CheckConsistency, RightCovariancesAreConsistent) {
       ChiSquareMeanInterval(5, static_cast<double>(pooled.split.size()), 0.99);
   EXPECT_GT(Mean(pooled.split), splits.low);
   EXPECT_LT(Mean(pooled.split), splits.high);
+  ASSERT_EQ(pooled.spatial.size(), 2 * pooled.split.size());
+  EXPECT_GT(Mean(pooled.spatial), splits.low);
+  EXPECT_LT(Mean(pooled.spatial), splits.high);
   // Taken as independent, the pairs' shared corners make the loops look too good: the test would
   // be blind to an overconfidence of about this factor.
   EXPECT_LT(Mean(pooled.triplet_independent), 0.6 * Mean(pooled.triplet));
@@ -223,6 +239,43 @@ TEST(CheckConsistency, SharedCameraErrorIsModelled) {
   EXPECT_GT(Mean(with), loops.low);
   EXPECT_LT(Mean(with), loops.high);
   EXPECT_GT(Mean(without), loops.low);
+}
+
+TEST(CheckConsistency, SpatialHalvesSeeARegionalErrorThatRandomHalvesAverage) {
+  // The right half of every image is off by 1 px in y (alternating in sign from view to view),
+  // twice the noise. Random halves hold the same mix of that error and agree; the left and right
+  // halves do not (the top and bottom ones hold the same mix again), and the empirical factor
+  // follows them.
+  ConsistencyCheckOptions options;
+  options.check_triplets = false;
+  std::vector<double> random, spatial;
+  double factor = 0;
+  const int num_scenes = 6;
+  for (int s = 0; s < num_scenes; ++s) {
+    const Scene scene = MakeScene(
+        500 + s, 7, 0.5, 0.5, CovarianceScaling::kAPriori, Eigen::Vector4d::Zero(), false, 1.0);
+    const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+    ASSERT_EQ(report.spatial_halves.size(), 2 * report.split_halves.size());
+    for (const SplitHalfCheck& h : report.split_halves) {
+      ASSERT_TRUE(h.success) << h.message;
+      random.push_back(h.distance2);
+    }
+    for (const SplitHalfCheck& h : report.spatial_halves) {
+      ASSERT_TRUE(h.success) << h.message;
+      if (h.split == HalvesSplit::kLeftRight) spatial.push_back(h.distance2);
+    }
+    EXPECT_EQ(report.spatial_summary.verdict, ConsistencyVerdict::kOverconfident);
+    EXPECT_EQ(report.verdict, ConsistencyVerdict::kOverconfident);
+    factor += report.suggested_variance_factor / num_scenes;
+  }
+  std::cout << "regional error: random halves " << Mean(random) << ", spatial halves "
+            << Mean(spatial) << ", suggested factor " << factor << "\n";
+  const MeanInterval interval = ChiSquareMeanInterval(5, static_cast<double>(random.size()), 0.99);
+  // Measured: random halves 6.5 (the shifted points also raise the residuals a little), left and
+  // right halves 24.9, suggested factor 3.1.
+  EXPECT_LT(Mean(random), 1.5 * interval.high);
+  EXPECT_GT(Mean(spatial), 3 * Mean(random));
+  EXPECT_GT(factor, 2.0);
 }
 
 TEST(CheckConsistency, FlagsOverconfidentCovariances) {
@@ -299,6 +352,42 @@ TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   const ConsistencyReport after = CheckConsistency(scene.views, scene.pairs, options);
   EXPECT_NEAR(after.triplet_summary.mean, 3, 0.05);
   EXPECT_EQ(after.verdict, ConsistencyVerdict::kConsistent);
+}
+
+TEST(ApplyEmpiricalVarianceFactor, RegionalErrorJoinsTheCamerasShare) {
+  // The regional error of the spatial halves test above, judged by the halves alone (as on a stereo
+  // rig, whose pairs form no triplets; here the loops would find it too, and set a larger factor
+  // that stays each pair's own): the spatial halves set the factor, and what it adds to every pair
+  // goes into covariance_intrinsics too (the share that the cameras give every pair alike, which
+  // fusion does not average).
+  Scene scene =
+      MakeScene(501, 7, 0.5, 0.5, CovarianceScaling::kAPriori, Eigen::Vector4d::Zero(), false, 1.0);
+  std::vector<FeatureMatch> all;
+  for (point2D_t p = 0; p < 150; ++p) all.push_back({p, p});
+  std::vector<RelativePoseResult> results(scene.pairs.size());
+  std::vector<EstimatedPair> estimated;
+  for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    results[p].status = RelativePoseStatus::kSuccess;
+    results[p].cam2_from_cam1 = scene.pairs[p].cam2_from_cam1;
+    results[p].covariance = scene.pairs[p].covariance;
+    results[p].inlier_mask.assign(150, 0);
+    for (const FeatureMatch& match : scene.pairs[p].inlier_matches) {
+      results[p].inlier_mask[match.point2D_idx1] = 1;
+    }
+    estimated.push_back({scene.pairs[p].image_id1, scene.pairs[p].image_id2, &all, &results[p]});
+  }
+  ConsistencyCheckOptions options;
+  options.check_triplets = false;
+  double factor = 0;
+  const ConsistencyReport report = ApplyEmpiricalVarianceFactor(
+      scene.views, estimated, scene.pairs[0].trivedi, options, &factor);
+  EXPECT_DOUBLE_EQ(factor, report.spatial_summary.variance_factor);
+  EXPECT_GT(factor, 1.5);
+  for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    EXPECT_TRUE(results[p].covariance.isApprox(factor * scene.pairs[p].covariance));
+    EXPECT_TRUE(
+        results[p].covariance_intrinsics.isApprox((factor - 1) * scene.pairs[p].covariance));
+  }
 }
 
 TEST(CheckConsistency, NotJudgedWithoutTripletsOrSplittablePairs) {

@@ -36,20 +36,24 @@ std::string TripletsCsv(const ConsistencyReport& report,
 std::string PairsCsv(const ConsistencyReport& report, const std::map<image_t, std::string>& names) {
   std::ostringstream stream;
   stream << std::setprecision(10);
-  stream << "image_id1,image_id2,name1,name2,num_inliers,split,rotation_diff_deg,"
+  stream << "image_id1,image_id2,name1,name2,num_inliers,halves,split,rotation_diff_deg,"
             "translation_diff_deg,distance2,inside_gate,message\n";
-  for (const auto& h : report.split_halves) {
-    stream << h.image_id1 << "," << h.image_id2 << "," << CsvField(names.at(h.image_id1)) << ","
-           << CsvField(names.at(h.image_id2)) << "," << h.num_inliers << "," << (h.success ? 1 : 0)
-           << ",";
-    if (h.success) {
-      stream << h.rotation_diff_deg << "," << h.translation_diff_deg << "," << h.distance2 << ","
-             << (h.distance2 <= report.split_summary.gate ? 1 : 0);
-    } else {
-      stream << ",,,";
+  const auto rows = [&](const std::vector<SplitHalfCheck>& checks, double gate) {
+    for (const SplitHalfCheck& h : checks) {
+      stream << h.image_id1 << "," << h.image_id2 << "," << CsvField(names.at(h.image_id1)) << ","
+             << CsvField(names.at(h.image_id2)) << "," << h.num_inliers << ","
+             << HalvesSplitToString(h.split) << "," << (h.success ? 1 : 0) << ",";
+      if (h.success) {
+        stream << h.rotation_diff_deg << "," << h.translation_diff_deg << "," << h.distance2 << ","
+               << (h.distance2 <= gate ? 1 : 0);
+      } else {
+        stream << ",,,";
+      }
+      stream << "," << CsvField(h.message) << "\n";
     }
-    stream << "," << CsvField(h.message) << "\n";
-  }
+  };
+  rows(report.split_halves, report.split_summary.gate);
+  rows(report.spatial_halves, report.spatial_summary.gate);
   return stream.str();
 }
 
@@ -71,10 +75,13 @@ nlohmann::ordered_json SummaryJson(const ChiSquareTestSummary& summary) {
 
 void WritePlots(const ConsistencyReport& report, const std::string& path) {
   std::vector<PlotPanel> panels;
-  std::vector<double> triplets, splits;
+  std::vector<double> triplets, splits, spatial;
   for (const auto& t : report.triplets) triplets.push_back(t.distance2);
   for (const auto& h : report.split_halves) {
     if (h.success) splits.push_back(h.distance2);
+  }
+  for (const auto& h : report.spatial_halves) {
+    if (h.success) spatial.push_back(h.distance2);
   }
   if (!triplets.empty()) {
     panels.push_back(ChiSquareHistogramPanel(
@@ -86,6 +93,10 @@ void WritePlots(const ConsistencyReport& report, const std::string& path) {
   if (!splits.empty()) {
     panels.push_back(ChiSquareHistogramPanel(
         splits, 5, "Split halves: the two halves' poses against their covariances", "pairs"));
+  }
+  if (!spatial.empty()) {
+    panels.push_back(ChiSquareHistogramPanel(
+        spatial, 5, "Spatial halves: left against right, top against bottom of image 1", "splits"));
   }
   if (!panels.empty()) WritePlot(path, panels);
 }
@@ -202,6 +213,7 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   summary["split_halves"] = SummaryJson(report.split_summary);
   summary["split_halves"]["num_tried"] = static_cast<int>(report.split_halves.size());
   summary["split_halves"]["min_inliers"] = options.check.min_split_inliers;
+  summary["spatial_halves"] = SummaryJson(report.spatial_summary);
   WriteTextFile((folder / "summary.json").string(), summary.dump(2) + "\n", hint);
   WritePlots(report, (folder / "consistency.png").string());
   return result;
@@ -227,6 +239,10 @@ std::string ConsistencyVerdictLine(const ConsistencyControllerResult& result) {
   if (report.split_summary.count > 0) {
     line << (first ? "" : "; ") << "split halves of " << report.split_summary.count
          << " pairs: " << Describe(report.split_summary);
+  }
+  if (report.spatial_summary.count > 0) {
+    line << "; spatial halves (left-right, top-bottom) of " << report.spatial_summary.count
+         << " splits: " << Describe(report.spatial_summary);
   }
   if (report.verdict != ConsistencyVerdict::kConsistent) {
     line << std::fixed << std::setprecision(2) << "; a variance factor of "

@@ -169,7 +169,8 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
        << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of "
        << report.triplet_summary.count << " triplets: mean d^2 " << report.triplet_summary.mean
        << ", 3 expected; split halves of " << report.split_summary.count << " pairs: mean d^2 "
-       << report.split_summary.mean << ", 5 expected)";
+       << report.split_summary.mean << ", spatial halves of " << report.spatial_summary.count
+       << " splits: " << report.spatial_summary.mean << ", 5 expected)";
   return line.str();
 }
 
