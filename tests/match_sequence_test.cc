@@ -294,6 +294,25 @@ TEST_F(ChessboardRigTest, PairsComeOutRightOrFail) {
   const double birge = calibration["dispersion"]["birge_ratio2"].get<double>();
   EXPECT_DOUBLE_EQ(calibration["dispersion"]["factor_applied"].get<double>(), std::max(1.0, birge));
 
+  // The same pairs refined with the empirical factor, which their own spatial halves set here (the
+  // lens error: left against right of the image, top against bottom), added as the cameras' share.
+  const CommandResult empirical_refine =
+      RunVarcal("refine --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --Trivedi.sigma_px 0.5 --Trivedi.covariance_scaling empirical "
+                "--overwrite 1");
+  ASSERT_EQ(empirical_refine.status, 0) << empirical_refine.err;
+  std::cout << empirical_refine.out;
+  const CommandResult empirical =
+      RunVarcal("rig --database_path " + database_path + " --pairs_path " + dir +
+                "/pairs.txt --output_path " + dir + "/rig_empirical" + reference_args.str());
+  ASSERT_EQ(empirical.status, 0) << empirical.err;
+  std::cout << empirical.out;
+  const auto empirical_calibration =
+      nlohmann::json::parse(ReadFileBytes(dir + "/rig_empirical/calibration.json"));
+  // Measured: factor 4.45 (spatial halves 22.2 over 18 splits, random halves 4.5), d^2 2.9
+  // against 242 for the statistical covariance, with nothing assumed about the lenses.
+  EXPECT_LT(empirical_calibration["reference"]["mahalanobis_distance2"].get<double>(), 11.07);
+
   // The same pairs with each camera's intrinsics uncertainty from its chessboard calibration
   // (cv::calibrateCamera's standard deviations, in varcal_camera_covariances), refined again:
   // the intrinsics' part is added to every pair and, shared by all, to the fused covariance.
