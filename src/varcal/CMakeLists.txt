@@ -1,5 +1,5 @@
 # Modules from the bottom layer up: util -> geometry -> features -> matching -> estimation ->
-# pipeline -> fusion, consistency -> colmap_io -> controllers (-> plugin); plot beside them.
+# pipeline -> fusion, consistency, horizon -> colmap_io -> controllers (-> plugin); plot beside them.
 add_subdirectory(util)
 add_subdirectory(testing)
 add_subdirectory(geometry)
@@ -11,5 +11,6 @@ add_subdirectory(pipeline)
 add_subdirectory(fusion)
 add_subdirectory(consistency)
 add_subdirectory(plot)
+add_subdirectory(horizon)
 add_subdirectory(colmap_io)
 add_subdirectory(controllers)
