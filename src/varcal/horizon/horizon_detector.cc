@@ -18,11 +18,17 @@ namespace {
 
 // The smoothed image's vertical central difference, in grey levels per pixel (row y: between
 // rows y - 1 and y + 1; the first and last rows are 0).
-cv::Mat VerticalGradient(const GrayImage& image, double sigma_px) {
+cv::Mat VerticalGradient(const GrayImage& image, double sigma_px, double sigma_along_px) {
   const cv::Mat input(image.height, image.width, CV_32F, const_cast<float*>(image.data.data()));
   cv::Mat smoothed;
-  if (sigma_px > 0) {
-    cv::GaussianBlur(input, smoothed, cv::Size(0, 0), sigma_px, sigma_px, cv::BORDER_REPLICATE);
+  if (sigma_px > 0 || sigma_along_px > 0) {
+    const auto size = [](double sigma) { return 2 * static_cast<int>(std::ceil(3 * sigma)) + 1; };
+    cv::GaussianBlur(input,
+                     smoothed,
+                     cv::Size(size(sigma_along_px), size(sigma_px)),
+                     sigma_along_px,
+                     sigma_px,
+                     cv::BORDER_REPLICATE);
   } else {
     smoothed = input;
   }
@@ -42,6 +48,7 @@ int Sign(float value) { return value > 0 ? 1 : -1; }
 
 bool HorizonDetectorOptions::Check() const {
   CHECK_OPTION_GE(smoothing_sigma_px, 0);
+  CHECK_OPTION_GE(smoothing_sigma_along_px, 0);
   CHECK_OPTION_GE(min_gradient, 0);
   CHECK_OPTION_GE(max_extrema_per_column, 0);
   CHECK_OPTION_GT(inlier_angle_deg, 0);
@@ -49,6 +56,7 @@ bool HorizonDetectorOptions::Check() const {
   CHECK_OPTION_GT(max_sample_slope, 0);
   CHECK_OPTION_GE(max_planes, 1);
   CHECK_OPTION_GE(min_plane_gradient, 0);
+  CHECK_OPTION_GE(min_plane_gap_deg, 0);
   CHECK_OPTION_GT(min_relative_support, 0);
   CHECK_OPTION_LE(min_relative_support, 1);
   CHECK_OPTION_GE(min_inliers, 3);
@@ -81,7 +89,7 @@ std::vector<HorizonCandidate> FindHorizonCandidates(
     const GrayImage& image = images[c];
     THROW_CHECK_EQ(image.width, sphere.CameraAt(c).width);
     THROW_CHECK_EQ(image.height, sphere.CameraAt(c).height);
-    const cv::Mat gradient = VerticalGradient(image, options.smoothing_sigma_px);
+    const cv::Mat gradient = VerticalGradient(image, options.smoothing_sigma_px, options.smoothing_sigma_along_px);
     for (int x = 0; x < image.width; ++x) {
       column.clear();
       for (int y = 2; y + 2 < image.height; ++y) {
@@ -280,6 +288,7 @@ HorizonEstimate DetectHorizon(const std::vector<GrayImage>& images,
   std::vector<HorizonPlane> planes;
   std::vector<bool> excluded(n, false);
   const double near_dot = 3 * std::sin(RadFromDeg(options.inlier_angle_deg));
+  const double gap_dot = std::sin(RadFromDeg(options.min_plane_gap_deg));
   for (int k = 0; k < options.max_planes; ++k) {
     HorizonPlane plane = RansacHorizonPlane(candidates, options, &excluded);
     if (static_cast<int>(plane.inliers.size()) < options.min_inliers) break;
@@ -293,7 +302,7 @@ HorizonEstimate DetectHorizon(const std::vector<GrayImage>& images,
         (planes.empty() || plane.support >= options.min_relative_support * planes.front().support);
     for (int i = 0; i < n; ++i) {
       const double dot = candidates[i].ray.dot(plane.normal);
-      if (std::abs(dot) < near_dot || (strong && options.prefer_sky_above && dot < 0)) {
+      if (std::abs(dot) < near_dot || (strong && options.prefer_sky_above && dot < gap_dot)) {
         excluded[i] = true;
       }
     }

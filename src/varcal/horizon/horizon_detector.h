@@ -21,14 +21,16 @@
 namespace varcal {
 
 struct HorizonDetectorOptions {
-  // Gaussian smoothing of the image before the vertical gradient, pixels.
-  double smoothing_sigma_px = 1.5;
+  // Gaussian smoothing of the image before the vertical gradient, pixels: across the rows, and
+  // along them (more: the horizon runs along the rows, clutter less so).
+  double smoothing_sigma_px = 1.0;
+  double smoothing_sigma_along_px = 4.0;
   // Least |gradient| of an extremum, grey levels per pixel (of the smoothed image).
   double min_gradient = 0.5;
   // The strongest extrema kept per column (0: all).
   int max_extrema_per_column = 0;
   // Inlier test: the angle between a ray and the plane, degrees.
-  double inlier_angle_deg = 0.1;
+  double inlier_angle_deg = 0.08;
   int num_ransac_iterations = 300;
   // A sample's second point: in a column of the same camera between 1/8 and 1/2 of the image
   // width away from the first, within this slope (|dy / dx|) of the first's row.
@@ -45,6 +47,9 @@ struct HorizonDetectorOptions {
   bool prefer_sky_above = true;
   double min_relative_support = 0.5;
   double min_plane_gradient = 1.0;
+  // The next plane above a strong one is sought at least this far above it (the fringe of a
+  // blurred horizon is not another horizon), degrees.
+  double min_plane_gap_deg = 0.5;
   // Least number of inliers of a horizon (else status no_horizon).
   int min_inliers = 30;
   // Status ambiguous when another of the planes holds at least ambiguity_ratio of the chosen
