@@ -60,6 +60,11 @@ void AddImportDefaultOptions(OptionManager* manager);
 void AddExportDefaultOptions(OptionManager* manager);
 int RunExport(int argc, char** argv);
 
+// varcal horizon: roll, pitch and heading of every frame of a sequence from the horizon and the
+// shoreline, fused with an optional IMU; rotation priors into a COLMAP database.
+void AddHorizonDefaultOptions(OptionManager* manager);
+int RunHorizon(int argc, char** argv);
+
 // varcal project_generator --output_path FILE: an INI preset with every option and its default.
 int RunProjectGenerator(int argc, char** argv);
 

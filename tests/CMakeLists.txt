@@ -36,6 +36,11 @@ varcal_add_test(NAME match_sequence_test SRCS match_sequence_test.cc
 if(TARGET e2e_match_sequence_test)
   add_dependencies(e2e_match_sequence_test varcal)
 endif()
+varcal_add_test(NAME horizon_test SRCS horizon_test.cc
+  LINK_LIBS varcal_e2e_support varcal_horizon varcal_horizon_test_utils ${OpenCV_LIBS})
+if(TARGET e2e_horizon_test)
+  add_dependencies(e2e_horizon_test varcal)
+endif()
 set_tests_properties(e2e/colmap_real_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
 set_tests_properties(e2e/compare_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)
 set_tests_properties(e2e/rig_test PROPERTIES LABELS colmap RUN_SERIAL TRUE)

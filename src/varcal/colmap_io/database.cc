@@ -724,6 +724,9 @@ Database::Database(const std::string& path, OpenMode mode) : path_(path) {
     // Layout by structure (colmap.md section 1.2).
     layout_.images_have_priors = HasColumn(TableColumns(db_, "images"), "prior_qw");
     layout_.has_pose_priors = TableExists(db_, "pose_priors");
+    layout_.pose_priors_have_gravity =
+        layout_.has_pose_priors && HasColumn(TableColumns(db_, "pose_priors"), "gravity") &&
+        HasColumn(TableColumns(db_, "pose_priors"), "corr_data_id");
     layout_.has_rigs = TableExists(db_, "rigs") && TableExists(db_, "rig_sensors") &&
                        TableExists(db_, "frames") && TableExists(db_, "frame_data");
     layout_.descriptors_have_type = HasColumn(TableColumns(db_, "descriptors"), "type");
@@ -930,6 +933,90 @@ image_t Database::WriteImage(const Image& image) {
     AddFrameForImage(db_, image_id, image.camera_id);
   }
   return image_id;
+}
+
+std::optional<Eigen::Quaterniond> Database::ReadImagePriorRotation(image_t image_id) const {
+  if (!layout_.images_have_priors) return std::nullopt;
+  Statement stmt(db_,
+                 "SELECT prior_qw, prior_qx, prior_qy, prior_qz FROM images WHERE image_id = ?");
+  stmt.BindInt64(1, image_id);
+  if (!stmt.Step()) return std::nullopt;
+  for (int k = 0; k < 4; ++k) {
+    if (stmt.ColumnIsNull(k)) return std::nullopt;
+  }
+  return Eigen::Quaterniond(
+      stmt.ColumnDouble(0), stmt.ColumnDouble(1), stmt.ColumnDouble(2), stmt.ColumnDouble(3));
+}
+
+void Database::WriteImagePriorRotation(image_t image_id, const Eigen::Quaterniond& cam_from_world) {
+  CheckInTransaction(db_, "WriteImagePriorRotation");
+  if (!layout_.images_have_priors) {
+    throw InputError(path_ + ": table images has no prior_qw..prior_qz (a COLMAP >= 3.10 "
+                     "database); write a gravity prior instead");
+  }
+  const Eigen::Quaterniond q = cam_from_world.normalized();
+  Statement stmt(db_,
+                 "UPDATE images SET prior_qw = ?, prior_qx = ?, prior_qy = ?, prior_qz = ? "
+                 "WHERE image_id = ?");
+  stmt.BindDouble(1, q.w());
+  stmt.BindDouble(2, q.x());
+  stmt.BindDouble(3, q.y());
+  stmt.BindDouble(4, q.z());
+  stmt.BindInt64(5, image_id);
+  stmt.Run();
+  if (sqlite3_changes(db_) == 0) {
+    throw InputError("images: cannot write the prior rotation of image_id=" +
+                     std::to_string(image_id) + ": no such row");
+  }
+}
+
+std::optional<Eigen::Vector3d> Database::ReadGravityPrior(image_t image_id) const {
+  if (!layout_.pose_priors_have_gravity) return std::nullopt;
+  Statement stmt(db_,
+                 "SELECT gravity FROM pose_priors WHERE corr_data_id = ? AND corr_sensor_type = 0");
+  stmt.BindInt64(1, image_id);
+  if (!stmt.Step()) return std::nullopt;
+  const BlobView blob = stmt.ColumnBlob(0);
+  if (blob.num_bytes == 0) return std::nullopt;
+  const std::string label = "pose_priors row corr_data_id=" + std::to_string(image_id);
+  CheckBlobSize(label, blob, 1, 3, sizeof(double));
+  Eigen::Vector3d gravity;
+  std::memcpy(gravity.data(), blob.data, blob.num_bytes);
+  return gravity;
+}
+
+void Database::WriteGravityPrior(image_t image_id, const Eigen::Vector3d& gravity_in_cam) {
+  CheckInTransaction(db_, "WriteGravityPrior");
+  if (!layout_.pose_priors_have_gravity) {
+    throw InputError(path_ + ": no pose_priors.gravity (a COLMAP < 4.0 database)");
+  }
+  const std::optional<Image> image = ReadImage(image_id);
+  if (!image) {
+    throw InputError("pose_priors: cannot write the gravity of image_id=" +
+                     std::to_string(image_id) + ": no such image");
+  }
+  {
+    Statement update(db_,
+                     "UPDATE pose_priors SET gravity = ? WHERE corr_data_id = ? AND "
+                     "corr_sensor_type = 0");
+    update.BindBlob(1, gravity_in_cam.data(), 3 * sizeof(double));
+    update.BindInt64(2, image_id);
+    update.Run();
+    if (sqlite3_changes(db_) > 0) return;
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const Eigen::Vector3d position = Eigen::Vector3d::Constant(nan);
+  const Eigen::Matrix3d position_covariance = Eigen::Matrix3d::Constant(nan);
+  Statement insert(db_,
+                   "INSERT INTO pose_priors(corr_data_id, corr_sensor_id, corr_sensor_type, "
+                   "position, position_covariance, gravity, coordinate_system) "
+                   "VALUES(?, ?, 0, ?, ?, ?, -1)");
+  insert.BindInt64(1, image_id);
+  insert.BindInt64(2, image->camera_id);
+  insert.BindBlob(3, position.data(), 3 * sizeof(double));
+  insert.BindBlob(4, position_covariance.data(), 9 * sizeof(double));
+  insert.BindBlob(5, gravity_in_cam.data(), 3 * sizeof(double));
+  insert.Run();
 }
 
 // ---------------------------------------------------------------------------------------------

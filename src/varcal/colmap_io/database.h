@@ -91,6 +91,7 @@ struct TwoViewCovariance {
 struct DatabaseLayout {
   bool images_have_priors = false;     // 3.8/3.9: images.prior_qw..prior_tz
   bool has_pose_priors = false;        // >= 3.10
+  bool pose_priors_have_gravity = false;  // >= 4.0: pose_priors.gravity, corr_data_id, ...
   bool has_rigs = false;               // >= 3.12: rigs, frames, frame_data
   bool descriptors_have_type = false;  // >= 4.0
   bool two_view_have_cameras = false;  // >= 4.2.0.dev: camera1, camera2
@@ -152,6 +153,22 @@ class Database {
   std::optional<Image> ReadImage(image_t image_id) const;
   std::optional<Image> ReadImageWithName(const std::string& name) const;
   image_t WriteImage(const Image& image);  // image_id 0 = new id; adds frames rows if needed
+
+  // --- prior rotations (3.8/3.9 layout: images.prior_qw..prior_qz) ---
+  // The image's prior cam_from_world rotation; nullopt when NULL or the layout has no such column.
+  std::optional<Eigen::Quaterniond> ReadImagePriorRotation(image_t image_id) const;
+  // Writes prior_qw..prior_qz (the prior position is left as it is). InputError when the layout
+  // has no prior_* columns or the image does not exist.
+  void WriteImagePriorRotation(image_t image_id, const Eigen::Quaterniond& cam_from_world);
+
+  // --- gravity priors (>= 4.0 layout: pose_priors.gravity, three float64 in the camera frame) ---
+  // Of the row with corr_data_id = image_id, corr_sensor_type = 0 (a camera); nullopt when there
+  // is none or its gravity is NULL.
+  std::optional<Eigen::Vector3d> ReadGravityPrior(image_t image_id) const;
+  // Updates the gravity of that row, or adds a row (corr_sensor_id = the image's camera, position
+  // and its covariance NaN, coordinate_system -1, undefined); any position already there is kept.
+  // InputError when the layout has no pose_priors.gravity or the image does not exist.
+  void WriteGravityPrior(image_t image_id, const Eigen::Vector3d& gravity_in_cam);
 
   // --- keypoints (x, y in COLMAP's pixel convention, kept as stored) and descriptors ---
   // Reads 2, 4 or 6 float32 columns, returns x, y. An image without a row gives an empty vector.
