@@ -23,3 +23,6 @@ varcal_add_test(NAME horizon_detector_test SRCS horizon_detector_test.cc
   LINK_LIBS varcal_horizon varcal_horizon_test_utils)
 varcal_add_test(NAME horizon_filter_test SRCS horizon_filter_test.cc LINK_LIBS varcal_horizon)
 varcal_add_test(NAME heading_test SRCS heading_test.cc LINK_LIBS varcal_horizon)
+# Frames per second of the horizon and the heading (a program, not a test).
+varcal_add_benchmark(NAME horizon_benchmark SRCS horizon_benchmark.cc
+  LINK_LIBS varcal_horizon varcal_testing benchmark::benchmark)
