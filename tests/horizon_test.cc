@@ -4,6 +4,7 @@
 
 #include "tests/e2e_utils.h"
 #include "varcal/colmap_io/database.h"
+#include "varcal/horizon/camera_sphere.h"
 #include "varcal/horizon/horizon_test_utils.h"
 #include "varcal/horizon/synthetic_sea.h"
 #include "varcal/testing/test_utils.h"
@@ -97,8 +98,7 @@ SimulatedSequence MakeSequence(const std::string& dir, int num_frames) {
   SimulatedSequence sequence;
   sequence.image_dir = dir + "/images";
   fs::create_directories(sequence.image_dir);
-  const double f = 128 / std::tan(RadFromDeg(20));
-  sequence.camera = CameraFromFocalLength(CameraModelId::kPinhole, f, 256, 192);
+  sequence.camera = PinholeFromFieldOfView(256, 192, 40);
   const SeaScene scene = MakeSeaScene(21);
   Vector6d start;
   start << RadFromDeg(2), 0, RadFromDeg(-1), 0, RadFromDeg(5), 0;
@@ -116,8 +116,7 @@ SimulatedSequence MakeSequence(const std::string& dir, int num_frames) {
     cv::Mat picture(image.height, image.width, CV_16U);
     for (int y = 0; y < image.height; ++y) {
       for (int c = 0; c < image.width; ++c) {
-        picture.at<uint16_t>(y, c) =
-            cv::saturate_cast<uint16_t>(image.At(c, y) * 65535.0 / 255.0);
+        picture.at<uint16_t>(y, c) = cv::saturate_cast<uint16_t>(image.At(c, y) * 65535.0 / 255.0);
       }
     }
     char name[32];
@@ -208,7 +207,8 @@ TEST(Horizon, PriorsIntoAColmapDatabase) {
   for (size_t i = 0; i < rows.size(); ++i) {
     const std::optional<Image> image = database.ReadImageWithName(sequence.names[i]);
     ASSERT_TRUE(image);
-    const std::optional<Eigen::Quaterniond> prior = database.ReadImagePriorRotation(image->image_id);
+    const std::optional<Eigen::Quaterniond> prior =
+        database.ReadImagePriorRotation(image->image_id);
     ASSERT_TRUE(prior);
     const Eigen::Matrix3d expected =
         CamFromLevel({RadFromDeg(Number(rows[i], "filtered_roll_deg")),
@@ -218,8 +218,7 @@ TEST(Horizon, PriorsIntoAColmapDatabase) {
     EXPECT_LT((prior->toRotationMatrix() - expected).norm(), 1e-5);
     // Against the truth: the simulated attitude, heading from the first frame's.
     const Vector6d& x = sequence.truth[i].state;
-    const Eigen::Matrix3d truth =
-        CamFromLevel({x(0), x(2), x(4) - sequence.truth[0].state(4)});
+    const Eigen::Matrix3d truth = CamFromLevel({x(0), x(2), x(4) - sequence.truth[0].state(4)});
     EXPECT_LT(DegFromRad(Eigen::AngleAxisd(prior->toRotationMatrix() * truth.transpose()).angle()),
               0.1);
   }
@@ -242,15 +241,17 @@ TEST(Horizon, BadInputExitsWithTwo) {
     EXPECT_NE(result.err.find(words), std::string::npos) << result.err;
   };
   fs::create_directories(dir + "/empty");
-  expect_error("horizon --image_path " + dir + "/empty --output_path " + dir + "/o --Horizon.fov_deg 30",
-               "empty");
+  expect_error(
+      "horizon --image_path " + dir + "/empty --output_path " + dir + "/o --Horizon.fov_deg 30",
+      "empty");
   expect_error("horizon --image_path " + sequence.image_dir + " --output_path " + dir + "/o",
                "needs a camera");
   std::ofstream(dir + "/no_time.csv") << "stamp,roll\n0,1\n";
   expect_error(base + " --imu_path " + dir + "/no_time.csv", "no 'time' column");
   std::ofstream(dir + "/backwards.csv") << "time,roll\n0,1\n2,1\n1,1\n";
   expect_error(base + " --imu_path " + dir + "/backwards.csv", "times must increase");
-  std::ofstream(dir + "/times.csv") << "image,time\nframe000.png,0\nframe001.png,2\nframe002.png,1\n";
+  std::ofstream(dir + "/times.csv")
+      << "image,time\nframe000.png,0\nframe001.png,2\nframe002.png,1\n";
   expect_error(base + " --times_path " + dir + "/times.csv", "is not after");
   expect_error("horizon --image_path " + sequence.image_dir + " --output_path " + dir +
                    "/o --ImageReader.camera_model OPENCV --ImageReader.camera_params "

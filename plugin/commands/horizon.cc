@@ -14,12 +14,14 @@ namespace varcal {
 namespace {
 
 void AddHorizonOptions(OptionManager* manager, HorizonControllerOptions* options) {
-  manager->AddRequiredOption("image_path", &options->image_path, "Folder of the frames (name order)");
+  manager->AddRequiredOption(
+      "image_path", &options->image_path, "Folder of the frames (name order)");
   manager->AddRequiredOption(
       "output_path", &options->output_path, "Folder for horizon.csv and horizon.png");
-  manager->AddDefaultOption("times_path",
-                            &options->times_path,
-                            "CSV with the columns image, time (s); default: frame_interval_s apart");
+  manager->AddDefaultOption(
+      "times_path",
+      &options->times_path,
+      "CSV with the columns image, time (s); default: frame_interval_s apart");
   manager->AddDefaultOption(
       "database_path",
       &options->database_path,
@@ -116,9 +118,8 @@ void AddHorizonOptions(OptionManager* manager, HorizonControllerOptions* options
   manager->AddDefaultOption("Heading.num_slices", &h.num_slices, "Number of slices");
   manager->AddDefaultOption(
       "Heading.bin_deg", &h.bin_deg, "Azimuth bin, degrees (0: one pixel's angle)");
-  manager->AddDefaultOption("Heading.smoothing_bins",
-                            &h.smoothing_bins,
-                            "Gaussian smoothing of the correlation, bins");
+  manager->AddDefaultOption(
+      "Heading.smoothing_bins", &h.smoothing_bins, "Gaussian smoothing of the correlation, bins");
   manager->AddDefaultOption(
       "Heading.max_shift_deg", &h.max_shift_deg, "Largest heading change searched, degrees");
   manager->AddDefaultOption(

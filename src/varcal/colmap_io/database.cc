@@ -724,9 +724,9 @@ Database::Database(const std::string& path, OpenMode mode) : path_(path) {
     // Layout by structure (colmap.md section 1.2).
     layout_.images_have_priors = HasColumn(TableColumns(db_, "images"), "prior_qw");
     layout_.has_pose_priors = TableExists(db_, "pose_priors");
-    layout_.pose_priors_have_gravity =
-        layout_.has_pose_priors && HasColumn(TableColumns(db_, "pose_priors"), "gravity") &&
-        HasColumn(TableColumns(db_, "pose_priors"), "corr_data_id");
+    layout_.pose_priors_have_gravity = layout_.has_pose_priors &&
+                                       HasColumn(TableColumns(db_, "pose_priors"), "gravity") &&
+                                       HasColumn(TableColumns(db_, "pose_priors"), "corr_data_id");
     layout_.has_rigs = TableExists(db_, "rigs") && TableExists(db_, "rig_sensors") &&
                        TableExists(db_, "frames") && TableExists(db_, "frame_data");
     layout_.descriptors_have_type = HasColumn(TableColumns(db_, "descriptors"), "type");
@@ -951,7 +951,8 @@ std::optional<Eigen::Quaterniond> Database::ReadImagePriorRotation(image_t image
 void Database::WriteImagePriorRotation(image_t image_id, const Eigen::Quaterniond& cam_from_world) {
   CheckInTransaction(db_, "WriteImagePriorRotation");
   if (!layout_.images_have_priors) {
-    throw InputError(path_ + ": table images has no prior_qw..prior_qz (a COLMAP >= 3.10 "
+    throw InputError(path_ +
+                     ": table images has no prior_qw..prior_qz (a COLMAP >= 3.10 "
                      "database); write a gravity prior instead");
   }
   const Eigen::Quaterniond q = cam_from_world.normalized();

@@ -89,12 +89,12 @@ struct TwoViewCovariance {
 
 // The layout of a database, detected from its columns (never from user_version).
 struct DatabaseLayout {
-  bool images_have_priors = false;     // 3.8/3.9: images.prior_qw..prior_tz
-  bool has_pose_priors = false;        // >= 3.10
+  bool images_have_priors = false;        // 3.8/3.9: images.prior_qw..prior_tz
+  bool has_pose_priors = false;           // >= 3.10
   bool pose_priors_have_gravity = false;  // >= 4.0: pose_priors.gravity, corr_data_id, ...
-  bool has_rigs = false;               // >= 3.12: rigs, frames, frame_data
-  bool descriptors_have_type = false;  // >= 4.0
-  bool two_view_have_cameras = false;  // >= 4.2.0.dev: camera1, camera2
+  bool has_rigs = false;                  // >= 3.12: rigs, frames, frame_data
+  bool descriptors_have_type = false;     // >= 4.0
+  bool two_view_have_cameras = false;     // >= 4.2.0.dev: camera1, camera2
 };
 
 // A COLMAP database (SQLite) opened with the C API. Not copyable; one connection per object.

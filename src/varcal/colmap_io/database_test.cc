@@ -650,6 +650,61 @@ TEST(Database, ImageRoundTrip) {
             5);
 }
 
+TEST(Database, PriorRotationRoundTripOnA38Database) {
+  const std::string path = CreateDatabaseWithImages(CreateTestDir(), 2);
+  Database database(path, Database::OpenMode::kReadWrite);
+  EXPECT_FALSE(database.ReadImagePriorRotation(1).has_value());
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()));
+  {
+    Database::Transaction transaction(&database);
+    database.WriteImagePriorRotation(2, q);
+    EXPECT_THROW(database.WriteImagePriorRotation(7, q), InputError);
+    EXPECT_THROW(database.WriteGravityPrior(2, Eigen::Vector3d::UnitY()), InputError);
+    transaction.Commit();
+  }
+  EXPECT_FALSE(database.ReadImagePriorRotation(1).has_value());
+  const std::optional<Eigen::Quaterniond> back = database.ReadImagePriorRotation(2);
+  ASSERT_TRUE(back.has_value());
+  EXPECT_LT(back->angularDistance(q), 1e-12);
+  // The prior position stays NULL.
+  RawDatabase raw(path);
+  EXPECT_EQ(raw.QueryInt("SELECT COUNT(*) FROM images WHERE prior_tx IS NULL"), 2);
+}
+
+TEST(Database, GravityPriorOnA4xDatabaseKeepsThePosition) {
+  const std::string path = CreateTestDir() + "/colmap411.db";
+  CreateColmap411Database(path);
+  {
+    RawDatabase raw(path);
+    const double position[3] = {1, 2, 3};
+    raw.ExecWithBlob(
+        "INSERT INTO pose_priors(corr_data_id, corr_sensor_id, corr_sensor_type, position, "
+        "coordinate_system) VALUES(1, 1, 0, ?, 1)",
+        position,
+        sizeof(position));
+  }
+  Database database(path, Database::OpenMode::kReadWrite);
+  EXPECT_TRUE(database.Layout().pose_priors_have_gravity);
+  {
+    Database::Transaction transaction(&database);
+    Image image;
+    image.name = "b.jpg";
+    image.camera_id = 1;
+    const image_t second = database.WriteImage(image);
+    database.WriteGravityPrior(1, Eigen::Vector3d(0.1, 0.9, -0.2));
+    database.WriteGravityPrior(second, Eigen::Vector3d(0, 1, 0));
+    EXPECT_THROW(database.WriteImagePriorRotation(1, Eigen::Quaterniond::Identity()), InputError);
+    transaction.Commit();
+  }
+  EXPECT_LT((*database.ReadGravityPrior(1) - Eigen::Vector3d(0.1, 0.9, -0.2)).norm(), 1e-15);
+  EXPECT_LT((*database.ReadGravityPrior(2) - Eigen::Vector3d(0, 1, 0)).norm(), 1e-15);
+  RawDatabase raw(path);
+  EXPECT_EQ(raw.QueryInt("SELECT COUNT(*) FROM pose_priors"), 2);
+  EXPECT_EQ(raw.QueryInt("SELECT coordinate_system FROM pose_priors WHERE corr_data_id = 1"), 1);
+  EXPECT_EQ(raw.QueryInt("SELECT length(position) FROM pose_priors WHERE corr_data_id = 1"), 24);
+  EXPECT_EQ(raw.QueryInt("SELECT corr_sensor_id FROM pose_priors WHERE corr_data_id = 2"), 1);
+}
+
 TEST(Database, ImageWithMissingCameraIsInputError) {
   const std::string path = CreateDatabaseWithImages(CreateTestDir(), 2);
   RawDatabase(path).Exec("INSERT INTO images(image_id, name, camera_id) VALUES(3, 'x.jpg', 7)");

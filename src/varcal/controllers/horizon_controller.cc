@@ -105,8 +105,8 @@ struct ImuTrack {
     const double a = (t - times[k - 1]) / (times[k] - times[k - 1]);
     Vector6d v = values[k - 1];
     for (int i = 0; i < 6; ++i) {
-      const double delta = i % 2 == 0 ? WrapAngle(values[k](i) - values[k - 1](i))
-                                      : values[k](i) - values[k - 1](i);
+      const double delta =
+          i % 2 == 0 ? WrapAngle(values[k](i) - values[k - 1](i)) : values[k](i) - values[k - 1](i);
       v(i) += a * delta;
     }
     return v;
@@ -135,7 +135,8 @@ ImuTrack ReadImu(const std::string& path) {
                      "heading_rate");
   }
   for (size_t r = 0; r < table.rows.size(); ++r) {
-    const std::string where = "--imu_path " + path + " line " + std::to_string(table.line_numbers[r]);
+    const std::string where =
+        "--imu_path " + path + " line " + std::to_string(table.line_numbers[r]);
     const double time = ParseNumber(table.rows[r][time_column], where);
     if (!track.times.empty() && time <= track.times.back()) {
       throw InputError(where + ": time " + table.rows[r][time_column] +
@@ -201,21 +202,20 @@ Camera ChooseCamera(const HorizonControllerOptions& options,
         std::optional<Camera> camera = database.ReadCamera(image->camera_id);
         if (!camera) throw InputError(options.database_path + ": image " + name + " has no camera");
         if (camera->width != width || camera->height != height) {
-          throw InputError(options.database_path + ": camera " +
-                           std::to_string(camera->camera_id) + " is " +
-                           std::to_string(camera->width) + "x" + std::to_string(camera->height) +
-                           ", the frames are " + std::to_string(width) + "x" +
-                           std::to_string(height));
+          throw InputError(options.database_path + ": camera " + std::to_string(camera->camera_id) +
+                           " is " + std::to_string(camera->width) + "x" +
+                           std::to_string(camera->height) + ", the frames are " +
+                           std::to_string(width) + "x" + std::to_string(height));
         }
         return *camera;
       }
     }
-    throw InputError(options.database_path + ": none of the frames of --image_path is in the "
+    throw InputError(options.database_path +
+                     ": none of the frames of --image_path is in the "
                      "database (names relative to the image folder)");
   }
   if (options.fov_deg > 0 && options.fov_deg < 180) {
-    const double f = 0.5 * width / std::tan(0.5 * RadFromDeg(options.fov_deg));
-    return CameraFromFocalLength(CameraModelId::kPinhole, f, width, height);
+    return PinholeFromFieldOfView(width, height, options.fov_deg);
   }
   throw InputError(
       "varcal horizon needs a camera: --ImageReader.camera_params (with "
@@ -253,8 +253,8 @@ std::string CsvText(const std::vector<HorizonFrameResult>& frames) {
         << Fixed(f.heading_valid ? DegFromRad(f.image.heading) : NAN, 4) << ","
         << Fixed(f.image_std(0), 4) << "," << Fixed(f.image_std(1), 4) << ","
         << Fixed(f.image_std(2), 4) << "," << f.num_inliers << "," << HorizonStatusName(f.status)
-        << "," << Fixed(DegFromRad(f.filtered(0)), 4) << ","
-        << Fixed(DegFromRad(f.filtered(2)), 4) << "," << Fixed(DegFromRad(f.filtered(4)), 4) << ","
+        << "," << Fixed(DegFromRad(f.filtered(0)), 4) << "," << Fixed(DegFromRad(f.filtered(2)), 4)
+        << "," << Fixed(DegFromRad(f.filtered(4)), 4) << ","
         << Fixed(StdDeg(f.filtered_covariance, 0), 4) << ","
         << Fixed(StdDeg(f.filtered_covariance, 2), 4) << ","
         << Fixed(StdDeg(f.filtered_covariance, 4), 4);
@@ -414,15 +414,15 @@ HorizonControllerResult RunHorizonController(const HorizonControllerOptions& opt
     if (filter.IsInitialized()) {
       filter.Predict(frame.time);
       const Matrix6d& p = filter.Covariance();
-      prediction = HorizonPrediction{
-          UpOf(filter.State()(0), filter.State()(2)),
-          std::max(RadFromDeg(options.min_band_deg),
-                   options.band_sigmas * std::sqrt(std::max(p(0, 0), p(2, 2))))};
+      prediction =
+          HorizonPrediction{UpOf(filter.State()(0), filter.State()(2)),
+                            std::max(RadFromDeg(options.min_band_deg),
+                                     options.band_sigmas * std::sqrt(std::max(p(0, 0), p(2, 2))))};
     } else if (imu_sample && imu->has[0] && imu->has[2]) {
-      prediction = HorizonPrediction{
-          UpOf((*imu_sample)(0), (*imu_sample)(2)),
-          std::max(RadFromDeg(options.min_band_deg),
-                   options.band_sigmas * RadFromDeg(options.imu_angle_std_deg))};
+      prediction =
+          HorizonPrediction{UpOf((*imu_sample)(0), (*imu_sample)(2)),
+                            std::max(RadFromDeg(options.min_band_deg),
+                                     options.band_sigmas * RadFromDeg(options.imu_angle_std_deg))};
     }
     HorizonEstimate estimate = DetectHorizon({image}, sphere, options.detector, prediction);
     if (estimate.status == HorizonStatus::kNoHorizon && prediction) {
@@ -434,8 +434,8 @@ HorizonControllerResult RunHorizonController(const HorizonControllerOptions& opt
     if (has_angles) {
       frame.image.roll = estimate.attitude.roll;
       frame.image.pitch = estimate.attitude.pitch;
-      frame.image_std.head<2>() =
-          estimate.covariance.diagonal().cwiseSqrt().unaryExpr([](double v) { return DegFromRad(v); });
+      frame.image_std.head<2>() = estimate.covariance.diagonal().cwiseSqrt().unaryExpr(
+          [](double v) { return DegFromRad(v); });
       frame.line = LineOf(sphere, estimate.up, &frame.has_line);
     }
 
@@ -444,9 +444,12 @@ HorizonControllerResult RunHorizonController(const HorizonControllerOptions& opt
         has_angles ? estimate.attitude
                    : (filter.IsInitialized() ? Attitude{filter.State()(0), filter.State()(2), 0}
                                              : Attitude{});
-    const AzimuthSlices slices = MakeAzimuthSlices(
-        TraceVerticalCurves({image}, sphere, options.heading), sphere, roll_pitch, num_bins,
-        options.heading);
+    const AzimuthSlices slices =
+        MakeAzimuthSlices(TraceVerticalCurves({image}, sphere, options.heading),
+                          sphere,
+                          roll_pitch,
+                          num_bins,
+                          options.heading);
     if (!have_reference) {
       // A new chain of headings: from 0 at the first frame, from the filter's after a gap.
       if (slices.num_crossings >= options.heading.min_crossings) {
@@ -514,31 +517,40 @@ HorizonControllerResult RunHorizonController(const HorizonControllerOptions& opt
       }
       if (!values.empty()) {
         measurement.value = Eigen::Map<Eigen::VectorXd>(values.data(), values.size());
-        measurement.covariance = Eigen::Map<Eigen::VectorXd>(variances.data(), variances.size())
-                                     .asDiagonal();
+        measurement.covariance =
+            Eigen::Map<Eigen::VectorXd>(variances.data(), variances.size()).asDiagonal();
         num_gated += !filter.Update(measurement);
       }
     }
     if (has_angles) {
-      FilterMeasurement measurement{"image roll, pitch", {0, 2}, Eigen::Vector2d(frame.image.roll, frame.image.pitch),
+      FilterMeasurement measurement{"image roll, pitch",
+                                    {0, 2},
+                                    Eigen::Vector2d(frame.image.roll, frame.image.pitch),
                                     estimate.covariance};
       num_gated += !filter.Update(measurement);
     }
     if (frame.heading_valid && i > 0) {
       FilterMeasurement measurement{
-          "image heading", {4}, Eigen::VectorXd::Constant(1, frame.image.heading),
+          "image heading",
+          {4},
+          Eigen::VectorXd::Constant(1, frame.image.heading),
           Eigen::MatrixXd::Constant(1, 1, std::pow(RadFromDeg(frame.image_std(2)), 2))};
       num_gated += !filter.Update(measurement);
     }
     frame.filtered = filter.State();
     frame.filtered_covariance = filter.Covariance();
     bool filtered_found = false;
-    frame.filtered_line = LineOf(sphere, UpOf(frame.filtered(0), frame.filtered(2)), &filtered_found);
+    frame.filtered_line =
+        LineOf(sphere, UpOf(frame.filtered(0), frame.filtered(2)), &filtered_found);
 
     if (!options.debug_path.empty()) {
-      WriteOverlay((fs::path(options.debug_path) / (fs::path(names[i]).stem().string() + ".png"))
-                       .string(),
-                   image, sphere, estimate, prediction, frame);
+      WriteOverlay(
+          (fs::path(options.debug_path) / (fs::path(names[i]).stem().string() + ".png")).string(),
+          image,
+          sphere,
+          estimate,
+          prediction,
+          frame);
     }
     frames.push_back(std::move(frame));
     if (report) report(i + 1, names.size());
@@ -557,7 +569,8 @@ HorizonControllerResult RunHorizonController(const HorizonControllerOptions& opt
       WriteImageOverlay(
           (fs::path(options.stabilized_path) / (fs::path(frames[i].name).stem().string() + ".png"))
               .string(),
-          StabilizeFrame(image, camera, cam_from_level, target), ImageOverlay{});
+          StabilizeFrame(image, camera, cam_from_level, target),
+          ImageOverlay{});
     }
   }
 
@@ -632,7 +645,8 @@ HorizonControllerResult RunHorizonController(const HorizonControllerOptions& opt
           << " measurements refused by the filter's gate" << (imu ? " (with the IMU)" : "") << "\n";
   summary << "wrote " << (dir / kCsvFile).string() << " and " << (dir / kPlotFile).string();
   if (!options.debug_path.empty()) summary << ", overlays in " << options.debug_path;
-  if (!options.stabilized_path.empty()) summary << ", stabilised frames in " << options.stabilized_path;
+  if (!options.stabilized_path.empty())
+    summary << ", stabilised frames in " << options.stabilized_path;
   summary << "\n" << database_summary;
   result.summary = summary.str();
   return result;

@@ -27,7 +27,7 @@ struct HorizonControllerOptions {
   double frame_interval_s = 1.0;
   // The camera: camera_params (with camera_model) or the database's camera of the frames, else a
   // pinhole of fov_deg horizontal field of view centred on the image.
-  std::string camera_model = "PINHOLE";
+  std::string camera_model = "SIMPLE_RADIAL";  // as colmap feature_extractor
   std::string camera_params;
   double fov_deg = 0;
   // Optional COLMAP database: its camera (without camera_params), and the priors written into it.
@@ -56,7 +56,7 @@ struct HorizonFrameResult {
   double time = 0;
   HorizonStatus status = HorizonStatus::kNoHorizon;
   int num_inliers = 0;
-  Attitude image;                  // roll, pitch from the horizon; heading from the shoreline
+  Attitude image;  // roll, pitch from the horizon; heading from the shoreline
   Eigen::Vector3d image_std = Eigen::Vector3d::Constant(NAN);  // NaN where unknown
   bool heading_valid = false;
   Vector6d filtered = Vector6d::Zero();

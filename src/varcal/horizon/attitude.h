@@ -26,8 +26,7 @@ Eigen::Matrix3d CamFromLevel(const Attitude& attitude);
 
 // Roll and pitch (heading 0) of the unit up vector u in the camera frame (see above), and the
 // Jacobian d(roll, pitch)/du (2x3) when jacobian is not null.
-Attitude AttitudeFromUp(const Eigen::Vector3d& up,
-                        Eigen::Matrix<double, 2, 3>* jacobian = nullptr);
+Attitude AttitudeFromUp(const Eigen::Vector3d& up, Eigen::Matrix<double, 2, 3>* jacobian = nullptr);
 
 // The up vector u of an attitude (its heading plays no part).
 Eigen::Vector3d UpFromAttitude(const Attitude& attitude);

@@ -10,6 +10,12 @@
 
 namespace varcal {
 
+Camera PinholeFromFieldOfView(int width, int height, double fov_deg) {
+  THROW_CHECK(fov_deg > 0 && fov_deg < 180);
+  const double f = 0.5 * width / std::tan(0.5 * fov_deg * M_PI / 180.0);
+  return CameraFromFocalLength(CameraModelId::kPinhole, f, width, height);
+}
+
 CameraSphere::CameraSphere(const Camera& camera)
     : CameraSphere(std::vector<Camera>{camera}, {Eigen::Matrix3d::Identity()}) {}
 
@@ -21,8 +27,8 @@ CameraSphere::CameraSphere(const std::vector<Camera>& cameras,
   rays_.resize(cameras.size());
   for (size_t c = 0; c < cameras.size(); ++c) {
     const Camera& camera = cameras[c];
-    const std::string label = "camera " + std::to_string(c + 1) + " (" +
-                              CameraModelIdToName(camera.model_id) + ")";
+    const std::string label =
+        "camera " + std::to_string(c + 1) + " (" + CameraModelIdToName(camera.model_id) + ")";
     camera.CheckSupported();
     if (camera.width <= 1 || camera.height <= 1) {
       throw InputError(label + ": image size " + std::to_string(camera.width) + "x" +
@@ -54,11 +60,10 @@ Eigen::Vector3d CameraSphere::Ray(int camera, double x_px, double y_px) const {
   const int y0 = std::clamp(static_cast<int>(std::floor(v)), 0, cam.height - 2);
   const double a = u - x0;
   const double b = v - y0;
-  const Eigen::Vector3d ray =
-      (1 - a) * (1 - b) * PixelRay(camera, x0, y0).cast<double>() +
-      a * (1 - b) * PixelRay(camera, x0 + 1, y0).cast<double>() +
-      (1 - a) * b * PixelRay(camera, x0, y0 + 1).cast<double>() +
-      a * b * PixelRay(camera, x0 + 1, y0 + 1).cast<double>();
+  const Eigen::Vector3d ray = (1 - a) * (1 - b) * PixelRay(camera, x0, y0).cast<double>() +
+                              a * (1 - b) * PixelRay(camera, x0 + 1, y0).cast<double>() +
+                              (1 - a) * b * PixelRay(camera, x0, y0 + 1).cast<double>() +
+                              a * b * PixelRay(camera, x0 + 1, y0 + 1).cast<double>();
   return ray.normalized();
 }
 

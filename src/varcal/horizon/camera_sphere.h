@@ -13,6 +13,10 @@
 
 namespace varcal {
 
+// A pinhole camera of the given horizontal field of view (degrees, in (0, 180)), its principal
+// point at the image centre, square pixels.
+Camera PinholeFromFieldOfView(int width, int height, double fov_deg);
+
 class CameraSphere {
  public:
   // One camera; its frame is the sphere's.
@@ -38,7 +42,9 @@ class CameraSphere {
   // The exact ray through the camera model.
   Eigen::Vector3d ExactRay(int camera, const Eigen::Vector2d& point_px) const;
   // The pixel of a direction in the sphere's frame; false when it is behind the camera.
-  bool Project(int camera, const Eigen::Vector3d& sphere_direction, Eigen::Vector2d* point_px) const;
+  bool Project(int camera,
+               const Eigen::Vector3d& sphere_direction,
+               Eigen::Vector2d* point_px) const;
 
  private:
   std::vector<Camera> cameras_;

@@ -18,7 +18,8 @@ struct RowExtremum {
 
 // The spectrum of a real signal, N complex values (cv::dft, full complex output).
 std::vector<std::complex<float>> Spectrum(const std::vector<float>& signal) {
-  const cv::Mat input(1, static_cast<int>(signal.size()), CV_32F, const_cast<float*>(signal.data()));
+  const cv::Mat input(
+      1, static_cast<int>(signal.size()), CV_32F, const_cast<float*>(signal.data()));
   cv::Mat output;
   cv::dft(input, output, cv::DFT_COMPLEX_OUTPUT);
   const auto* begin = output.ptr<std::complex<float>>(0);
@@ -155,8 +156,8 @@ AzimuthSlices MakeAzimuthSlices(const std::vector<VerticalCurve>& curves,
   for (const VerticalCurve& curve : curves) {
     elevation_azimuth.clear();
     for (const Eigen::Vector2d& point : curve.points) {
-      elevation_azimuth.push_back(ElevationAzimuth(
-          level_from_sphere * sphere.Ray(curve.camera, point.x(), point.y())));
+      elevation_azimuth.push_back(
+          ElevationAzimuth(level_from_sphere * sphere.Ray(curve.camera, point.x(), point.y())));
     }
     for (size_t i = 0; i + 1 < elevation_azimuth.size(); ++i) {
       const Eigen::Vector2d& a = elevation_azimuth[i];
@@ -214,9 +215,8 @@ AzimuthShift EstimateAzimuthShift(const AzimuthSlices& previous,
   }
   const std::vector<double> w = CircularCorrelation(previous, current, options.smoothing_bins);
   const int n = current.num_bins;
-  const int max_shift = std::min(n / 2 - 1,
-                                 static_cast<int>(std::ceil(RadFromDeg(options.max_shift_deg) /
-                                                            current.bin_rad)));
+  const int max_shift = std::min(
+      n / 2 - 1, static_cast<int>(std::ceil(RadFromDeg(options.max_shift_deg) / current.bin_rad)));
   auto at = [&](int k) { return w[((k % n) + n) % n]; };
   int best = 0;
   for (int k = -max_shift; k <= max_shift; ++k) {

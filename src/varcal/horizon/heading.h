@@ -45,8 +45,8 @@ struct HeadingOptions {
 
 struct VerticalCurve {
   int camera = 0;
-  int sign = 1;                          // of the horizontal gradient
-  std::vector<Eigen::Vector2d> points;   // COLMAP's pixel convention, one per row, top to bottom
+  int sign = 1;                         // of the horizontal gradient
+  std::vector<Eigen::Vector2d> points;  // COLMAP's pixel convention, one per row, top to bottom
 };
 
 std::vector<VerticalCurve> TraceVerticalCurves(const std::vector<GrayImage>& images,

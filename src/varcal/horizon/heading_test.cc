@@ -11,11 +11,6 @@
 namespace varcal {
 namespace {
 
-Camera PinholeWithFov(int width, int height, double fov_deg) {
-  const double f = 0.5 * width / std::tan(0.5 * RadFromDeg(fov_deg));
-  return CameraFromFocalLength(CameraModelId::kPinhole, f, width, height);
-}
-
 // The FFT correlation against the direct circular sum, smoothed by a sampled Gaussian.
 TEST(Heading, FftCorrelationEqualsTheDirectCircularCorrelation) {
   const int n = 360, num_slices = 3;
@@ -57,7 +52,7 @@ TEST(Heading, FftCorrelationEqualsTheDirectCircularCorrelation) {
 // Frames of the rendered shoreline, rolled and pitched, turned by known headings: the heading
 // change from the slices within a tenth of a pixel's angle.
 TEST(Heading, RenderedShorelineHeadingChange) {
-  const Camera camera = PinholeWithFov(384, 288, 36);
+  const Camera camera = PinholeFromFieldOfView(384, 288, 36);
   const CameraSphere sphere(camera);
   const SeaScene scene = MakeSeaScene(4);
   const HeadingOptions options;
@@ -70,7 +65,8 @@ TEST(Heading, RenderedShorelineHeadingChange) {
   double worst_px = 0, sum_chi2 = 0;
   int num_changes = 0;
   for (int i = 0; i < 12; ++i) {
-    const Attitude truth{angle(rng), 0.4 * angle(rng), (i == 0 ? 0 : previous_truth.heading + 0.3 * angle(rng))};
+    const Attitude truth{
+        angle(rng), 0.4 * angle(rng), (i == 0 ? 0 : previous_truth.heading + 0.3 * angle(rng))};
     const GrayImage image = RenderSeaFrame(scene, camera, CamFromLevel(truth), 0.2 * i, 100 + i);
     const HorizonEstimate horizon = DetectHorizon({image}, sphere, HorizonDetectorOptions{});
     ASSERT_NE(horizon.status, HorizonStatus::kNoHorizon);
@@ -81,8 +77,8 @@ TEST(Heading, RenderedShorelineHeadingChange) {
     if (i > 0) {
       const AzimuthShift shift = EstimateAzimuthShift(previous, slices, options);
       ASSERT_TRUE(shift.valid);
-      const double error = HeadingChangeFromShift(shift.shift_rad) -
-                           (truth.heading - previous_truth.heading);
+      const double error =
+          HeadingChangeFromShift(shift.shift_rad) - (truth.heading - previous_truth.heading);
       worst_px = std::max(worst_px, std::abs(error) / pixel_rad);
       sum_chi2 += std::pow(error / shift.std_rad, 2);
       ++num_changes;

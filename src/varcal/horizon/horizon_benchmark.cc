@@ -19,11 +19,6 @@
 namespace varcal {
 namespace {
 
-Camera PinholeWithFov(int width, int height, double fov_deg) {
-  const double f = 0.5 * width / std::tan(0.5 * RadFromDeg(fov_deg));
-  return CameraFromFocalLength(CameraModelId::kPinhole, f, width, height);
-}
-
 void RunFrames(benchmark::State& state,
                const Camera& camera,
                const GrayImage& first,
@@ -38,12 +33,11 @@ void RunFrames(benchmark::State& state,
       TraceVerticalCurves({first}, sphere, heading), sphere, start.attitude, num_bins, heading);
   for (auto _ : state) {
     const HorizonEstimate estimate = DetectHorizon({second}, sphere, detector, prediction);
-    const AzimuthSlices slices =
-        MakeAzimuthSlices(TraceVerticalCurves({second}, sphere, heading),
-                          sphere,
-                          estimate.attitude,
-                          num_bins,
-                          heading);
+    const AzimuthSlices slices = MakeAzimuthSlices(TraceVerticalCurves({second}, sphere, heading),
+                                                   sphere,
+                                                   estimate.attitude,
+                                                   num_bins,
+                                                   heading);
     benchmark::DoNotOptimize(EstimateAzimuthShift(previous, slices, heading));
   }
   state.counters["frames/s"] =
@@ -54,7 +48,7 @@ void BM_RenderedSea(benchmark::State& state) {
   const int width = static_cast<int>(state.range(0));
   const int height = width * 3 / 4;
   const bool with_band = state.range(1) != 0;
-  const Camera camera = PinholeWithFov(width, height, 36);
+  const Camera camera = PinholeFromFieldOfView(width, height, 36);
   const SeaScene scene = MakeSeaScene(3);
   const Attitude a{RadFromDeg(3), RadFromDeg(-1), 0}, b{RadFromDeg(3.5), RadFromDeg(-0.8), 0.01};
   const GrayImage first = RenderSeaFrame(scene, camera, CamFromLevel(a), 0, 1);
@@ -79,7 +73,7 @@ void BM_RealSeaFrame(benchmark::State& state) {
   }
   const GrayImage first = ReadGrayImage(*dir + "/images/2021-08-29-20-39-19.png");
   const GrayImage second = ReadGrayImage(*dir + "/images/2021-08-29-20-39-20.png");
-  const Camera camera = PinholeWithFov(first.width, first.height, 30);
+  const Camera camera = PinholeFromFieldOfView(first.width, first.height, 30);
   std::optional<HorizonPrediction> prediction;
   if (state.range(0) != 0) {
     const HorizonEstimate truth = DetectHorizon({second}, CameraSphere(camera), {});

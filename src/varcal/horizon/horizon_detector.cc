@@ -8,8 +8,8 @@
 #include <map>
 #include <random>
 
-#include <Eigen/Geometry>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -89,7 +89,8 @@ std::vector<HorizonCandidate> FindHorizonCandidates(
     const GrayImage& image = images[c];
     THROW_CHECK_EQ(image.width, sphere.CameraAt(c).width);
     THROW_CHECK_EQ(image.height, sphere.CameraAt(c).height);
-    const cv::Mat gradient = VerticalGradient(image, options.smoothing_sigma_px, options.smoothing_sigma_along_px);
+    const cv::Mat gradient =
+        VerticalGradient(image, options.smoothing_sigma_px, options.smoothing_sigma_along_px);
     for (int x = 0; x < image.width; ++x) {
       column.clear();
       for (int y = 2; y + 2 < image.height; ++y) {
@@ -187,9 +188,8 @@ HorizonPlane RansacHorizonPlane(const std::vector<HorizonCandidate>& candidates,
     if (it == columns.end()) continue;
     choices.clear();
     for (int j = it->second.first; j < it->second.second; ++j) {
-      if (signs[j] == signs[i] &&
-          std::abs(candidates[j].point_px.y() - first.point_px.y()) <=
-              options.max_sample_slope * std::abs(dx)) {
+      if (signs[j] == signs[i] && std::abs(candidates[j].point_px.y() - first.point_px.y()) <=
+                                      options.max_sample_slope * std::abs(dx)) {
         choices.push_back(j);
       }
     }

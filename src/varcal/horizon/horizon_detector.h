@@ -80,8 +80,8 @@ std::string HorizonStatusName(HorizonStatus status);  // "ok", "no_horizon", "am
 
 struct HorizonEstimate {
   HorizonStatus status = HorizonStatus::kNoHorizon;
-  Eigen::Vector3d up = -Eigen::Vector3d::UnitY();  // unit normal of the plane, sphere frame
-  Attitude attitude;                               // roll and pitch of the sphere's frame
+  Eigen::Vector3d up = -Eigen::Vector3d::UnitY();        // unit normal of the plane, sphere frame
+  Attitude attitude;                                     // roll and pitch of the sphere's frame
   Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();  // of (roll, pitch), rad^2
   double rms_residual_rad = 0;                           // of the inliers about the plane
   std::vector<HorizonCandidate> candidates;

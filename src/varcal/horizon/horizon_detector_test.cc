@@ -11,16 +11,10 @@
 #include <set>
 
 #include <Eigen/Geometry>
-
 #include <gtest/gtest.h>
 
 namespace varcal {
 namespace {
-
-Camera PinholeWithFov(int width, int height, double fov_deg) {
-  const double f = 0.5 * width / std::tan(0.5 * RadFromDeg(fov_deg));
-  return CameraFromFocalLength(CameraModelId::kPinhole, f, width, height);
-}
 
 Camera DistortedCamera() {
   Camera camera;
@@ -32,7 +26,7 @@ Camera DistortedCamera() {
 }
 
 TEST(CameraSphere, RaysAreUnitAndProjectBackToTheirPixels) {
-  for (const Camera& camera : {PinholeWithFov(320, 240, 40), DistortedCamera()}) {
+  for (const Camera& camera : {PinholeFromFieldOfView(320, 240, 40), DistortedCamera()}) {
     const Eigen::Matrix3d rotation =
         Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1, 0.1).normalized()).toRotationMatrix();
     const CameraSphere sphere({camera}, {rotation});
@@ -46,9 +40,10 @@ TEST(CameraSphere, RaysAreUnitAndProjectBackToTheirPixels) {
         worst_px = std::max(worst_px, (back - Eigen::Vector2d(x + 0.5, y + 0.5)).norm());
         // A sub-pixel point: the table's interpolation against the exact model.
         const Eigen::Vector2d point(x + 0.83, y + 0.27);
-        worst_interpolation_rad = std::max(
-            worst_interpolation_rad,
-            std::acos(std::min(1.0, sphere.Ray(0, point.x(), point.y()).dot(sphere.ExactRay(0, point)))));
+        worst_interpolation_rad =
+            std::max(worst_interpolation_rad,
+                     std::acos(std::min(
+                         1.0, sphere.Ray(0, point.x(), point.y()).dot(sphere.ExactRay(0, point)))));
       }
     }
     EXPECT_LT(worst_px, 1e-3);
@@ -69,7 +64,7 @@ TEST(CameraSphere, RefusesACameraWithoutRays) {
 // camera: RANSAC's support is within 2 of the best of all pairs (brute force), and the refined
 // normal is within the noise of the truth.
 TEST(HorizonDetector, RansacPlaneAgainstBruteForce) {
-  const CameraSphere sphere(PinholeWithFov(320, 240, 40));
+  const CameraSphere sphere(PinholeFromFieldOfView(320, 240, 40));
   std::mt19937_64 rng(3);
   std::normal_distribution<double> normal;
   std::uniform_real_distribution<double> uniform(0, 1);
@@ -151,7 +146,7 @@ TEST(Attitude, UpVectorRoundTripAndJacobian) {
 
 // A rendered sea of known attitude: roll and pitch within 0.02 deg, covariance of the right size.
 TEST(HorizonDetector, RenderedSeaAttitude) {
-  const Camera camera = PinholeWithFov(384, 288, 36);
+  const Camera camera = PinholeFromFieldOfView(384, 288, 36);
   const CameraSphere sphere(camera);
   const SeaScene scene = MakeSeaScene(1);
   std::mt19937_64 rng(5);
@@ -169,13 +164,14 @@ TEST(HorizonDetector, RenderedSeaAttitude) {
     EXPECT_LT(DegFromRad(std::abs(error.y())), 0.02) << i;
     sum_chi2 += error.dot(estimate.covariance.inverse() * error);
   }
-  std::cout << "rendered sea: mean chi2 of (roll, pitch) " << sum_chi2 / num_frames << " (2 expected)\n";
+  std::cout << "rendered sea: mean chi2 of (roll, pitch) " << sum_chi2 / num_frames
+            << " (2 expected)\n";
 }
 
 // A five-camera array (36 degrees each, side by side) through one sphere: the array's attitude
 // from all five images.
 TEST(HorizonDetector, FiveCameraArrayOnOneSphere) {
-  const Camera camera = PinholeWithFov(256, 192, 36);
+  const Camera camera = PinholeFromFieldOfView(256, 192, 36);
   std::vector<Camera> cameras;
   std::vector<Eigen::Matrix3d> sphere_from_camera;
   for (int k = -2; k <= 2; ++k) {
@@ -201,7 +197,7 @@ TEST(HorizonDetector, FiveCameraArrayOnOneSphere) {
 }
 
 TEST(HorizonDetector, NoHorizonInAFlatImage) {
-  const CameraSphere sphere(PinholeWithFov(200, 150, 36));
+  const CameraSphere sphere(PinholeFromFieldOfView(200, 150, 36));
   const HorizonEstimate estimate =
       DetectHorizon({GrayImage(200, 150, 100.0f)}, sphere, HorizonDetectorOptions{});
   EXPECT_EQ(estimate.status, HorizonStatus::kNoHorizon);
@@ -219,7 +215,7 @@ TEST(HorizonDetector, SeaFramesAgainstGroundTruth) {
   const std::map<std::string, BorderLine> truth =
       ReadSeaGroundTruth(*dir + "/horizon_ground_truth.jsonl", 384);
   ASSERT_EQ(truth.size(), 466u);
-  const CameraSphere sphere(PinholeWithFov(384, 288, 30));
+  const CameraSphere sphere(PinholeFromFieldOfView(384, 288, 30));
   HorizonDetectorOptions options;
   std::vector<double> angle_errors, position_errors;
   int num_ok = 0;

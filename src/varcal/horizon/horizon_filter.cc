@@ -108,8 +108,8 @@ bool HorizonFilter::Update(const FilterMeasurement& measurement, double* innovat
   state_ += gain * innovation;
   // Joseph form, symmetric and positive for any gain.
   const Matrix6d i_kh = Matrix6d::Identity() - gain * h;
-  covariance_ = i_kh * covariance_ * i_kh.transpose() +
-                gain * measurement.covariance * gain.transpose();
+  covariance_ =
+      i_kh * covariance_ * i_kh.transpose() + gain * measurement.covariance * gain.transpose();
   return true;
 }
 

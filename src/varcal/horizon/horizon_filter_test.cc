@@ -6,8 +6,8 @@
 #include <cmath>
 #include <random>
 
-#include <gtest/gtest.h>
 #include <Eigen/Cholesky>
+#include <gtest/gtest.h>
 #include <unsupported/Eigen/MatrixFunctions>
 
 namespace varcal {
@@ -53,14 +53,14 @@ TEST(HorizonFilter, ProcessNoiseIsTheIntegralOfTheContinuousModel) {
   const double sigma = 0.05;
   for (const double dt : {0.1, 0.5, 1.5}) {
     const Eigen::Matrix2d oscillator = OscillatorProcessNoise(1.3, 0.4, sigma, dt);
-    const Eigen::Matrix2d expected = QuadratureNoise(
-        [](double t) { return UnderdampedTransition(1.3, 0.4, t); }, sigma, dt);
+    const Eigen::Matrix2d expected =
+        QuadratureNoise([](double t) { return UnderdampedTransition(1.3, 0.4, t); }, sigma, dt);
     EXPECT_LT((oscillator - expected).norm(), 1e-10 * expected.norm() + 1e-14) << dt;
     // The paper's form M^-1 (exp(M dt) - I) b where M is invertible.
     Eigen::Matrix3d m;
     m << 0, 2, 0, -1.69, -0.4, 1, 0, -3.38, -0.8;
-    const Eigen::Vector3d q = m.inverse() * (Eigen::Matrix3d((m * dt).exp()) -
-                                             Eigen::Matrix3d::Identity()) *
+    const Eigen::Vector3d q = m.inverse() *
+                              (Eigen::Matrix3d((m * dt).exp()) - Eigen::Matrix3d::Identity()) *
                               Eigen::Vector3d(0, 0, sigma * sigma);
     EXPECT_NEAR(oscillator(0, 0), q(0), 1e-12);
     EXPECT_NEAR(oscillator(0, 1), q(1), 1e-12);
@@ -71,8 +71,8 @@ TEST(HorizonFilter, ProcessNoiseIsTheIntegralOfTheContinuousModel) {
     random_walk << dt * dt * dt / 3, dt * dt / 2, dt * dt / 2, dt;
     EXPECT_LT((OscillatorProcessNoise(0, 0, sigma, dt) - sigma * sigma * random_walk).norm(),
               1e-12);
-    const Eigen::Matrix2d damped_rate = QuadratureNoise(
-        [](double t) { return OscillatorTransition(0, 0.5, t); }, sigma, dt);
+    const Eigen::Matrix2d damped_rate =
+        QuadratureNoise([](double t) { return OscillatorTransition(0, 0.5, t); }, sigma, dt);
     EXPECT_LT((OscillatorProcessNoise(0, 0.5, sigma, dt) - damped_rate).norm(),
               1e-9 * damped_rate.norm());
   }
@@ -160,12 +160,14 @@ TEST(HorizonFilter, NeesIsConsistentAndFusionBeatsEachSensor) {
 TEST(HorizonFilter, GateRefusesAnOutlierAndLeavesTheStateUnchanged) {
   HorizonFilter filter(HorizonFilterOptions{});
   filter.Initialize(0, Vector6d::Zero(), Matrix6d::Identity() * 1e-4);
-  FilterMeasurement far{"image", {0}, Eigen::VectorXd::Constant(1, 0.5), Eigen::MatrixXd::Identity(1, 1) * 1e-6};
+  FilterMeasurement far{
+      "image", {0}, Eigen::VectorXd::Constant(1, 0.5), Eigen::MatrixXd::Identity(1, 1) * 1e-6};
   double chi2 = 0;
   EXPECT_FALSE(filter.Update(far, &chi2));
   EXPECT_GT(chi2, 100);
   EXPECT_EQ(filter.State(), Vector6d::Zero());
-  FilterMeasurement near{"image", {0}, Eigen::VectorXd::Constant(1, 0.01), Eigen::MatrixXd::Identity(1, 1) * 1e-4};
+  FilterMeasurement near{
+      "image", {0}, Eigen::VectorXd::Constant(1, 0.01), Eigen::MatrixXd::Identity(1, 1) * 1e-4};
   EXPECT_TRUE(filter.Update(near));
   // Scalar update in closed form: x = P / (P + R) z.
   EXPECT_NEAR(filter.State()(0), 0.005, 1e-12);

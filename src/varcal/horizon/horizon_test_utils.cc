@@ -61,8 +61,8 @@ double LinePositionErrorPx(const BorderLine& a, const BorderLine& b) {
   // The difference is linear in x, from d0 at the left border to d1 at the right; its mean
   // absolute value over the width in closed form.
   auto y_at = [](const BorderLine& line, double x) {
-    return line.left.y() +
-           (line.right.y() - line.left.y()) * (x - line.left.x()) / (line.right.x() - line.left.x());
+    return line.left.y() + (line.right.y() - line.left.y()) * (x - line.left.x()) /
+                               (line.right.x() - line.left.x());
   };
   const double d0 = y_at(a, a.left.x()) - y_at(b, a.left.x());
   const double d1 = y_at(a, a.right.x()) - y_at(b, a.right.x());

@@ -14,7 +14,8 @@ GrayImage StabilizeFrame(const GrayImage& image,
                          const Eigen::Matrix3d& target_cam_from_level) {
   THROW_CHECK_EQ(image.width, camera.width);
   THROW_CHECK_EQ(image.height, camera.height);
-  const Eigen::Matrix3d frame_from_target = frame_cam_from_level * target_cam_from_level.transpose();
+  const Eigen::Matrix3d frame_from_target =
+      frame_cam_from_level * target_cam_from_level.transpose();
   cv::Mat map_x(image.height, image.width, CV_32F), map_y(image.height, image.width, CV_32F);
   for (int y = 0; y < image.height; ++y) {
     for (int x = 0; x < image.width; ++x) {

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <random>
 
-#include <Eigen/Geometry>
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 
 namespace varcal {
 namespace {
@@ -56,9 +56,9 @@ GrayImage RenderSeaFrame(const SeaScene& scene,
       const double depression = std::max(-elevation, 1e-6);
       const double distance = scene.camera_height_m / std::tan(depression);
       const double fade = std::clamp(depression / RadFromDeg(3), 0.0, 1.0);
-      const double sea =
-          scene.sea + scene.wave_amplitude * fade *
-                          std::sin(wave_number * distance + 0.3 * std::sin(3 * azimuth) - 1.7 * time);
+      const double sea = scene.sea + scene.wave_amplitude * fade *
+                                         std::sin(wave_number * distance +
+                                                  0.3 * std::sin(3 * azimuth) - 1.7 * time);
       double above = scene.sky_horizon + scene.sky_gradient * DegFromRad(std::max(elevation, 0.0));
       for (const SeaScene::Structure& s : scene.shoreline) {
         const double inside =
