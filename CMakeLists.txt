@@ -32,6 +32,8 @@ find_package(SQLite3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+# Boost.Geometry (header-only) for the footprints' polygon operations.
+find_package(Boost 1.74 REQUIRED)
 # GoogleTest is also used by the testing module (test folders), which benchmarks share.
 find_package(GTest REQUIRED)
 if(VARCAL_TESTS_ENABLED)

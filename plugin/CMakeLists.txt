@@ -4,6 +4,7 @@ varcal_add_library(NAME varcal_plugin
     option_manager.h option_manager.cc progress.h commands.h
     commands/commands.cc commands/export.cc commands/match.cc commands/refine.cc
     commands/rig.cc commands/compare.cc commands/import.cc commands/check.cc commands/calibrate.cc
+    commands/footprint.cc
   PUBLIC_LINK_LIBS varcal_controllers CLI11::CLI11)
 target_include_directories(varcal_plugin PUBLIC ${PROJECT_SOURCE_DIR})
 add_executable(varcal main.cc)

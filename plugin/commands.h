@@ -60,6 +60,11 @@ void AddImportDefaultOptions(OptionManager* manager);
 void AddExportDefaultOptions(OptionManager* manager);
 int RunExport(int argc, char** argv);
 
+// varcal footprint: where each image of a COLMAP model lies on the ground (footprints, GSD,
+// overlap; georeferencing by control points), or one planned camera's footprint.
+void AddFootprintDefaultOptions(OptionManager* manager);
+int RunFootprint(int argc, char** argv);
+
 // varcal project_generator --output_path FILE: an INI preset with every option and its default.
 int RunProjectGenerator(int argc, char** argv);
 

@@ -19,8 +19,10 @@ varcal_add_test(NAME compare_test SRCS compare_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
 varcal_add_test(NAME check_test SRCS check_test.cc
   LINK_LIBS varcal_e2e_support nlohmann_json::nlohmann_json)
+varcal_add_test(NAME footprint_test SRCS footprint_test.cc
+  LINK_LIBS varcal_e2e_support varcal_footprint_test_utils nlohmann_json::nlohmann_json)
 foreach(test cli_test bad_input_test refine_export_test colmap_real_test import_test compare_test
-        check_test)
+        check_test footprint_test)
   if(TARGET e2e_${test})
     add_dependencies(e2e_${test} varcal)
   endif()

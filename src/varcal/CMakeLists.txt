@@ -1,5 +1,5 @@
 # Modules from the bottom layer up: util -> geometry -> features -> matching -> estimation ->
-# pipeline -> fusion, consistency -> colmap_io -> controllers (-> plugin); plot beside them.
+# pipeline -> fusion, consistency -> colmap_io -> footprint -> controllers (-> plugin); plot beside them.
 add_subdirectory(util)
 add_subdirectory(testing)
 add_subdirectory(geometry)
@@ -12,4 +12,5 @@ add_subdirectory(fusion)
 add_subdirectory(consistency)
 add_subdirectory(plot)
 add_subdirectory(colmap_io)
+add_subdirectory(footprint)
 add_subdirectory(controllers)

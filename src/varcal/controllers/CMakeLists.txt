@@ -12,7 +12,8 @@ varcal_add_library(NAME varcal_controllers
     compare_controller.h compare_controller.cc
     export_controller.h export_controller.cc
     calibrate_controller.h calibrate_controller.cc
-  PUBLIC_LINK_LIBS varcal_calibration varcal_pipeline varcal_fusion varcal_consistency varcal_colmap_io varcal_plot
+    footprint_controller.h footprint_controller.cc
+  PUBLIC_LINK_LIBS varcal_calibration varcal_footprint varcal_pipeline varcal_fusion varcal_consistency varcal_colmap_io varcal_plot
     varcal_util nlohmann_json::nlohmann_json)
 varcal_add_test(NAME refine_controller_test SRCS refine_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing_database)

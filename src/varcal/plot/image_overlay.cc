@@ -158,4 +158,108 @@ void WriteImageValueMap(const std::string& path,
   Write(path, picture);
 }
 
+void WriteGroundMap(const std::string& path, const GroundMap& map, int max_side_px) {
+  THROW_CHECK_GT(map.cell_size, 0);
+  THROW_CHECK_GE(max_side_px, 100);
+  THROW_CHECK(map.point_labels.empty() || map.point_labels.size() == map.points.size());
+  // The extent: the raster and every outline and point.
+  Eigen::Vector2d low = map.origin;
+  Eigen::Vector2d high =
+      map.origin + map.cell_size * Eigen::Vector2d(map.counts.cols(), map.counts.rows());
+  for (const auto& outline : map.outlines) {
+    for (const auto& p : outline) {
+      low = low.cwiseMin(p);
+      high = high.cwiseMax(p);
+    }
+  }
+  for (const auto& p : map.points) {
+    low = low.cwiseMin(p);
+    high = high.cwiseMax(p);
+  }
+  const Eigen::Vector2d size = (high - low).cwiseMax(Eigen::Vector2d::Constant(1e-9));
+  const double scale = max_side_px / size.maxCoeff();  // pixels per ground unit
+  const int margin = std::max(40, max_side_px / 12);
+  const int width = static_cast<int>(std::ceil(size.x() * scale)) + 2 * margin;
+  const int height = static_cast<int>(std::ceil(size.y() * scale)) + 2 * margin;
+  const auto to_pixel = [&](const Eigen::Vector2d& p) {
+    return Eigen::Vector2d(margin + (p.x() - low.x()) * scale,
+                           margin + (high.y() - p.y()) * scale);
+  };
+  cv::Mat picture(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int max_count = map.counts.size() > 0 ? std::max(1, map.counts.maxCoeff()) : 1;
+  const auto count_colour = [&](int count) {
+    return Heat(max_count > 1 ? (count - 1.0) / (max_count - 1.0) : 0.5);
+  };
+  for (int row = 0; row < map.counts.rows(); ++row) {
+    for (int col = 0; col < map.counts.cols(); ++col) {
+      const int count = map.counts(row, col);
+      if (count <= 0) continue;
+      const Eigen::Vector2d top_left =
+          to_pixel(map.origin + map.cell_size * Eigen::Vector2d(col, map.counts.rows() - row));
+      const Eigen::Vector2d bottom_right = to_pixel(
+          map.origin + map.cell_size * Eigen::Vector2d(col + 1, map.counts.rows() - row - 1));
+      cv::rectangle(picture,
+                    cv::Point(static_cast<int>(std::floor(top_left.x())),
+                              static_cast<int>(std::floor(top_left.y()))),
+                    cv::Point(static_cast<int>(std::ceil(bottom_right.x())) - 1,
+                              static_cast<int>(std::ceil(bottom_right.y())) - 1),
+                    count_colour(count),
+                    cv::FILLED);
+    }
+  }
+  for (const auto& outline : map.outlines) {
+    std::vector<cv::Point> polyline;
+    for (const auto& p : outline) polyline.push_back(ToCv(to_pixel(p)));
+    cv::polylines(picture, polyline, true, cv::Scalar(60, 60, 60), 1, cv::LINE_AA, kShift);
+  }
+  const int size_px = std::max(6, max_side_px / 150);
+  for (size_t k = 0; k < map.points.size(); ++k) {
+    const cv::Point at = ToCv(to_pixel(map.points[k]));
+    const cv::Point dx(size_px << kShift, 0), dy(0, size_px << kShift);
+    cv::line(picture, at - dx, at + dx, cv::Scalar(0, 0, 0), 2, cv::LINE_AA, kShift);
+    cv::line(picture, at - dy, at + dy, cv::Scalar(0, 0, 0), 2, cv::LINE_AA, kShift);
+    if (!map.point_labels.empty()) {
+      const Eigen::Vector2d label = to_pixel(map.points[k]) + Eigen::Vector2d(size_px + 2, -3);
+      Text(&picture,
+           map.point_labels[k],
+           cv::Point(static_cast<int>(label.x()), static_cast<int>(label.y())),
+           cv::Scalar(255, 255, 255));
+    }
+  }
+  // A scale bar of 1, 2 or 5 times a power of ten, about a fifth of the map's width, bottom left.
+  const double target = size.x() / 5;
+  double bar = std::pow(10, std::floor(std::log10(target)));
+  if (bar * 5 <= target) {
+    bar *= 5;
+  } else if (bar * 2 <= target) {
+    bar *= 2;
+  }
+  const int bar_px = static_cast<int>(std::lround(bar * scale));
+  const int bar_y = height - margin / 3;
+  cv::rectangle(picture,
+                cv::Point(margin, bar_y - 4),
+                cv::Point(margin + bar_px, bar_y + 4),
+                cv::Scalar(0, 0, 0),
+                cv::FILLED);
+  char label[64];
+  std::snprintf(label, sizeof(label), "%g %s", bar, map.unit.c_str());
+  Text(&picture, label, cv::Point(margin + bar_px + 8, bar_y + 5), cv::Scalar(255, 255, 255));
+  // Legend of the counts, top right, and the title.
+  const int line_height = std::max(18, width / 60);
+  for (int count = 1; count <= max_count && map.counts.size() > 0; ++count) {
+    const int y = line_height * count;
+    cv::rectangle(picture,
+                  cv::Point(width - margin * 2, y - line_height / 2),
+                  cv::Point(width - margin * 2 + line_height / 2, y),
+                  count_colour(count),
+                  cv::FILLED);
+    Text(&picture,
+         std::to_string(count) + " " + map.count_label,
+         cv::Point(width - margin * 2 + line_height, y),
+         cv::Scalar(255, 255, 255));
+  }
+  Text(&picture, map.title, cv::Point(10, line_height), cv::Scalar(255, 255, 255));
+  Write(path, picture);
+}
+
 }  // namespace varcal

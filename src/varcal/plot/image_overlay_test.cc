@@ -48,5 +48,35 @@ TEST(WriteImageValueMap, LowCellsBlueHighCellsRed) {
   EXPECT_GT(high[2], high[0] + 50);
 }
 
+// A 4 x 2 raster of 1 m cells (counts 1 in the left half, 2 in the right) drawn 400 pixels wide
+// (100 per metre) inside the margins: the colours of the counts land where their cells are, the
+// point's cross on its position, and the outline in dark grey.
+TEST(WriteGroundMap, CellsOutlinesAndPoints) {
+  GroundMap map;
+  map.counts = Eigen::MatrixXi(2, 4);
+  map.counts << 1, 1, 2, 2, 1, 1, 2, 0;
+  map.origin = Eigen::Vector2d(100, 200);
+  map.cell_size = 1;
+  map.outlines.push_back({{100, 200}, {104, 200}, {104, 202}, {100, 202}});
+  map.points.push_back({101.5, 201.5});
+  map.point_labels.push_back("p");
+  const std::string path = CreateTestDir() + "/ground.png";
+  WriteGroundMap(path, map, 400);
+  const cv::Mat read = cv::imread(path, cv::IMREAD_COLOR);
+  const int margin = 40;
+  ASSERT_EQ(read.cols, 400 + 2 * margin);
+  ASSERT_EQ(read.rows, 200 + 2 * margin);
+  const cv::Vec3b one = read.at<cv::Vec3b>(margin + 150, margin + 20);   // cell (1, 0): blue
+  const cv::Vec3b two = read.at<cv::Vec3b>(margin + 50, margin + 250);   // cell (0, 2): red
+  const cv::Vec3b zero = read.at<cv::Vec3b>(margin + 150, margin + 350);  // cell (1, 3): white
+  EXPECT_GT(one[0], one[2] + 100);
+  EXPECT_GT(two[2], two[0] + 100);
+  EXPECT_EQ(zero, cv::Vec3b(255, 255, 255));
+  // The cross at (101.5, 201.5): pixel (margin + 150, margin + 50) is black.
+  const cv::Vec3b cross = read.at<cv::Vec3b>(margin + 50, margin + 150);
+  EXPECT_LT(cross[0] + cross[1] + cross[2], 100);
+  EXPECT_THROW(WriteGroundMap("/nonexistent/dir/x.png", map, 400), InputError);
+}
+
 }  // namespace
 }  // namespace varcal
