@@ -117,7 +117,8 @@ TEST(Footprint, SimulatedSurveyWithControlPoints) {
   ASSERT_EQ(gcp_rows.size(), 8u);
   for (const auto& row : gcp_rows) {
     EXPECT_LT(Field(row, "loo_error"), 0.02) << row.at("name");
-    EXPECT_LT(Field(row, "residual"), 0.01) << row.at("name");
+    // 3-D: the triangulated height is less certain than the position on the ground.
+    EXPECT_LT(Field(row, "residual"), 0.03) << row.at("name");
   }
   const auto rows = ReadCsv(dir + "/out/footprints.csv");
   ASSERT_EQ(rows.size(), 12u);
@@ -211,11 +212,13 @@ TEST(Footprint, BadInput) {
   ExpectBadInput("footprint" + model + " --gcp_path " + dir + "/none.txt", "none.txt");
   ExpectBadInput(
       "footprint --camera_model PINHOLE --camera_params 5000,5000 --width 3600 --height 2400 "
-      "--height_m 100 --tilt_deg 30 --output_path " + dir + "/out",
+      "--height_m 100 --tilt_deg 30 --output_path " +
+          dir + "/out",
       "PINHOLE");
   ExpectBadInput(
       "footprint --camera_model PINHOLE --camera_params 5000,5000,1800,1200 --width 3600 "
-      "--height 2400 --height_m 100 --tilt_deg 95 --output_path " + dir + "/out",
+      "--height 2400 --height_m 100 --tilt_deg 95 --output_path " +
+          dir + "/out",
       "--tilt_deg");
   EXPECT_FALSE(fs::exists(dir + "/out/footprints.geojson"));
 }

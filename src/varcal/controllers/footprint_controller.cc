@@ -137,14 +137,17 @@ std::string FootprintsCsv(const FootprintControllerResult& result) {
 
 std::string GcpReportCsv(const Georeference& georeference) {
   std::ostringstream csv;
-  csv << "name,num_observations,used,x,y,z,reprojection_rms_px,residual,loo_x,loo_y,loo_z,"
-         "loo_error\n";
+  csv << "name,num_observations,used,x,y,z,reprojection_rms_px,fit_x,fit_y,fit_z,residual,loo_x,"
+         "loo_y,loo_z,loo_error\n";
   for (const auto& point : georeference.points) {
     const bool has_loo = std::isfinite(point.loo_error);
+    const Eigen::Vector3d fit = georeference.Apply(point.model_xyz);
     csv << CsvField(point.name) << "," << point.num_observations << "," << (point.used ? 1 : 0)
         << "," << Number(point.surveyed.x(), 4) << "," << Number(point.surveyed.y(), 4) << ","
         << Number(point.surveyed.z(), 4) << "," << Number(point.reprojection_rms_px, 3) << ","
-        << Number(point.residual, 4) << ","
+        << (point.used ? FormatFixed(fit.x(), 4) : "") << ","
+        << (point.used ? FormatFixed(fit.y(), 4) : "") << ","
+        << (point.used ? FormatFixed(fit.z(), 4) : "") << "," << Number(point.residual, 4) << ","
         << (has_loo ? FormatFixed(point.loo_ground.x(), 4) : "") << ","
         << (has_loo ? FormatFixed(point.loo_ground.y(), 4) : "") << ","
         << (has_loo ? FormatFixed(point.loo_ground.z(), 4) : "") << ","
@@ -158,8 +161,9 @@ json FootprintsGeoJson(const FootprintControllerResult& result, int epsg) {
   collection["type"] = "FeatureCollection";
   collection["name"] = "footprints";
   if (epsg > 0) {
-    collection["crs"] = {{"type", "name"},
-                         {"properties", {{"name", "urn:ogc:def:crs:EPSG::" + std::to_string(epsg)}}}};
+    collection["crs"] = {
+        {"type", "name"},
+        {"properties", {{"name", "urn:ogc:def:crs:EPSG::" + std::to_string(epsg)}}}};
   }
   json features = json::array();
   for (const auto& image : result.images) {
@@ -240,7 +244,8 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
   int epsg = 0;
   if (planning) {
     planning_camera = PlanningCamera(options);
-    views.push_back({"planned", &planning_camera,
+    views.push_back({"planned",
+                     &planning_camera,
                      TiltedCameraPose(options.height_m, options.tilt_deg * M_PI / 180)});
     result.metric = true;
   } else {
@@ -254,8 +259,8 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
     }
     if (!options.gcp_path.empty()) {
       gcps = ReadGcpList(options.gcp_path);
-      result.georeference = GeoreferenceModel(
-          model, gcps.observations, SplitList(options.gcp_exclude_images));
+      result.georeference =
+          GeoreferenceModel(model, gcps.observations, SplitList(options.gcp_exclude_images));
       plane = result.georeference->ground;
       epsg = UtmEpsgCode(gcps.projection);
       result.metric = true;
@@ -291,25 +296,27 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
     }
   }
 
+  const int num_looking =
+      static_cast<int>(std::count_if(views.begin(), views.end(), [&](const View& view) {
+        return !LooksAwayFromPlane(view.cam_from_world, plane);
+      }));
+  if (num_looking == 0) {
+    throw InputError(
+        "every camera of the model looks away from the ground plane (or lies below "
+        "it); check the model and the control points' heights");
+  }
+
   const PlaneFrame frame(plane);
   const ProgressCallback report = StageProgress(progress, "footprints");
-  int num_looking = 0;
   for (size_t i = 0; i < views.size(); ++i) {
     FootprintImageResult image;
     image.name = views[i].name;
     image.footprint =
         ComputeImageFootprint(*views[i].camera, views[i].cam_from_world, plane, options.footprint);
     for (const auto& p : image.footprint.polygon) image.polygon.push_back(frame.ToPlane(p));
-    if (!image.footprint.looks_away) {
-      image.area = PolygonArea(image.polygon);
-      ++num_looking;
-    }
+    if (!image.footprint.looks_away) image.area = PolygonArea(image.polygon);
     result.images.push_back(std::move(image));
     if (report) report(i + 1, views.size());
-  }
-  if (num_looking == 0) {
-    throw InputError("every camera of the model looks away from the ground plane (or lies below "
-                     "it); check the model and the control points' heights");
   }
 
   std::vector<Polygon2d> polygons;
@@ -339,9 +346,8 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
                 FootprintsGeoJson(result, epsg).dump(1) + "\n",
                 "check --output_path");
   if (result.georeference) {
-    WriteTextFile((dir / kGcpReportFile).string(),
-                  GcpReportCsv(*result.georeference),
-                  "check --output_path");
+    WriteTextFile(
+        (dir / kGcpReportFile).string(), GcpReportCsv(*result.georeference), "check --output_path");
   }
   GroundMap map;
   map.counts = result.coverage.counts;
@@ -380,8 +386,8 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
     }
     summary << "planned footprint at " << options.height_m << " m, tilt " << options.tilt_deg
             << " deg: from " << near << " to " << far << " m along the view"
-            << (f.num_clipped > 0 ? " (the far edge sees the horizon: clipped)" : "")
-            << ", area " << result.images[0].area << " m^2; GSD at the principal point "
+            << (f.num_clipped > 0 ? " (the far edge sees the horizon: clipped)" : "") << ", area "
+            << result.images[0].area << " m^2; GSD at the principal point "
             << f.gsd_principal_point->across * 100 << " cm across, "
             << f.gsd_principal_point->along * 100 << " cm along; " << f.gsd_min * 100 << "-"
             << f.gsd_max * 100 << " cm over the footprint\n";
@@ -395,8 +401,8 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
   } else {
     summary << result.images.size() << " images, " << num_looking << " on the ground plane";
     if (!gsd.empty()) {
-      summary << "; GSD at the principal point " << *std::min_element(gsd.begin(), gsd.end())
-              << "-" << *std::max_element(gsd.begin(), gsd.end()) << unit << "; footprints "
+      summary << "; GSD at the principal point " << *std::min_element(gsd.begin(), gsd.end()) << "-"
+              << *std::max_element(gsd.begin(), gsd.end()) << unit << "; footprints "
               << *std::min_element(areas.begin(), areas.end()) << "-"
               << *std::max_element(areas.begin(), areas.end()) << unit
               << (result.metric ? "^2" : " squared");

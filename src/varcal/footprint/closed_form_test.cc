@@ -58,7 +58,8 @@ TEST(ClosedForm, FullFrameCameraAt30Degrees) {
   const auto gsd = GroundSampleDistanceAt(camera, Eigen::Vector2d::Zero());
   ASSERT_TRUE(gsd);
   EXPECT_NEAR(gsd->across, 0.02309, 5e-6);
-  EXPECT_NEAR(gsd->along, 0.02666, 5e-6);
+  // The 2.666 cm is truncated: h f p / (f cos(alpha))^2 = 50/1875 m = 2.6667 cm.
+  EXPECT_NEAR(gsd->along, 0.02666, 1e-5);
   TiltedPinhole nadir = camera;
   nadir.tilt_rad = 0;
   const auto gsd_nadir = GroundSampleDistanceAt(nadir, Eigen::Vector2d::Zero());
@@ -83,8 +84,10 @@ TEST(ClosedForm, PrincipalPointNearerThanMiddle) {
 TEST(ClosedForm, GroundSampleDistanceIsTheDerivative) {
   const TiltedPinhole camera = FullFrameCamera();
   const double p = camera.pixel_pitch;
-  for (const Eigen::Vector2d& uv : {Eigen::Vector2d(0, 0), Eigen::Vector2d(10, -7),
-                                   Eigen::Vector2d(-17, 11.5), Eigen::Vector2d(18, 12)}) {
+  for (const Eigen::Vector2d& uv : {Eigen::Vector2d(0, 0),
+                                    Eigen::Vector2d(10, -7),
+                                    Eigen::Vector2d(-17, 11.5),
+                                    Eigen::Vector2d(18, 12)}) {
     const auto gsd = GroundSampleDistanceAt(camera, uv);
     ASSERT_TRUE(gsd);
     const double step = 1e-4;

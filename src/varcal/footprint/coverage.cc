@@ -6,10 +6,15 @@
 #include <cmath>
 #include <limits>
 
+// Boost 1.74's rescale policy trips GCC 12's -Wmaybe-uninitialized at -O3 (a false positive
+// inside Boost.Geometry's headers).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <boost/geometry.hpp>
 #include <boost/geometry/geometries/box.hpp>
 #include <boost/geometry/geometries/point_xy.hpp>
 #include <boost/geometry/geometries/polygon.hpp>
+#pragma GCC diagnostic pop
 
 namespace varcal {
 namespace {
@@ -93,9 +98,10 @@ CoverageRaster ComputeCoverage(const std::vector<Polygon2d>& polygons,
     const MultiPolygon boost_polygon = ToBoost(polygon);
     const Box box = bg::return_envelope<Box>(boost_polygon);
     // Only the cells of the polygon's bounding box.
-    const int col_begin = std::max(0, static_cast<int>((box.min_corner().x() - low.x()) / cell_size));
-    const int col_end = std::min<int>(raster.counts.cols() - 1,
-                                      static_cast<int>((box.max_corner().x() - low.x()) / cell_size));
+    const int col_begin =
+        std::max(0, static_cast<int>((box.min_corner().x() - low.x()) / cell_size));
+    const int col_end = std::min<int>(
+        raster.counts.cols() - 1, static_cast<int>((box.max_corner().x() - low.x()) / cell_size));
     for (int row = 0; row < raster.counts.rows(); ++row) {
       const double y = raster.CellCentre(row, 0).y();
       if (y < box.min_corner().y() || y > box.max_corner().y()) continue;

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include <Eigen/Geometry>
 #include <Eigen/SVD>
 
 namespace varcal {

@@ -60,8 +60,9 @@ GroundHit IntersectRayWithPlane(const Eigen::Vector3d& centre,
   }
   hit.clipped = true;
   const Eigen::Vector3d along = ray - slope * plane.normal;
-  hit.xyz = along.norm() > 1e-12 * ray.norm() ? Eigen::Vector3d(foot + max_range * along.normalized())
-                                              : foot;
+  hit.xyz = along.norm() > 1e-12 * ray.norm()
+                ? Eigen::Vector3d(foot + max_range * along.normalized())
+                : foot;
   return hit;
 }
 
@@ -84,6 +85,11 @@ std::optional<PixelGroundSampleDistance> GroundSampleDistanceAtPixel(const Camer
   return gsd;
 }
 
+bool LooksAwayFromPlane(const Rigid3d& cam_from_world, const Plane& plane) {
+  const Eigen::Vector3d axis = cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+  return !(plane.SignedDistance(CameraCentre(cam_from_world)) > 0) || plane.normal.dot(axis) >= 0;
+}
+
 ImageFootprint ComputeImageFootprint(const Camera& camera,
                                      const Rigid3d& cam_from_world,
                                      const Plane& plane,
@@ -93,8 +99,7 @@ ImageFootprint ComputeImageFootprint(const Camera& camera,
   ImageFootprint footprint;
   footprint.centre = CameraCentre(cam_from_world);
   footprint.height = plane.SignedDistance(footprint.centre);
-  const Eigen::Vector3d axis = cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
-  footprint.looks_away = !(footprint.height > 0) || plane.normal.dot(axis) >= 0;
+  footprint.looks_away = LooksAwayFromPlane(cam_from_world, plane);
   const double max_range = options.max_range_heights * std::abs(footprint.height);
 
   const double w = camera.width;
@@ -112,8 +117,8 @@ ImageFootprint ComputeImageFootprint(const Camera& camera,
     const Eigen::Vector2d& from = corners[side];
     const Eigen::Vector2d& to = corners[(side + 1) % 4];
     for (int i = 0; i < options.samples_per_side; ++i) {
-      const Eigen::Vector2d pixel = from + (to - from) * (static_cast<double>(i) /
-                                                          options.samples_per_side);
+      const Eigen::Vector2d pixel =
+          from + (to - from) * (static_cast<double>(i) / options.samples_per_side);
       const Eigen::Vector3d ray = WorldRayOfPixel(camera, cam_from_world, pixel);
       const GroundHit hit = IntersectRayWithPlane(footprint.centre, ray, plane, max_range);
       footprint.polygon.push_back(hit.xyz);

@@ -69,6 +69,9 @@ struct ImageFootprint {
   double gsd_max = 0;
 };
 
+// Whether the camera lies on or below the plane, or its optical axis points away from it (up).
+bool LooksAwayFromPlane(const Rigid3d& cam_from_world, const Plane& plane);
+
 // Throws std::invalid_argument for fewer than one sample per side or a non-positive range.
 ImageFootprint ComputeImageFootprint(const Camera& camera,
                                      const Rigid3d& cam_from_world,
