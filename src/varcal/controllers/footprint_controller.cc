@@ -11,6 +11,8 @@
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
+#include <limits>
+#include <map>
 #include <regex>
 #include <sstream>
 
@@ -25,6 +27,7 @@ using json = nlohmann::ordered_json;
 constexpr char kGeoJsonFile[] = "footprints.geojson";
 constexpr char kCsvFile[] = "footprints.csv";
 constexpr char kGcpReportFile[] = "gcp_report.csv";
+constexpr char kObservationsFile[] = "gcp_observations.csv";
 constexpr char kCoverageFile[] = "coverage.png";
 
 // One image to cast: its camera and pose in the frame of the plane.
@@ -152,6 +155,19 @@ std::string GcpReportCsv(const Georeference& georeference) {
         << (has_loo ? FormatFixed(point.loo_ground.y(), 4) : "") << ","
         << (has_loo ? FormatFixed(point.loo_ground.z(), 4) : "") << ","
         << Number(point.loo_error, 4) << "\n";
+  }
+  return csv.str();
+}
+
+std::string ObservationsCsv(const std::vector<GcpObservationCheck>& checks) {
+  std::ostringstream csv;
+  csv << "name,image_name,u,v,ground_x,ground_y,ground_z,error,inside_footprint\n";
+  for (const auto& check : checks) {
+    csv << CsvField(check.name) << "," << CsvField(check.image_name) << ","
+        << FormatFixed(check.pixel.x(), 3) << "," << FormatFixed(check.pixel.y(), 3) << ","
+        << FormatFixed(check.ground.x(), 4) << "," << FormatFixed(check.ground.y(), 4) << ","
+        << FormatFixed(check.ground.z(), 4) << "," << FormatFixed(check.error, 4) << ","
+        << (check.inside_footprint ? 1 : 0) << "\n";
   }
   return csv.str();
 }
@@ -332,6 +348,35 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
       if (a != b && overlaps(a, b) > 1e-9 * overlaps(a, a)) ++result.images[index[a]].overlap_count;
     }
   }
+  if (result.georeference) {
+    // Each observation cast to the ground, and whether its point lies in its image's footprint.
+    std::map<std::string, size_t> image_index;
+    for (size_t i = 0; i < views.size(); ++i) image_index[views[i].name] = i;
+    const std::vector<std::string> excluded = SplitList(options.gcp_exclude_images);
+    for (const auto& observation : gcps.observations) {
+      const auto it = image_index.find(observation.image_name);
+      if (it == image_index.end() ||
+          std::count(excluded.begin(), excluded.end(), observation.image_name) > 0) {
+        continue;
+      }
+      const View& view = views[it->second];
+      const FootprintImageResult& image = result.images[it->second];
+      GcpObservationCheck check;
+      check.name = observation.name;
+      check.image_name = observation.image_name;
+      check.pixel = observation.pixel;
+      check.ground = IntersectRayWithPlane(
+                         image.footprint.centre,
+                         WorldRayOfPixel(*view.camera, view.cam_from_world, observation.pixel),
+                         plane,
+                         std::numeric_limits<double>::infinity())
+                         .xyz;
+      check.error = (check.ground - observation.xyz).norm();
+      check.inside_footprint = !image.footprint.looks_away &&
+                               PolygonContains(image.polygon, frame.ToPlane(observation.xyz));
+      result.observation_checks.push_back(check);
+    }
+  }
   try {
     result.coverage = ComputeCoverage(polygons, options.grid_m);
   } catch (const std::invalid_argument&) {
@@ -348,6 +393,9 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
   if (result.georeference) {
     WriteTextFile(
         (dir / kGcpReportFile).string(), GcpReportCsv(*result.georeference), "check --output_path");
+    WriteTextFile((dir / kObservationsFile).string(),
+                  ObservationsCsv(result.observation_checks),
+                  "check --output_path");
   }
   GroundMap map;
   map.counts = result.coverage.counts;
@@ -424,10 +472,25 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
               << " cm";
     }
     summary << "\n";
+    std::vector<double> errors;
+    int inside = 0;
+    for (const auto& check : result.observation_checks) {
+      errors.push_back(check.error);
+      inside += check.inside_footprint ? 1 : 0;
+    }
+    if (!errors.empty()) {
+      summary << inside << " of " << errors.size()
+              << " observations of control points lie inside their image's footprint; cast to the "
+                 "ground they land a median "
+              << Median(errors) * 100 << " cm, at most "
+              << *std::max_element(errors.begin(), errors.end()) * 100
+              << " cm from the surveyed points\n";
+    }
   }
   summary << "wrote " << (dir / kGeoJsonFile).string() << ", " << kCsvFile
-          << (result.georeference ? std::string(", ") + kGcpReportFile : "") << ", "
-          << kCoverageFile << "\n";
+          << (result.georeference ? std::string(", ") + kGcpReportFile + ", " + kObservationsFile
+                                  : "")
+          << ", " << kCoverageFile << "\n";
   result.summary = summary.str();
   return result;
 }

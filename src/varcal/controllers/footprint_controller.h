@@ -12,8 +12,8 @@
 //
 // Writes into output_path: footprints.geojson (one polygon per image, with its name, GSD, area and
 // overlap count; the control points' CRS when their projection names a UTM zone), footprints.csv,
-// gcp_report.csv (with control points) and coverage.png (images per cell of the coverage raster,
-// the footprints over it, the control points and a scale bar).
+// gcp_report.csv and gcp_observations.csv (with control points) and coverage.png (images per cell
+// of the coverage raster, the footprints over it, the control points and a scale bar).
 
 #include "varcal/footprint/coverage.h"
 #include "varcal/footprint/georeference.h"
@@ -54,10 +54,22 @@ struct FootprintImageResult {
   int overlap_count = 0;  // other images whose footprints overlap this one
 };
 
+// A control point's observation cast to the ground with the georeference, against the point's
+// surveyed position and the footprint of its image.
+struct GcpObservationCheck {
+  std::string name;
+  std::string image_name;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+  Eigen::Vector3d ground = Eigen::Vector3d::Zero();
+  double error = 0;               // |ground - surveyed|
+  bool inside_footprint = false;  // the surveyed point lies in the image's footprint
+};
+
 struct FootprintControllerResult {
   std::vector<FootprintImageResult> images;
   std::optional<Georeference> georeference;
   bool metric = false;  // lengths in metres (control points or planning), else model units
+  std::vector<GcpObservationCheck> observation_checks;  // with control points
   CoverageRaster coverage;
   std::string summary;  // lines for stdout, each ending in a newline
 };

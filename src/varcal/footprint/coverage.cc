@@ -46,6 +46,10 @@ MultiPolygon ToBoost(const Polygon2d& polygon) {
 
 double PolygonArea(const Polygon2d& polygon) { return bg::area(ToBoost(polygon)); }
 
+bool PolygonContains(const Polygon2d& polygon, const Eigen::Vector2d& point) {
+  return bg::covered_by(Point(point.x(), point.y()), ToBoost(polygon));
+}
+
 Eigen::MatrixXd PairwiseOverlapAreas(const std::vector<Polygon2d>& polygons) {
   const int n = static_cast<int>(polygons.size());
   std::vector<MultiPolygon> boost_polygons;

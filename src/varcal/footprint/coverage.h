@@ -17,6 +17,9 @@ using Polygon2d = std::vector<Eigen::Vector2d>;
 // convex hull.
 double PolygonArea(const Polygon2d& polygon);
 
+// Whether the point lies inside the polygon or on its border.
+bool PolygonContains(const Polygon2d& polygon, const Eigen::Vector2d& point);
+
 // The areas of the pairwise intersections, symmetric, the polygons' own areas on the diagonal.
 Eigen::MatrixXd PairwiseOverlapAreas(const std::vector<Polygon2d>& polygons);
 

@@ -29,6 +29,10 @@ TEST(Coverage, AreasAndOverlaps) {
   EXPECT_EQ(overlaps(1, 0), overlaps(0, 1));
   EXPECT_EQ(overlaps(0, 2), 0);
   EXPECT_NEAR(overlaps(0, 3), 16, 1e-12);
+
+  EXPECT_TRUE(PolygonContains(trapezoid, {1.9, 2.9}));
+  EXPECT_TRUE(PolygonContains(trapezoid, {1, 0}));  // on the border
+  EXPECT_FALSE(PolygonContains(trapezoid, {1.1, 0.1}));
 }
 
 TEST(Coverage, Raster) {
