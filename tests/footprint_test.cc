@@ -223,5 +223,47 @@ TEST(Footprint, BadInput) {
   EXPECT_FALSE(fs::exists(dir + "/out/footprints.geojson"));
 }
 
+// The COPR kite photographs (../shared/data/footprint_copr_aerial): the committed model of
+// tests/data/footprint_copr_model (how it was made: its README.md) georeferenced by the data's
+// control points, IMG_0031.jpg's observations left out (its list is known to be wrong). The
+// figures are those measured on this model (README, "varcal footprint"), with a margin: a guard
+// against regressions, not the targets, which this model misses.
+constexpr size_t kCoprNumLoo = 9;           // 8 points seen twice or more, gcp01 seen once
+constexpr double kCoprMedianLimit = 2.0;    // m; measured 1.81
+constexpr double kCoprMaxLimit = 4.5;       // m; measured 4.29 (gcp06)
+constexpr double kCoprGsdLow = 0.0110;      // m; measured 1.13-1.86 cm across
+constexpr double kCoprGsdHigh = 0.0190;
+constexpr int kCoprMinInside = 23;          // of 24 observations; measured 23
+
+TEST(Footprint, CoprAerialPhotographs) {
+  const auto aerial = SharedDataset("footprint_copr_aerial");
+  if (!aerial) GTEST_SKIP() << "no ../shared/data/footprint_copr_aerial";
+  const std::string dir = CreateTestDir();
+  const CommandResult result =
+      RunVarcal("footprint --model_path " + SourceDir() + "/tests/data/footprint_copr_model " +
+                "--gcp_path " + *aerial + "/gcp_list.txt --gcp_exclude_images IMG_0031.jpg " +
+                "--output_path " + dir);
+  ASSERT_EQ(result.status, 0) << result.err;
+  std::map<std::string, double> loo;
+  for (const auto& row : ReadCsv(dir + "/gcp_report.csv")) {
+    const double error = Field(row, "loo_error");
+    if (std::isfinite(error)) loo[row.at("name")] = error;
+  }
+  ASSERT_EQ(loo.size(), kCoprNumLoo);
+  std::vector<double> errors;
+  for (const auto& [name, error] : loo) errors.push_back(error);
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() / 2], kCoprMedianLimit) << result.out;
+  EXPECT_LT(errors.back(), kCoprMaxLimit) << result.out;
+  for (const auto& row : ReadCsv(dir + "/footprints.csv")) {
+    EXPECT_GT(Field(row, "gsd_across"), kCoprGsdLow) << row.at("image_name");
+    EXPECT_LT(Field(row, "gsd_across"), kCoprGsdHigh) << row.at("image_name");
+  }
+  int inside = 0;
+  const auto observations = ReadCsv(dir + "/gcp_observations.csv");
+  for (const auto& row : observations) inside += row.at("inside_footprint") == "1" ? 1 : 0;
+  EXPECT_GE(inside, kCoprMinInside) << observations.size();
+}
+
 }  // namespace
 }  // namespace varcal
