@@ -228,12 +228,12 @@ TEST(Footprint, BadInput) {
 // control points, IMG_0031.jpg's observations left out (its list is known to be wrong). The
 // figures are those measured on this model (README, "varcal footprint"), with a margin: a guard
 // against regressions, not the targets, which this model misses.
-constexpr size_t kCoprNumLoo = 9;           // 8 points seen twice or more, gcp01 seen once
-constexpr double kCoprMedianLimit = 2.0;    // m; measured 1.81
-constexpr double kCoprMaxLimit = 4.5;       // m; measured 4.29 (gcp06)
-constexpr double kCoprGsdLow = 0.0110;      // m; measured 1.13-1.86 cm across
+constexpr size_t kCoprNumLoo = 9;         // 8 points seen twice or more, gcp01 seen once
+constexpr double kCoprMedianLimit = 2.0;  // m; measured 1.81
+constexpr double kCoprMaxLimit = 4.5;     // m; measured 4.29 (gcp06)
+constexpr double kCoprGsdLow = 0.0110;    // m; measured 1.13-1.86 cm across
 constexpr double kCoprGsdHigh = 0.0190;
-constexpr int kCoprMinInside = 23;          // of 24 observations; measured 23
+constexpr int kCoprMinInside = 23;  // of 24 observations; measured 23
 
 TEST(Footprint, CoprAerialPhotographs) {
   const auto aerial = SharedDataset("footprint_copr_aerial");
