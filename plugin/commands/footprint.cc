@@ -25,9 +25,8 @@ void AddFootprintOptions(OptionManager* manager, FootprintControllerOptions* opt
                             &options->gcp_exclude_images,
                             "Images whose control point observations are left out, "
                             "comma-separated");
-  manager->AddDefaultOption("camera_model",
-                            &options->camera_model,
-                            "Planning mode: COLMAP camera model, e.g. PINHOLE");
+  manager->AddDefaultOption(
+      "camera_model", &options->camera_model, "Planning mode: COLMAP camera model, e.g. PINHOLE");
   manager->AddDefaultOption("camera_params",
                             &options->camera_params,
                             "Planning mode: the model's parameters, comma-separated (f,f,cx,cy)");

@@ -42,8 +42,8 @@ struct Trapezoid {
   double far_half_width = 0;
   double height = 0;  // far_distance - near_distance
   double area = 0;
-  double principal_point_distance = 0;  // h tan(alpha)
-  double middle_distance = 0;           // (near + far) / 2
+  double principal_point_distance = 0;   // h tan(alpha)
+  double middle_distance = 0;            // (near + far) / 2
   bool far_edge_beyond_horizon = false;  // alpha + atan(b / f) >= 90 degrees
 };
 

@@ -177,8 +177,8 @@ std::optional<Eigen::Vector3d> TriangulateMultiView(const std::vector<Rigid3d>& 
 
 Rigid3d Georeference::CamFromGcpFrame(const Rigid3d& cam_from_model) const {
   // x_cam = R_c R^T (x_gcp - t) / s + t_c; the camera frame scaled by s leaves the image alone.
-  const Eigen::Matrix3d rotation_cam = cam_from_model.rotation.toRotationMatrix() *
-                                       rotation.transpose();
+  const Eigen::Matrix3d rotation_cam =
+      cam_from_model.rotation.toRotationMatrix() * rotation.transpose();
   return Rigid3d(Eigen::Quaterniond(rotation_cam),
                  scale * cam_from_model.translation - rotation_cam * translation);
 }
@@ -270,8 +270,9 @@ Georeference GeoreferenceModel(const SparseModel& model,
   };
   Similarity similarity;
   if (!solve(used, &similarity, &result.ground)) {
-    throw InputError("the control points seen in 2 or more images lie on one line; survey points "
-                     "that span the area");
+    throw InputError(
+        "the control points seen in 2 or more images lie on one line; survey points "
+        "that span the area");
   }
   result.scale = similarity.scale;
   result.rotation = similarity.rotation;

@@ -50,8 +50,8 @@ std::optional<Eigen::Vector3d> TriangulateMultiView(const std::vector<Rigid3d>& 
 struct ControlPointResult {
   std::string name;
   Eigen::Vector3d surveyed = Eigen::Vector3d::Zero();
-  int num_observations = 0;  // in registered images
-  bool used = false;         // triangulated and in the transform
+  int num_observations = 0;                             // in registered images
+  bool used = false;                                    // triangulated and in the transform
   Eigen::Vector3d model_xyz = Eigen::Vector3d::Zero();  // triangulated, model frame (when used)
   double reprojection_rms_px = std::numeric_limits<double>::quiet_NaN();
   // |T(model_xyz) - surveyed| with the transform from all used points (NaN when not used).

@@ -40,8 +40,7 @@ struct PlaneFrame {
 // Least-squares plane through the points (the smallest principal axis of their scatter); at least
 // 3 points. `linearity` (optional) receives the ratio of the middle to the largest singular value
 // of the centred points (near 0 for points on one line).
-Plane FitPlaneLeastSquares(const std::vector<Eigen::Vector3d>& points,
-                           double* linearity = nullptr);
+Plane FitPlaneLeastSquares(const std::vector<Eigen::Vector3d>& points, double* linearity = nullptr);
 
 struct PlaneRansacOptions {
   // Inlier threshold, distance to the plane in the points' unit; 0: 1 % of the median distance of

@@ -13,7 +13,13 @@ Eigen::Vector3d SyntheticSurvey::ToModel(const Eigen::Vector3d& x_gcp) const {
 }
 
 std::vector<Eigen::Vector3d> SyntheticSurveyControlPoints() {
-  return {{-10, -6, 0}, {0, -7, 0}, {9, -5, 0}, {-8, 3, 0}, {2, 1, 0}, {11, 4, 0}, {-3, 9, 0},
+  return {{-10, -6, 0},
+          {0, -7, 0},
+          {9, -5, 0},
+          {-8, 3, 0},
+          {2, 1, 0},
+          {11, 4, 0},
+          {-3, 9, 0},
           {6, 8, 0}};
 }
 
@@ -70,8 +76,7 @@ SyntheticSurvey MakeSyntheticSurvey(const std::vector<Eigen::Vector3d>& gcp_offs
       if (!(p.z() > 0)) continue;
       const Eigen::Vector2d pixel =
           camera.ImgFromCam(p.hnormalized()) + Eigen::Vector2d(noise(random), noise(random));
-      if (pixel.x() < 0 || pixel.y() < 0 || pixel.x() > camera.width ||
-          pixel.y() > camera.height) {
+      if (pixel.x() < 0 || pixel.y() < 0 || pixel.x() > camera.width || pixel.y() > camera.height) {
         continue;
       }
       survey.observations.push_back({gcp, pixel, image.name, name, 0});

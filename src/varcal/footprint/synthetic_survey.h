@@ -15,7 +15,7 @@
 namespace varcal {
 
 struct SyntheticSurvey {
-  SparseModel model;                       // in model units, with 3-D points on the ground
+  SparseModel model;                         // in model units, with 3-D points on the ground
   std::vector<GcpObservation> observations;  // of the control points, with pixel noise
   double model_from_gcp_scale = 0.07;
   Eigen::Matrix3d model_from_gcp_rotation;

@@ -182,8 +182,7 @@ void WriteGroundMap(const std::string& path, const GroundMap& map, int max_side_
   const int width = static_cast<int>(std::ceil(size.x() * scale)) + 2 * margin;
   const int height = static_cast<int>(std::ceil(size.y() * scale)) + 2 * margin;
   const auto to_pixel = [&](const Eigen::Vector2d& p) {
-    return Eigen::Vector2d(margin + (p.x() - low.x()) * scale,
-                           margin + (high.y() - p.y()) * scale);
+    return Eigen::Vector2d(margin + (p.x() - low.x()) * scale, margin + (high.y() - p.y()) * scale);
   };
   cv::Mat picture(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   const int max_count = map.counts.size() > 0 ? std::max(1, map.counts.maxCoeff()) : 1;

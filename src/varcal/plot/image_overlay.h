@@ -66,7 +66,7 @@ struct GroundMap {
   std::vector<Eigen::Vector2d> points;
   std::vector<std::string> point_labels;  // empty or one per point
   std::string title;
-  std::string unit = "m";           // of the scale bar
+  std::string unit = "m";              // of the scale bar
   std::string count_label = "images";  // the legend's "1 images", "2 images"...
 };
 

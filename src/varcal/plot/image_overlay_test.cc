@@ -66,8 +66,8 @@ TEST(WriteGroundMap, CellsOutlinesAndPoints) {
   const int margin = 40;
   ASSERT_EQ(read.cols, 400 + 2 * margin);
   ASSERT_EQ(read.rows, 200 + 2 * margin);
-  const cv::Vec3b one = read.at<cv::Vec3b>(margin + 150, margin + 20);   // cell (1, 0): blue
-  const cv::Vec3b two = read.at<cv::Vec3b>(margin + 50, margin + 250);   // cell (0, 2): red
+  const cv::Vec3b one = read.at<cv::Vec3b>(margin + 150, margin + 20);    // cell (1, 0): blue
+  const cv::Vec3b two = read.at<cv::Vec3b>(margin + 50, margin + 250);    // cell (0, 2): red
   const cv::Vec3b zero = read.at<cv::Vec3b>(margin + 150, margin + 350);  // cell (1, 3): white
   EXPECT_GT(one[0], one[2] + 100);
   EXPECT_GT(two[2], two[0] + 100);
