@@ -226,6 +226,24 @@ TEST(Import, FolderWithOneCameraAndSequentialPairs) {
                   "OPENCV takes 8 parameters, 3 given");
 }
 
+// A folder of symbolic links to images kept elsewhere (as a user links a subset of a sequence):
+// the images are named by the links, not by their targets ("../store/1.pgm").
+TEST(Import, FolderOfSymbolicLinksKeepsTheLinksNames) {
+  const std::string dir = CreateTestDir();
+  fs::create_directories(dir + "/links");
+  for (const char* name : {"1.pgm", "2.pgm"}) {
+    WritePgm(dir + "/store/" + name, 40, 30);
+    fs::create_symlink(dir + "/store/" + name, dir + "/links/frame_" + name);
+  }
+  const CommandResult result =
+      RunVarcal("import --format folder --image_path " + dir +
+                "/links --ImageReader.camera_model PINHOLE --ImageReader.camera_params 40,41,20,15 "
+                "--pairs_path " +
+                dir + "/pairs.txt --database_path " + dir + "/links.db");
+  ASSERT_EQ(result.status, 0) << result.err;
+  EXPECT_EQ(ReadLines(dir + "/pairs.txt"), (std::vector<std::string>{"frame_1.pgm frame_2.pgm"}));
+}
+
 TEST(Import, ListFormat) {
   const std::string dir = CreateTestDir();
   WriteText(dir + "/list.txt",

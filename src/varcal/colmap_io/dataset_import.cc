@@ -253,7 +253,8 @@ std::vector<std::string> ListImageFiles(const std::string& image_path) {
     std::string extension = entry.path().extension().string();
     std::transform(extension.begin(), extension.end(), extension.begin(), ::tolower);
     if (kExtensions.count(extension) == 0) continue;
-    names.push_back(fs::relative(entry.path(), image_path).generic_string());
+    // Lexically: fs::relative would follow a symbolic link and name its target instead.
+    names.push_back(entry.path().lexically_relative(image_path).generic_string());
   }
   std::sort(names.begin(), names.end());
   if (names.empty()) throw InputError("no images in " + image_path);

@@ -51,7 +51,8 @@ Camera CameraFromParamsText(const std::string& model_name,
                             int height);
 
 // Image files below a folder (jpg, jpeg, png, tif, tiff, bmp, pgm, ppm, pnm, any case), as names
-// relative to it with '/' separators, sorted. InputError when the folder is missing or empty.
+// relative to it with '/' separators, sorted; a symbolic link to an image file keeps its own name.
+// InputError when the folder is missing or empty.
 std::vector<std::string> ListImageFiles(const std::string& image_path);
 
 enum class PairsMode { kExhaustive, kSequential };
