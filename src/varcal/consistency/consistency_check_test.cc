@@ -2,7 +2,6 @@
 
 #include "varcal/util/chi_square.h"
 
-#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <limits>
