@@ -7,6 +7,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <sqlite3.h>
@@ -75,6 +77,93 @@ TEST(BadInput, KeypointBlobOfTheWrongSize) {
   const std::string path = MakeDatabase(dir);
   Sql(path, "UPDATE keypoints SET rows = rows + 1 WHERE image_id = 2");
   ExpectBadInput("refine --database_path " + path, path, "keypoints");
+}
+
+TEST(BadInput, KeypointRowsThatDisagreeWithTheBlobInExport) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  Sql(path, "UPDATE keypoints SET rows = rows - 3 WHERE image_id = 2");
+  ExpectBadInput("export --database_path " + path + " --output_path " + dir + "/x.json",
+                 path,
+                 "keypoints row image_id=2");
+}
+
+TEST(BadInput, NonFiniteKeypoints) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  // Keypoint 5's x of image 1 becomes NaN, keypoint 7's y infinite.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* select = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(
+                db, "SELECT cols, data FROM keypoints WHERE image_id = 1", -1, &select, nullptr),
+            SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(select), SQLITE_ROW);
+  const int cols = sqlite3_column_int(select, 0);
+  const auto* data = static_cast<const float*>(sqlite3_column_blob(select, 1));
+  std::vector<float> values(data, data + sqlite3_column_bytes(select, 1) / sizeof(float));
+  sqlite3_finalize(select);
+  ASSERT_GT(values.size(), static_cast<size_t>(8 * cols));
+  values[5 * cols] = std::numeric_limits<float>::quiet_NaN();
+  values[7 * cols + 1] = std::numeric_limits<float>::infinity();
+  sqlite3_stmt* update = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(
+                db, "UPDATE keypoints SET data = ? WHERE image_id = 1", -1, &update, nullptr),
+            SQLITE_OK);
+  sqlite3_bind_blob(
+      update, 1, values.data(), static_cast<int>(values.size() * sizeof(float)), SQLITE_TRANSIENT);
+  ASSERT_EQ(sqlite3_step(update), SQLITE_DONE);
+  sqlite3_finalize(update);
+  sqlite3_close(db);
+  ExpectBadInput("refine --database_path " + path, path, "2 of 60 keypoints are NaN or infinite");
+}
+
+TEST(BadInput, CameraWithoutASize) {
+  for (const int width : {0, -640}) {
+    const std::string dir = CreateTestDir();
+    const std::string path = MakeDatabase(dir);
+    Sql(path, "UPDATE cameras SET width = " + std::to_string(width));
+    ExpectBadInput(
+        "refine --database_path " + path, path, "width " + std::to_string(width) + " and height");
+  }
+}
+
+TEST(BadInput, NegativeMatchRows) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  Sql(path, "UPDATE matches SET rows = -5 WHERE pair_id = (SELECT MIN(pair_id) FROM matches)");
+  ExpectBadInput("refine --database_path " + path, path, "rows = -5 is negative");
+}
+
+TEST(BadInput, DamagedFileIsRefusedBeforeWriting) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  // The page type byte of the matches table's root page: SQLite reads the other tables fine, so
+  // only the integrity check sees the damage.
+  int root_page = 0;
+  int page_size = 0;
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    sqlite3_stmt* stmt = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(db,
+                                 "SELECT rootpage, (SELECT page_size FROM pragma_page_size) FROM "
+                                 "sqlite_master WHERE name = 'matches'",
+                                 -1,
+                                 &stmt,
+                                 nullptr),
+              SQLITE_OK);
+    ASSERT_EQ(sqlite3_step(stmt), SQLITE_ROW);
+    root_page = sqlite3_column_int(stmt, 0);
+    page_size = sqlite3_column_int(stmt, 1);
+    sqlite3_finalize(stmt);
+    sqlite3_close(db);
+  }
+  std::string bytes = ReadFileBytes(path);
+  ASSERT_GT(bytes.size(), static_cast<size_t>(root_page) * page_size);
+  bytes[static_cast<size_t>(root_page - 1) * page_size] = 0x07;
+  std::ofstream(path, std::ios::binary) << bytes;
+  ExpectBadInput("refine --database_path " + path + " --overwrite 1", path, "is damaged");
 }
 
 TEST(BadInput, UnknownCameraModel) {

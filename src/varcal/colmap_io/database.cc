@@ -261,14 +261,6 @@ bool CameraExists(sqlite3* db, camera_t camera_id) {
   return stmt.ColumnInt64(0) != 0;
 }
 
-// The rows of the image's keypoints row, or nullopt when it has none.
-std::optional<int64_t> KeypointRows(sqlite3* db, image_t image_id) {
-  Statement stmt(db, "SELECT rows FROM keypoints WHERE image_id = ?");
-  stmt.BindInt64(1, image_id);
-  if (!stmt.Step()) return std::nullopt;
-  return stmt.ColumnInt64(0);
-}
-
 void CheckImageIdRange(int64_t image_id, const std::string& label) {
   if (image_id < 1 || image_id >= static_cast<int64_t>(kMaxNumImages)) {
     throw InputError(label + ": image_id " + std::to_string(image_id) +
@@ -315,6 +307,40 @@ void CheckBlobSize(const std::string& label,
   }
 }
 
+// "keypoints row image_id=3 (left04.jpg)"; the name is left out when the image does not exist.
+std::string KeypointsRowLabel(sqlite3* db, image_t image_id) {
+  std::string label = "keypoints row image_id=" + std::to_string(image_id);
+  Statement stmt(db, "SELECT name FROM images WHERE image_id = ?");
+  stmt.BindInt64(1, image_id);
+  if (stmt.Step()) label += " (" + stmt.ColumnText(0) + ")";
+  return label;
+}
+
+// 2: x, y; 4: x, y, scale, orientation; 6: x, y, a11, a12, a21, a22. An empty row may have any
+// cols (COLMAP >= 4.0 accepts that too).
+void CheckKeypointsSize(const std::string& label, int64_t rows, int64_t cols, size_t num_bytes) {
+  if (rows > 0 && cols != 2 && cols != 4 && cols != 6) {
+    throw InputError(label + ": cols = " + std::to_string(cols) +
+                     ", expected 2, 4 or 6 (float32 x, y[, shape])");
+  }
+  CheckBlobSize(label, BlobView{nullptr, num_bytes}, rows, rows > 0 ? cols : 0, sizeof(float));
+}
+
+// The keypoint count of the image's keypoints row, checked against its blob, or nullopt when the
+// image has no row.
+std::optional<int64_t> KeypointRows(sqlite3* db, image_t image_id) {
+  Statement stmt(db,
+                 "SELECT rows, cols, length(CAST(data AS BLOB)) FROM keypoints WHERE image_id = ?");
+  stmt.BindInt64(1, image_id);
+  if (!stmt.Step()) return std::nullopt;
+  const int64_t rows = stmt.ColumnInt64(0);
+  CheckKeypointsSize(KeypointsRowLabel(db, image_id),
+                     rows,
+                     stmt.ColumnInt64(1),
+                     static_cast<size_t>(stmt.ColumnInt64(2)));
+  return rows;
+}
+
 // Reads `count` float64 from a fixed-size blob column (F, E, H, qvec, tvec). NULL or zero-length
 // means unset (nullopt); any other size than count * 8 bytes is refused.
 std::optional<std::vector<double>> ReadDoubleBlob(const std::string& label,
@@ -330,6 +356,9 @@ std::optional<std::vector<double>> ReadDoubleBlob(const std::string& label,
   }
   std::vector<double> values(count);
   std::memcpy(values.data(), blob.data, blob.num_bytes);
+  if (!std::all_of(values.begin(), values.end(), [](double v) { return std::isfinite(v); })) {
+    throw InputError(label + ": " + column + " holds NaN or infinite values");
+  }
   return values;
 }
 
@@ -462,8 +491,16 @@ Camera ReadCameraRow(const Statement& stmt) {
   if (camera.model_id == CameraModelId::kInvalid) {
     throw InputError(label + ": unknown model id " + std::to_string(model));
   }
-  camera.width = static_cast<int>(stmt.ColumnInt64(2));
-  camera.height = static_cast<int>(stmt.ColumnInt64(3));
+  const int64_t width = stmt.ColumnInt64(2);
+  const int64_t height = stmt.ColumnInt64(3);
+  constexpr int64_t kMaxSize = std::numeric_limits<int>::max();
+  if (width <= 0 || height <= 0 || width > kMaxSize || height > kMaxSize) {
+    throw InputError(label + ": width " + std::to_string(width) + " and height " +
+                     std::to_string(height) +
+                     " must be positive; set them to the images' size in pixels");
+  }
+  camera.width = static_cast<int>(width);
+  camera.height = static_cast<int>(height);
   const int num_params = CameraModelNumParams(camera.model_id);
   const BlobView params = stmt.ColumnBlob(4);
   if (params.num_bytes != num_params * sizeof(double)) {
@@ -474,6 +511,10 @@ Camera ReadCameraRow(const Statement& stmt) {
   }
   camera.params.resize(num_params);
   std::memcpy(camera.params.data(), params.data, params.num_bytes);
+  if (!std::all_of(
+          camera.params.begin(), camera.params.end(), [](double v) { return std::isfinite(v); })) {
+    throw InputError(label + ": a parameter is NaN or infinite; set the camera's parameters again");
+  }
   camera.has_prior_focal_length = stmt.ColumnInt64(5) != 0;
   return camera;
 }
@@ -586,6 +627,27 @@ std::string CurrentTimestamp() {
   return buffer;
 }
 
+// Refuses a damaged file before anything is written to it: SQLite's quick_check (the b-trees,
+// their pages and records, not the indexes against the tables) reads the whole file once.
+void CheckIntegrity(sqlite3* db, const std::string& path) {
+  std::string problem;
+  try {
+    Statement stmt(db, "PRAGMA quick_check(1)");
+    if (stmt.Step() && stmt.ColumnText(0) != "ok") problem = stmt.ColumnText(0);
+  } catch (const std::runtime_error& error) {
+    problem = error.what();
+  }
+  if (!problem.empty()) {
+    // quick_check's report may span lines ("*** in database main ***\nPage 9: ...").
+    const std::string prefix = "*** in database main ***\n";
+    if (problem.rfind(prefix, 0) == 0) problem.erase(0, prefix.size());
+    std::replace(problem.begin(), problem.end(), '\n', ' ');
+    throw InputError(path + " is damaged (SQLite's quick_check: " + problem +
+                     "); restore it from a backup, or recover its rows with `sqlite3 " + path +
+                     " .recover | sqlite3 recovered.db`");
+  }
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -674,6 +736,7 @@ Database::Database(const std::string& path, OpenMode mode) : path_(path) {
       throw InputError(path + " is not an SQLite database (" + sqlite3_errmsg(db_) + ")");
     }
     if (rc != SQLITE_OK) ThrowSqliteError(db_, "reading the schema of " + path);
+    if (exists && mode != OpenMode::kReadOnly) CheckIntegrity(db_, path);
 
     Exec(db_, "PRAGMA foreign_keys = ON");
 
@@ -1028,22 +1091,24 @@ std::vector<Eigen::Vector2d> Database::ReadKeypoints(image_t image_id) const {
   Statement stmt(db_, "SELECT rows, cols, data FROM keypoints WHERE image_id = ?");
   stmt.BindInt64(1, image_id);
   if (!stmt.Step()) return {};
-  const std::string label = "keypoints row image_id=" + std::to_string(image_id);
+  const std::string label = KeypointsRowLabel(db_, image_id);
   const int64_t rows = stmt.ColumnInt64(0);
   const int64_t cols = stmt.ColumnInt64(1);
-  // 2: x, y; 4: x, y, scale, orientation; 6: x, y, a11, a12, a21, a22. An empty row may have any
-  // cols (COLMAP >= 4.0 accepts that too).
-  if (rows > 0 && cols != 2 && cols != 4 && cols != 6) {
-    throw InputError(label + ": cols = " + std::to_string(cols) +
-                     ", expected 2, 4 or 6 (float32 x, y[, shape])");
-  }
   const BlobView blob = stmt.ColumnBlob(2);
-  CheckBlobSize(label, blob, rows, rows > 0 ? cols : 0, sizeof(float));
+  CheckKeypointsSize(label, rows, cols, blob.num_bytes);
   std::vector<float> values(static_cast<size_t>(rows * (rows > 0 ? cols : 0)));
   if (!values.empty()) std::memcpy(values.data(), blob.data, blob.num_bytes);
   std::vector<Eigen::Vector2d> keypoints(static_cast<size_t>(rows));
+  size_t num_not_finite = 0;
   for (size_t i = 0; i < keypoints.size(); ++i) {
     keypoints[i] = Eigen::Vector2d(values[i * cols], values[i * cols + 1]);
+    num_not_finite += !keypoints[i].allFinite();
+  }
+  // A position that is NaN or infinite is damage, not a keypoint: refused, since ignoring it
+  // would shift every later keypoint's index that the matches refer to.
+  if (num_not_finite > 0) {
+    throw InputError(label + ": " + std::to_string(num_not_finite) + " of " + std::to_string(rows) +
+                     " keypoints are NaN or infinite; extract this image's features again");
   }
   return keypoints;
 }
@@ -1126,9 +1191,17 @@ std::vector<FeatureMatch> Database::ReadMatches(image_t image_id1, image_t image
 }
 
 std::vector<std::pair<image_t, image_t>> Database::ReadMatchedImagePairs() const {
-  Statement stmt(db_, "SELECT pair_id FROM matches WHERE rows > 0 ORDER BY pair_id");
+  Statement stmt(db_, "SELECT pair_id, rows FROM matches WHERE rows != 0 ORDER BY pair_id");
   std::vector<std::pair<image_t, image_t>> pairs;
-  while (stmt.Step()) pairs.push_back(PairIdToImagePair(stmt.ColumnInt64(0)));
+  while (stmt.Step()) {
+    const pair_t pair_id = stmt.ColumnInt64(0);
+    if (stmt.ColumnInt64(1) < 0) {
+      throw InputError(PairRowLabel("matches", pair_id) +
+                       ": rows = " + std::to_string(stmt.ColumnInt64(1)) +
+                       " is negative; match this pair again or delete the row");
+    }
+    pairs.push_back(PairIdToImagePair(pair_id));
+  }
   return pairs;
 }
 
@@ -1353,6 +1426,9 @@ std::optional<TwoViewCovariance> Database::ReadTwoViewCovariance(image_t image_i
   RowMajorMatrix6d row_major;
   std::memcpy(row_major.data(), blob.data, blob.num_bytes);
 
+  if (!row_major.allFinite()) {
+    throw InputError(label + ": the covariance is not finite; estimate the pair again");
+  }
   TwoViewCovariance covariance;  // about the canonical pose
   covariance.covariance = row_major;
   covariance.num_inliers = static_cast<int>(stmt.ColumnInt64(3));

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <random>
 #include <string>
 #include <tuple>
@@ -803,8 +804,11 @@ TEST(Database, KeypointsBlobSizeMismatchIsInputError) {
   RawDatabase(path).ExecWithBlob(
       "INSERT INTO keypoints(image_id, rows, cols, data) VALUES(3, 12, 2, ?)", bytes.data(), 100);
   Database database(path, Database::OpenMode::kReadOnly);
-  EXPECT_EQ(InputErrorMessage([&] { database.ReadKeypoints(3); }),
-            "keypoints row image_id=3: blob has 100 bytes, rows*cols*4 = 96");
+  const std::string expected =
+      "keypoints row image_id=3 (image3.jpg): blob has 100 bytes, rows*cols*4 = 96";
+  EXPECT_EQ(InputErrorMessage([&] { database.ReadKeypoints(3); }), expected);
+  // The count alone is checked against the blob too.
+  EXPECT_EQ(InputErrorMessage([&] { database.NumKeypoints(3); }), expected);
 }
 
 TEST(Database, KeypointsWithUnsupportedColsIsInputError) {
@@ -814,7 +818,7 @@ TEST(Database, KeypointsWithUnsupportedColsIsInputError) {
       "INSERT INTO keypoints(image_id, rows, cols, data) VALUES(2, 3, 5, ?)", values.data(), 60);
   Database database(path, Database::OpenMode::kReadOnly);
   EXPECT_THAT(InputErrorMessage([&] { database.ReadKeypoints(2); }),
-              HasSubstr("keypoints row image_id=2: cols = 5, expected 2, 4 or 6"));
+              HasSubstr("keypoints row image_id=2 (image2.jpg): cols = 5, expected 2, 4 or 6"));
 }
 
 TEST(Database, DescriptorsRoundTrip) {
@@ -1099,6 +1103,21 @@ TEST(Database, TwoViewGeometryBadBlobsAreInputErrors) {
   EXPECT_EQ(InputErrorMessage([&] { database.ReadTwoViewGeometry(4, 1); }),
             "two_view_geometries row pair_id=" + pair14 +
                 " (images 1 and 4): qvec is set but tvec is NULL");
+}
+
+TEST(Database, TwoViewGeometryNotFiniteIsInputError) {
+  const std::string path = CreateDatabaseWithImages(CreateTestDir(), 2);
+  const std::string pair12 = std::to_string(2147483647LL + 2);
+  const double qvec[4] = {1, 0, 0, std::numeric_limits<double>::quiet_NaN()};
+  RawDatabase(path).ExecWithBlob(
+      "INSERT INTO two_view_geometries(pair_id, rows, cols, config, qvec, tvec) VALUES(" + pair12 +
+          ", 0, 2, 2, ?, zeroblob(24))",
+      qvec,
+      sizeof(qvec));
+  Database database(path, Database::OpenMode::kReadOnly);
+  EXPECT_EQ(InputErrorMessage([&] { database.ReadTwoViewGeometry(1, 2); }),
+            "two_view_geometries row pair_id=" + pair12 +
+                " (images 1 and 2): qvec holds NaN or infinite values");
 }
 
 TEST(TwoViewGeometry, InvertedTwiceIsTheIdentityAndSingularHBecomesUnset) {
