@@ -127,7 +127,13 @@ const std::vector<RequiredTable>& RequiredColmapTables() {
 }
 
 [[noreturn]] void ThrowSqliteError(sqlite3* db, const std::string& context) {
-  throw std::runtime_error("SQLite error (" + context + "): " + sqlite3_errmsg(db));
+  const std::string message = "SQLite error (" + context + "): " + sqlite3_errmsg(db);
+  // A damaged file is bad input, not a failure of varcal.
+  const int code = sqlite3_errcode(db);
+  if (code == SQLITE_CORRUPT || code == SQLITE_NOTADB) {
+    throw InputError(message + "; the database file is damaged: restore it from a backup");
+  }
+  throw std::runtime_error(message);
 }
 
 // A zero-copy view of a blob column; valid until the statement is stepped, reset or finalised.

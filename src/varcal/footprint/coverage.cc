@@ -8,13 +8,18 @@
 
 // Boost 1.74's rescale policy trips GCC 12's -Wmaybe-uninitialized at -O3 (a false positive
 // inside Boost.Geometry's headers).
+// (clang has no such warning.)
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <boost/geometry.hpp>
 #include <boost/geometry/geometries/box.hpp>
 #include <boost/geometry/geometries/point_xy.hpp>
 #include <boost/geometry/geometries/polygon.hpp>
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
+#endif
 
 namespace varcal {
 namespace {
