@@ -8,7 +8,8 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 packages=(build-essential cmake pkg-config colmap libceres-dev libeigen3-dev libopencv-dev
           libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
-          nlohmann-json3-dev libgoogle-glog-dev libboost-dev opencv-doc python3 clang-format)
+          nlohmann-json3-dev libgoogle-glog-dev libboost-dev opencv-doc python3 clang-format
+          clang libclang-rt-14-dev)
 missing=()
 for package in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" ||

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of varcal: installs what is missing, builds (warnings are errors), then ctest
 # runs the unit tests beside the code and the end-to-end tests of tests/ (with the real colmap
-# binary). Tests that need ../shared/data or opencv-doc skip when those are absent.
+# binary). Tests that need ../shared/data or opencv-doc skip when those are absent. Then the same
+# tests again, built by clang with AddressSanitizer and UndefinedBehaviorSanitizer in
+# build-sanitize/, with the fuzz targets of tests/fuzz (VARCAL_SANITIZERS=0 skips that part).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -15,5 +17,15 @@ if command -v clang-format >/dev/null 2>&1; then
 fi
 
 export QT_QPA_PLATFORM=offscreen
-cd build
-ctest --output-on-failure -j"$(nproc)" --timeout 1200
+(cd build && ctest --output-on-failure -j"$(nproc)" --timeout 1200)
+
+if [ "${VARCAL_SANITIZERS:-1}" != 0 ]; then
+  cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
+    -DVARCAL_TESTS_ENABLED=ON -DVARCAL_BENCHMARKS_ENABLED=OFF -DVARCAL_WERROR_ENABLED=ON \
+    -DVARCAL_SANITIZERS_ENABLED=ON -DVARCAL_FUZZERS_ENABLED=ON >/dev/null
+  cmake --build build-sanitize -j"$(nproc)" 2>&1 | { grep -v -E '^\[ *[0-9]+%\]' || true; }
+  # Leaks are findings too; a finding ends the program with a report and a failing status.
+  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1
+  export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+  (cd build-sanitize && ctest --output-on-failure -j"$(nproc)" --timeout 2400)
+fi
