@@ -88,10 +88,8 @@ TEST(BadInput, KeypointRowsThatDisagreeWithTheBlobInExport) {
                  "keypoints row image_id=2");
 }
 
-TEST(BadInput, NonFiniteKeypoints) {
-  const std::string dir = CreateTestDir();
-  const std::string path = MakeDatabase(dir);
-  // Keypoint 5's x of image 1 becomes NaN, keypoint 7's y infinite.
+// Sets coordinate `coordinate` (0: x, 1: y) of keypoint `index` of image 1.
+void SetKeypointCoordinate(const std::string& path, int index, int coordinate, float value) {
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
   sqlite3_stmt* select = nullptr;
@@ -103,9 +101,8 @@ TEST(BadInput, NonFiniteKeypoints) {
   const auto* data = static_cast<const float*>(sqlite3_column_blob(select, 1));
   std::vector<float> values(data, data + sqlite3_column_bytes(select, 1) / sizeof(float));
   sqlite3_finalize(select);
-  ASSERT_GT(values.size(), static_cast<size_t>(8 * cols));
-  values[5 * cols] = std::numeric_limits<float>::quiet_NaN();
-  values[7 * cols + 1] = std::numeric_limits<float>::infinity();
+  ASSERT_LT(static_cast<size_t>(index * cols + coordinate), values.size());
+  values[index * cols + coordinate] = value;
   sqlite3_stmt* update = nullptr;
   ASSERT_EQ(sqlite3_prepare_v2(
                 db, "UPDATE keypoints SET data = ? WHERE image_id = 1", -1, &update, nullptr),
@@ -115,7 +112,22 @@ TEST(BadInput, NonFiniteKeypoints) {
   ASSERT_EQ(sqlite3_step(update), SQLITE_DONE);
   sqlite3_finalize(update);
   sqlite3_close(db);
+}
+
+TEST(BadInput, NonFiniteKeypoints) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  SetKeypointCoordinate(path, 5, 0, std::numeric_limits<float>::quiet_NaN());
+  SetKeypointCoordinate(path, 7, 1, std::numeric_limits<float>::infinity());
   ExpectBadInput("refine --database_path " + path, path, "2 of 60 keypoints are NaN or infinite");
+}
+
+// A bit flipped in a coordinate's exponent puts the keypoint far outside its image.
+TEST(BadInput, KeypointOutsideItsImage) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  SetKeypointCoordinate(path, 3, 1, 3.4e30f);
+  ExpectBadInput("refine --database_path " + path, path, "keypoint 3 at (");
 }
 
 TEST(BadInput, CameraWithoutASize) {
