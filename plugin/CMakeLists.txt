@@ -6,6 +6,7 @@ varcal_add_library(NAME varcal_plugin
     commands/rig.cc commands/compare.cc commands/import.cc commands/check.cc commands/calibrate.cc
     commands/horizon.cc
     commands/footprint.cc
+    commands/detect.cc commands/shard.cc commands/merge.cc
   PUBLIC_LINK_LIBS varcal_controllers CLI11::CLI11)
 target_include_directories(varcal_plugin PUBLIC ${PROJECT_SOURCE_DIR})
 add_executable(varcal main.cc)

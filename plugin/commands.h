@@ -35,6 +35,19 @@ int RunMatch(int argc, char** argv);
 void AddRefineDefaultOptions(OptionManager* manager);
 int RunRefine(int argc, char** argv);
 
+// varcal detect: Harris corners of a database's images, once per image (or one block of them
+// into a shard).
+void AddDetectDefaultOptions(OptionManager* manager);
+int RunDetect(int argc, char** argv);
+
+// varcal shard: the pairs cut into balanced pairs files, one per task of split work.
+void AddShardDefaultOptions(OptionManager* manager);
+int RunShard(int argc, char** argv);
+
+// varcal merge: the shards of split work into the database, in one transaction.
+void AddMergeDefaultOptions(OptionManager* manager);
+int RunMerge(int argc, char** argv);
+
 // varcal rig: the fused calibration of a stereo rig from its pairs' estimates.
 int RunRig(int argc, char** argv);
 void AddRigDefaultOptions(OptionManager* manager);

@@ -163,9 +163,8 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
                    "Pairs with fewer inliers fail (too_few_inliers)");
 }
 
-void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
-  matching_options_ = options;
-  HarrisOptions& harris = options->harris;
+void OptionManager::AddHarrisOptions(HarrisOptions* options) {
+  HarrisOptions& harris = *options;
   AddDefaultOption("Harris.sigma_d", &harris.sigma_d, "Derivative-of-Gaussian scale, pixels");
   AddDefaultOption("Harris.sigma_w", &harris.sigma_w, "Structure-tensor integration scale, pixels");
   AddDefaultOption("Harris.k", &harris.k, "k in det(M) - k tr(M)^2");
@@ -189,6 +188,11 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
   AddDefaultOption("Harris.subpixel_radius",
                    &harris.subpixel_radius,
                    "Sub-pixel quadratic fitted over (2r+1)^2 pixels");
+}
+
+void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
+  matching_options_ = options;
+  AddHarrisOptions(&options->harris);
 
   CorrelationMatchingOptions& matching = options->matching;
   matching_measure_ = CorrelationMeasureToString(matching.measure);
@@ -297,6 +301,21 @@ int OptionManager::Parse(int argc, char** argv) {
     }
   }
   return -1;
+}
+
+std::string OptionManager::AlgorithmOptions() const {
+  std::vector<std::string> lines;
+  for (CLI::Option* option : app_->get_options([](const CLI::Option*) { return true; })) {
+    if (option->get_lnames().empty()) continue;
+    const std::string name = option->get_lnames().front();
+    if (name.find('.') == std::string::npos) continue;
+    option->capture_default_str();  // the value as parsed
+    lines.push_back(name + " = " + option->get_default_str());
+  }
+  std::sort(lines.begin(), lines.end());
+  std::string text;
+  for (const std::string& line : lines) text += line + "\n";
+  return text;
 }
 
 }  // namespace varcal

@@ -19,6 +19,7 @@ namespace varcal {
 
 struct RelativePoseOptions;
 struct TwoViewMatchingOptions;
+struct HarrisOptions;
 
 class OptionManager {
  public:
@@ -59,8 +60,15 @@ class OptionManager {
   // --Ransac.* and --Trivedi.* and the pair-level limits of RelativePoseOptions.
   void AddRelativePoseOptions(RelativePoseOptions* options);
 
+  // --Harris.*: the corner detector.
+  void AddHarrisOptions(HarrisOptions* options);
+
   // --Harris.*, --Matching.* and the relative pose options of the matching pipeline.
   void AddTwoViewMatchingOptions(TwoViewMatchingOptions* options);
+
+  // After Parse: every `Section.option` (the algorithm options, not the paths) with its value,
+  // "name = value" a line, sorted; what a shard records (shard_database.h).
+  std::string AlgorithmOptions() const;
 
   // Parses argv. Returns -1 when the command should run, otherwise the exit status (0 after -h,
   // 2 after bad options, with a one-line message on stderr).

@@ -52,3 +52,17 @@ varcal_add_benchmark(NAME refine_bench SRCS refine_bench.cc
 if(TARGET refine_bench)
   add_dependencies(refine_bench varcal)
 endif()
+
+# A real one-node Slurm cluster running examples/slurm/ (root, slurm-wlm and munge; skips otherwise).
+if(VARCAL_TESTS_ENABLED)
+  add_test(NAME e2e/slurm_test
+    COMMAND bash ${PROJECT_SOURCE_DIR}/tests/slurm_test.sh $<TARGET_FILE:varcal>)
+  set_tests_properties(e2e/slurm_test PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE LABELS slurm
+    TIMEOUT 900)
+endif()
+
+varcal_add_benchmark(NAME split_bench SRCS split_bench.cc
+  LINK_LIBS varcal_e2e_support ${OpenCV_LIBS})
+if(TARGET split_bench)
+  add_dependencies(split_bench varcal)
+endif()

@@ -5,7 +5,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-scripts/setup.sh
+# slurm-wlm and munge: the one-node cluster of tests/slurm_test.sh.
+VARCAL_EXTRA_PACKAGES="slurm-wlm munge" scripts/setup.sh
 # Formatting (clang-format 14, installed by setup.sh) is checked like a test.
 if command -v clang-format >/dev/null 2>&1; then
   mapfile -t sources < <(git ls-files '*.h' '*.cc' 2>/dev/null || true)

@@ -45,6 +45,10 @@ void AddMatchOptions(OptionManager* manager, MatchControllerOptions* options) {
   manager->AddDefaultOption("ImageReader.single_camera_per_folder",
                             &options->single_camera_per_folder,
                             "One camera per folder, 0 or 1");
+  manager->AddDefaultOption("shard_path",
+                            &options->shard_path,
+                            "Write the pairs' results into this shard database instead, reading "
+                            "the database's corners (varcal detect; for varcal merge)");
   manager->AddTwoViewMatchingOptions(&options->matching);
 }
 
@@ -59,6 +63,7 @@ int RunMatch(int argc, char** argv) {
   OptionManager manager("match", "Harris corners, correlation matching, relative pose (Trivedi)");
   AddMatchOptions(&manager, &options);
   if (const int status = manager.Parse(argc, argv); status >= 0) return status;
+  options.options_record = manager.AlgorithmOptions();
   StagedProgress progress("");
   std::cout << RunMatchController(options, std::ref(progress)).summary;
   return 0;

@@ -38,6 +38,10 @@ void AddRefineOptions(OptionManager* options_manager, RefineControllerOptions* o
       &options.camera_params_std,
       "Standard deviations of every camera's parameters, comma-separated, added "
       "to the pose covariances (default: varcal_camera_covariances, if any)");
+  manager.AddDefaultOption("shard_path",
+                           &options.shard_path,
+                           "Write the pairs' results into this shard database instead (for "
+                           "varcal merge)");
   manager.AddRelativePoseOptions(&options.relative_pose);
 }
 
@@ -52,6 +56,7 @@ int RunRefine(int argc, char** argv) {
   OptionManager manager("refine", "Relative pose and covariance of matched pairs (Trivedi)");
   AddRefineOptions(&manager, &options);
   if (const int status = manager.Parse(argc, argv); status >= 0) return status;
+  options.options_record = manager.AlgorithmOptions();
   StagedProgress progress("");
   std::cout << RunRefineController(options, std::ref(progress)).summary;
   return 0;

@@ -1,7 +1,7 @@
 set(FOLDER_NAME "colmap_io")
 varcal_add_library(NAME varcal_colmap_io
   SRCS database.h database.cc dataset_import.h dataset_import.cc sparse_model.h sparse_model.cc
-    pairs_file.h pairs_file.cc rig_config.h rig_config.cc
+    pairs_file.h pairs_file.cc rig_config.h rig_config.cc shard_database.h shard_database.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util
   # OpenCV reads the datasets' YAML (cv::FileStorage) and image sizes, inside the .cc only.
   PRIVATE_LINK_LIBS SQLite::SQLite3 opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)

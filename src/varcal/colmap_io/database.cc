@@ -17,6 +17,7 @@
 #include "varcal/util/logging.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <ctime>
@@ -107,6 +108,11 @@ constexpr const char* kCreateCameraCovarianceTableSql =
     "CREATE TABLE IF NOT EXISTS varcal_camera_covariances (camera_id INTEGER PRIMARY KEY NOT "
     "NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB NOT NULL);";
 constexpr const char* kCameraCovarianceTable = "varcal_camera_covariances";
+constexpr const char* kCreateCornersTableSql =
+    "CREATE TABLE IF NOT EXISTS varcal_corners (image_id INTEGER PRIMARY KEY NOT NULL, rows "
+    "INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB, FOREIGN KEY(image_id) REFERENCES "
+    "images(image_id) ON DELETE CASCADE);";
+constexpr const char* kCornersTable = "varcal_corners";
 
 // The tables and the columns that varcal reads or writes; anything else may be present.
 struct RequiredTable {
@@ -178,6 +184,18 @@ class Statement {
     }
     Check(sqlite3_bind_blob64(stmt_, index, data, num_bytes, SQLITE_TRANSIENT));
   }
+
+  // Binds a value read from another statement (any type, copied).
+  void BindValue(int index, const sqlite3_value* value) {
+    Check(sqlite3_bind_value(stmt_, index, value));
+  }
+  // Makes the statement ready to run again with new bindings.
+  void Reset() {
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
+  }
+  // The column's value (valid until the statement is stepped, reset or finalised).
+  sqlite3_value* ColumnValue(int column) const { return sqlite3_column_value(stmt_, column); }
 
   bool ColumnIsNull(int column) const { return sqlite3_column_type(stmt_, column) == SQLITE_NULL; }
   int64_t ColumnInt64(int column) const { return sqlite3_column_int64(stmt_, column); }
@@ -1503,6 +1521,120 @@ void Database::DeleteTwoViewCovariance(image_t image_id1, image_t image_id2) {
   Statement stmt(db_, "DELETE FROM varcal_two_view_covariances WHERE pair_id = ?");
   stmt.BindInt64(1, static_cast<int64_t>(ImagePairToPairId(image_id1, image_id2)));
   stmt.Run();
+}
+
+namespace {
+
+// Table names that reach SQL text must be plain identifiers (they come from varcal's code).
+void CheckTableName(const std::string& table) {
+  if (table.empty() || !std::all_of(table.begin(), table.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+      })) {
+    throw std::invalid_argument("not a table name: '" + table + "'");
+  }
+}
+
+}  // namespace
+
+bool Database::HasTable(const std::string& table) const { return TableExists(db_, table); }
+
+std::optional<std::vector<Eigen::Vector3d>> Database::ReadCorners(image_t image_id) const {
+  if (!TableExists(db_, kCornersTable)) return std::nullopt;
+  Statement stmt(db_, "SELECT rows, cols, data FROM varcal_corners WHERE image_id = ?");
+  stmt.BindInt64(1, image_id);
+  if (!stmt.Step()) return std::nullopt;
+  const std::string label = std::string(kCornersTable) + " image_id=" + std::to_string(image_id);
+  const int64_t rows = stmt.ColumnInt64(0);
+  if (stmt.ColumnInt64(1) != 3) {
+    throw InputError(label + ": cols = " + std::to_string(stmt.ColumnInt64(1)) +
+                     ", expected 3 (float64 x, y, strength)");
+  }
+  const BlobView blob = stmt.ColumnBlob(2);
+  CheckBlobSize(label, blob, rows, 3, sizeof(double));
+  std::vector<double> values(static_cast<size_t>(3 * rows));
+  if (rows > 0) std::memcpy(values.data(), blob.data, blob.num_bytes);
+  std::vector<Eigen::Vector3d> corners(static_cast<size_t>(rows));
+  for (size_t i = 0; i < corners.size(); ++i) {
+    corners[i] = Eigen::Vector3d(values[3 * i], values[3 * i + 1], values[3 * i + 2]);
+  }
+  return corners;
+}
+
+void Database::WriteCorners(image_t image_id, const std::vector<Eigen::Vector3d>& corners) {
+  CheckInTransaction(db_, "WriteCorners");
+  if (!ImageExists(db_, image_id)) {
+    throw InputError("varcal_corners: cannot write corners of image " + std::to_string(image_id) +
+                     ": the image does not exist");
+  }
+  Exec(db_, kCreateCornersTableSql);
+  Statement stmt(
+      db_, "INSERT OR REPLACE INTO varcal_corners(image_id, rows, cols, data) VALUES(?, ?, 3, ?)");
+  stmt.BindInt64(1, image_id);
+  stmt.BindInt64(2, static_cast<int64_t>(corners.size()));
+  std::vector<double> values;
+  values.reserve(3 * corners.size());
+  for (const Eigen::Vector3d& corner : corners)
+    values.insert(values.end(), corner.data(), corner.data() + 3);
+  stmt.BindBlob(3, values.data(), values.size() * sizeof(double));
+  stmt.Run();
+}
+
+std::map<std::string, std::string> Database::ReadTextRecords(const std::string& table) const {
+  CheckTableName(table);
+  std::map<std::string, std::string> records;
+  if (!TableExists(db_, table)) return records;
+  Statement stmt(db_, "SELECT key, value FROM " + table);
+  while (stmt.Step()) records[stmt.ColumnText(0)] = stmt.ColumnText(1);
+  return records;
+}
+
+void Database::WriteTextRecord(const std::string& table,
+                               const std::string& key,
+                               const std::string& value) {
+  CheckInTransaction(db_, "WriteTextRecord");
+  CheckTableName(table);
+  Exec(db_, "CREATE TABLE IF NOT EXISTS " + table + " (key TEXT PRIMARY KEY NOT NULL, value TEXT)");
+  Statement stmt(db_, "INSERT OR REPLACE INTO " + table + "(key, value) VALUES(?, ?)");
+  stmt.BindText(1, key);
+  stmt.BindText(2, value);
+  stmt.Run();
+}
+
+int64_t Database::CopyRows(const Database& source, const std::string& table) {
+  CheckInTransaction(db_, "CopyRows");
+  CheckTableName(table);
+  if (!TableExists(source.db_, table)) return 0;
+  if (!TableExists(db_, table)) {
+    Statement definition(source.db_,
+                         "SELECT sql FROM sqlite_master WHERE type = 'table' AND name = ?");
+    definition.BindText(1, table);
+    THROW_CHECK(definition.Step());
+    Exec(db_, definition.ColumnText(0));
+  }
+  const std::vector<std::string> columns = TableColumns(source.db_, table);
+  const std::vector<std::string> target_columns = TableColumns(db_, table);
+  std::string names, placeholders;
+  for (const std::string& column : columns) {
+    if (!HasColumn(target_columns, column)) {
+      throw InputError(path_ + ": table '" + table + "' has no column '" + column + "' of " +
+                       source.path_ + "'s");
+    }
+    names += (names.empty() ? "\"" : ", \"") + column + "\"";
+    placeholders += placeholders.empty() ? "?" : ", ?";
+  }
+  Statement select(source.db_, "SELECT " + names + " FROM " + table);
+  Statement insert(
+      db_, "INSERT OR REPLACE INTO " + table + "(" + names + ") VALUES(" + placeholders + ")");
+  int64_t num_rows = 0;
+  while (select.Step()) {
+    for (size_t c = 0; c < columns.size(); ++c) {
+      insert.BindValue(static_cast<int>(c) + 1, select.ColumnValue(static_cast<int>(c)));
+    }
+    insert.Run();
+    insert.Reset();
+    ++num_rows;
+  }
+  return num_rows;
 }
 
 void Database::DeleteDescriptors(image_t image_id) {

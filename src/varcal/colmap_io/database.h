@@ -4,6 +4,7 @@
 #include "varcal/geometry/rigid3.h"
 #include "varcal/util/types.h"
 
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -228,6 +229,30 @@ class Database {
   std::optional<Eigen::MatrixXd> ReadCameraCovariance(camera_t camera_id) const;
   // Inserts or replaces; the camera must exist and the size fit its model (std::invalid_argument).
   void WriteCameraCovariance(camera_t camera_id, const Eigen::MatrixXd& covariance);
+
+  // --- varcal_corners (created when first written) ---
+  // The detector's corners of an image at full precision: float64 x, y (COLMAP's pixel
+  // convention) and strength, one row of 3 per corner, in the detector's order. keypoints holds
+  // them rounded to float32; work split over processes (`varcal detect`, then shards of
+  // `varcal match`) reads these, so that it matches exactly the corners one process would.
+  // nullopt when the image has no row; InputError for a row of the wrong size.
+  std::optional<std::vector<Eigen::Vector3d>> ReadCorners(image_t image_id) const;
+  // Inserts or replaces; the image must exist (InputError).
+  void WriteCorners(image_t image_id, const std::vector<Eigen::Vector3d>& corners);
+
+  // --- varcal's text records: tables (key TEXT PRIMARY KEY, value TEXT), created when first
+  // written (a shard's varcal_shard, a project's varcal_merged_options) ---
+  // Every row; empty when the table does not exist.
+  std::map<std::string, std::string> ReadTextRecords(const std::string& table) const;
+  void WriteTextRecord(const std::string& table, const std::string& key, const std::string& value);
+
+  bool HasTable(const std::string& table) const;
+  // Copies every row of `table` of `source` into this database as stored (INSERT OR REPLACE,
+  // columns by name), creating the table from the source's definition when this database lacks
+  // it; nothing when the source lacks it. Returns the number of rows. InputError when this
+  // database's table lacks a column of the source's. No row is checked: the caller checks that
+  // the source belongs here (same images and cameras), as `varcal merge` does.
+  int64_t CopyRows(const Database& source, const std::string& table);
 
   // Deletes the descriptors of an image (stale once its keypoints are replaced).
   void DeleteDescriptors(image_t image_id);

@@ -7,6 +7,9 @@ varcal_add_library(NAME varcal_controllers
     import_controller.h import_controller.cc
     match_controller.h match_controller.cc
     refine_controller.h refine_controller.cc
+    detect_controller.h detect_controller.cc
+    shard_controller.h shard_controller.cc
+    merge_controller.h merge_controller.cc
     rig_report.h rig_report.cc rig_controller.h rig_controller.cc
     consistency_controller.h consistency_controller.cc
     compare_controller.h compare_controller.cc
@@ -26,3 +29,7 @@ varcal_add_test(NAME calibrate_controller_test SRCS calibrate_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing opencv_core opencv_imgcodecs)
 varcal_add_test(NAME consistency_controller_test SRCS consistency_controller_test.cc
   LINK_LIBS varcal_controllers varcal_testing_database)
+varcal_add_test(NAME shard_controller_test SRCS shard_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing)
+varcal_add_test(NAME merge_controller_test SRCS merge_controller_test.cc
+  LINK_LIBS varcal_controllers varcal_testing_database SQLite::SQLite3)

@@ -5,6 +5,8 @@
 #include "varcal/colmap_io/database.h"
 #include "varcal/colmap_io/dataset_import.h"
 #include "varcal/colmap_io/pairs_file.h"
+#include "varcal/colmap_io/shard_database.h"
+#include "varcal/controllers/detect_controller.h"
 #include "varcal/controllers/two_view_results.h"
 #include "varcal/features/image.h"
 #include "varcal/pipeline/debug_image.h"
@@ -14,6 +16,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -94,9 +97,31 @@ std::string DebugImageName(const Image& image1, const Image& image2) {
 MatchControllerResult RunMatchController(const MatchControllerOptions& options,
                                          const StageProgressCallback& progress) {
   THROW_CHECK(options.matching.Check());
-  const bool is_new = !fs::exists(options.database_path);
+  const bool sharded = !options.shard_path.empty();
+  const ShardRecord record{"match", options.options_record};
+  if (sharded) {
+    if (options.matching.temporal || options.matching.relative_pose.trivedi.covariance_scaling ==
+                                         CovarianceScaling::kEmpirical) {
+      throw InputError(
+          "--shard_path: --Matching.temporal 1 and --Trivedi.covariance_scaling empirical need "
+          "every pair at once; run them in one process");
+    }
+    if (const auto existing = ReadShardRecord(options.shard_path)) {
+      if (!(*existing == record)) {
+        throw InputError(options.shard_path +
+                         " is a complete shard made with other options; remove it to run again");
+      }
+      MatchControllerResult outcome;
+      outcome.skipped = true;
+      outcome.summary = options.shard_path + " is complete already; not run again\n";
+      return outcome;
+    }
+  }
+  const bool is_new = !sharded && !fs::exists(options.database_path);
   Database database(options.database_path,
-                    is_new ? Database::OpenMode::kCreate : Database::OpenMode::kReadWrite);
+                    sharded  ? Database::OpenMode::kReadOnly
+                    : is_new ? Database::OpenMode::kCreate
+                             : Database::OpenMode::kReadWrite);
 
   // Images and cameras: the database's, or those of the image folder (registered like colmap
   // feature_extractor) when the database has none.
@@ -104,6 +129,11 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
   std::vector<Camera> cameras;
   const std::vector<Image> stored_images = database.ReadAllImages();
   const bool register_images = stored_images.empty();
+  if (sharded && register_images) {
+    throw InputError("--shard_path: " + options.database_path +
+                     " holds no images; register them and detect their corners first (varcal "
+                     "import, varcal detect)");
+  }
   if (register_images) {
     image_t next_id = 1;
     for (const auto& name : ListImageFiles(options.image_path)) {
@@ -134,46 +164,12 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       num_with_keypoints += database.NumKeypoints(image.image_id) > 0;
     const size_t num_pairs =
         database.ReadMatchedImagePairs().size() + database.ReadTwoViewGeometryPairs().size();
-    if ((num_with_keypoints > 0 || num_pairs > 0) && !options.overwrite) {
+    if (!sharded && (num_with_keypoints > 0 || num_pairs > 0) && !options.overwrite) {
       throw InputError(options.database_path + " already holds keypoints of " +
                        std::to_string(num_with_keypoints) + " images and matches of " +
                        std::to_string(num_pairs) +
                        " pairs; pass --overwrite 1 to replace them (the database is backed up "
                        "first)");
-    }
-  }
-
-  // Corners of every image, once.
-  HarrisOptions harris = options.matching.harris;
-  harris.num_threads = 1;  // the images are processed in parallel instead
-  ParallelFor(
-      entries.size(),
-      options.num_threads,
-      [&](size_t i) {
-        const std::string path = (fs::path(options.image_path) / entries[i].image.name).string();
-        entries[i].features = ExtractImageFeatures(ReadGrayImage(path), harris);
-      },
-      StageProgress(progress, "detect"));
-
-  if (register_images) {
-    std::map<std::string, int> folder_camera;
-    for (auto& entry : entries) {
-      const int width = entry.features.image.width, height = entry.features.image.height;
-      const std::string folder = fs::path(entry.image.name).parent_path().generic_string();
-      if (options.single_camera && !cameras.empty()) {
-        if (cameras[0].width != width || cameras[0].height != height) {
-          throw InputError("--ImageReader.single_camera 1: " + entry.image.name + " is " +
-                           std::to_string(width) + "x" + std::to_string(height) +
-                           ", unlike the first image");
-        }
-        entry.camera_index = 0;
-      } else if (options.single_camera_per_folder && folder_camera.count(folder)) {
-        entry.camera_index = folder_camera[folder];
-      } else {
-        entry.camera_index = static_cast<int>(cameras.size());
-        cameras.push_back(MakeCamera(options, width, height));
-        folder_camera[folder] = entry.camera_index;
-      }
     }
   }
 
@@ -224,6 +220,56 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       tasks.push_back({entry_of_id[id1], entry_of_id[id2], {}, {}});
     }
   }
+  // Corners of every image, once (a shard: the stored corners of its pairs' images).
+  HarrisOptions harris = options.matching.harris;
+  harris.num_threads = 1;  // the images are processed in parallel instead
+  std::vector<bool> used(entries.size(), !sharded);
+  for (const PairTask& task : tasks) used[task.index1] = used[task.index2] = true;
+  for (size_t i = 0; i < entries.size() && sharded; ++i) {
+    if (!used[i]) continue;
+    const auto corners = database.ReadCorners(entries[i].image.image_id);
+    if (!corners) {
+      throw InputError("--shard_path: image " + entries[i].image.name + " has no corners in " +
+                       options.database_path + "; run varcal detect (and varcal merge) first");
+    }
+    entries[i].features.corners = CornersFromRows(*corners);
+  }
+  ParallelFor(
+      entries.size(),
+      options.num_threads,
+      [&](size_t i) {
+        if (!used[i]) return;
+        const std::string path = (fs::path(options.image_path) / entries[i].image.name).string();
+        if (sharded) {
+          entries[i].features.image = ReadGrayImage(path);
+        } else {
+          entries[i].features = ExtractImageFeatures(ReadGrayImage(path), harris);
+        }
+      },
+      StageProgress(progress, "detect"));
+
+  if (register_images) {
+    std::map<std::string, int> folder_camera;
+    for (auto& entry : entries) {
+      const int width = entry.features.image.width, height = entry.features.image.height;
+      const std::string folder = fs::path(entry.image.name).parent_path().generic_string();
+      if (options.single_camera && !cameras.empty()) {
+        if (cameras[0].width != width || cameras[0].height != height) {
+          throw InputError("--ImageReader.single_camera 1: " + entry.image.name + " is " +
+                           std::to_string(width) + "x" + std::to_string(height) +
+                           ", unlike the first image");
+        }
+        entry.camera_index = 0;
+      } else if (options.single_camera_per_folder && folder_camera.count(folder)) {
+        entry.camera_index = folder_camera[folder];
+      } else {
+        entry.camera_index = static_cast<int>(cameras.size());
+        cameras.push_back(MakeCamera(options, width, height));
+        folder_camera[folder] = entry.camera_index;
+      }
+    }
+  }
+
   const size_t num_unguided =
       options.matching.temporal
           ? MatchTemporalLoops(
@@ -304,9 +350,14 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
   }
 
   std::string backup_path;
-  if (!is_new && options.backup && database.HoldsResults()) backup_path = database.Backup();
+  if (!is_new && !sharded && options.backup && database.HoldsResults()) {
+    backup_path = database.Backup();
+  }
+  std::unique_ptr<ShardWriter> shard;
+  if (sharded) shard = std::make_unique<ShardWriter>(options.shard_path);
+  Database* output = sharded ? shard->database() : &database;
   {
-    Database::Transaction transaction(&database);
+    Database::Transaction transaction(output);
     std::vector<camera_t> camera_ids;
     if (register_images) {
       for (const auto& camera : cameras) camera_ids.push_back(database.WriteCamera(camera));
@@ -314,16 +365,31 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
         entry.image.camera_id = camera_ids[entry.camera_index];
         THROW_CHECK_EQ(database.WriteImage(entry.image), entry.image.image_id);
       }
+    } else if (sharded) {
+      // The shard's images and cameras: those of its pairs.
+      std::vector<Image> shard_images;
+      std::set<int> shard_cameras;
+      for (size_t i = 0; i < entries.size(); ++i) {
+        if (!used[i]) continue;
+        shard_images.push_back(entries[i].image);
+        shard_cameras.insert(entries[i].camera_index);
+      }
+      std::vector<Camera> shard_camera_rows;
+      for (const int c : shard_cameras) shard_camera_rows.push_back(cameras[c]);
+      shard->WriteHeader(record, shard_camera_rows, shard_images);
     } else {
       database.DeleteAllMatchesAndGeometries();
     }
     if (!options.camera_params_std.empty()) {
       for (size_t c = 0; c < cameras.size(); ++c) {
         const camera_t camera_id = register_images ? camera_ids[c] : cameras[c].camera_id;
-        database.WriteCameraCovariance(camera_id, camera_covariances[c]);
+        if (!sharded || output->ReadCamera(camera_id)) {
+          output->WriteCameraCovariance(camera_id, camera_covariances[c]);
+        }
       }
     }
-    for (const auto& entry : entries) {
+    for (size_t i = 0; i < entries.size() && !sharded; ++i) {
+      const ImageEntry& entry = entries[i];
       std::vector<Eigen::Vector2d> keypoints;
       keypoints.reserve(entry.features.corners.size());
       for (const auto& corner : entry.features.corners) keypoints.push_back(corner.xy_px);
@@ -334,7 +400,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
     for (const auto& task : tasks) {
       const ImageEntry& entry1 = entries[task.index1];
       const ImageEntry& entry2 = entries[task.index2];
-      database.WriteMatches(entry1.image.image_id, entry2.image.image_id, task.result.matches);
+      output->WriteMatches(entry1.image.image_id, entry2.image.image_id, task.result.matches);
       std::vector<TwoViewPoint> match_points;
       if (task.result.least_squares_pose) {
         for (size_t i = 0; i < task.result.matches.size(); ++i) {
@@ -352,11 +418,12 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
                          task.result.matches,
                          task.result.pose,
                          options.matching.relative_pose.trivedi,
-                         &database,
+                         output,
                          match_points);
     }
     transaction.Commit();
   }
+  if (sharded) shard->Finish();
 
   std::vector<TwoViewReportRow> rows;
   std::vector<const RelativePoseResult*> results;

@@ -33,13 +33,23 @@ struct MatchControllerOptions {
   bool single_camera = false;
   bool single_camera_per_folder = false;
   TwoViewMatchingOptions matching;
+  // A shard (shard_database.h) of work split over processes: the database is only read, and must
+  // hold the images and their corners (varcal detect); the pairs' images are read, their stored
+  // corners reused, and the results (with the cameras and images they refer to) written into a
+  // database of their own at shard_path, for varcal merge. A complete shard made with the same
+  // options is not run again. Not with --Matching.temporal 1 nor --Trivedi.covariance_scaling
+  // empirical, which need every pair at once.
+  std::string shard_path;
+  // The algorithm options as text, recorded in a shard (what varcal merge compares).
+  std::string options_record;
 };
 
 struct MatchControllerResult {
   int num_images = 0;
   int num_pairs = 0;
-  int num_failed = 0;   // pairs without a verified pose (degenerate ones included)
-  std::string summary;  // the lines for stdout, each ending in a newline
+  int num_failed = 0;    // pairs without a verified pose (degenerate ones included)
+  bool skipped = false;  // shard_path: the shard was complete already
+  std::string summary;   // the lines for stdout, each ending in a newline
 };
 
 // Detects, matches, estimates and writes (progress under the stages "detect", "temporal" with

@@ -4,11 +4,13 @@
 
 #include "varcal/colmap_io/database.h"
 #include "varcal/colmap_io/pairs_file.h"
+#include "varcal/colmap_io/shard_database.h"
 #include "varcal/controllers/two_view_results.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 
@@ -90,7 +92,27 @@ std::map<std::string, image_t> ImageIdsByName(const std::map<image_t, Image>& im
 RefineControllerResult RunRefineController(const RefineControllerOptions& options,
                                            const StageProgressCallback& progress) {
   THROW_CHECK(options.relative_pose.Check());
-  Database database(options.database_path, Database::OpenMode::kReadWrite);
+  const bool sharded = !options.shard_path.empty();
+  const ShardRecord record{"refine", options.options_record};
+  if (sharded) {
+    if (options.relative_pose.trivedi.covariance_scaling == CovarianceScaling::kEmpirical) {
+      throw InputError(
+          "--shard_path: --Trivedi.covariance_scaling empirical needs every pair at once; run it "
+          "in one process");
+    }
+    if (const auto existing = ReadShardRecord(options.shard_path)) {
+      if (!(*existing == record)) {
+        throw InputError(options.shard_path +
+                         " is a complete shard made with other options; remove it to run again");
+      }
+      RefineControllerResult outcome;
+      outcome.skipped = true;
+      outcome.summary = options.shard_path + " is complete already; not run again\n";
+      return outcome;
+    }
+  }
+  Database database(options.database_path,
+                    sharded ? Database::OpenMode::kReadOnly : Database::OpenMode::kReadWrite);
 
   std::map<camera_t, Camera> cameras;
   for (const auto& camera : database.ReadAllCameras()) cameras[camera.camera_id] = camera;
@@ -157,14 +179,26 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
   }
 
   std::string backup_path;
-  if (options.backup && database.HoldsResults() && !existing.empty()) {
+  if (!sharded && options.backup && database.HoldsResults() && !existing.empty()) {
     backup_path = database.Backup();
   }
+  std::unique_ptr<ShardWriter> shard;
+  if (sharded) shard = std::make_unique<ShardWriter>(options.shard_path);
+  Database* output = sharded ? shard->database() : &database;
   {
-    Database::Transaction transaction(&database);
+    Database::Transaction transaction(output);
+    if (sharded) {
+      std::vector<Camera> shard_cameras;
+      for (const auto& [camera_id, covariance] : camera_covariances) {
+        shard_cameras.push_back(cameras.at(camera_id));
+      }
+      std::vector<Image> shard_images;
+      for (const image_t image_id : used_images) shard_images.push_back(images.at(image_id));
+      shard->WriteHeader(record, shard_cameras, shard_images);
+    }
     if (!options.camera_params_std.empty()) {
       for (const auto& [camera_id, covariance] : camera_covariances) {
-        database.WriteCameraCovariance(camera_id, covariance);
+        output->WriteCameraCovariance(camera_id, covariance);
       }
     }
     for (const auto& task : tasks) {
@@ -175,10 +209,11 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
                          task.matches,
                          task.result,
                          options.relative_pose.trivedi,
-                         &database);
+                         output);
     }
     transaction.Commit();
   }
+  if (sharded) shard->Finish();
   std::vector<TwoViewReportRow> rows;
   std::vector<const RelativePoseResult*> results;
   for (const auto& task : tasks) {

@@ -28,12 +28,20 @@ struct RefineControllerOptions {
   // varcal_camera_covariances rows, if any); recorded in that table.
   std::vector<double> camera_params_std;
   RelativePoseOptions relative_pose;
+  // A shard (shard_database.h) of work split over processes: the database is only read, and the
+  // results (with the cameras and images they refer to) go into a database of their own at
+  // shard_path, for varcal merge. A complete shard made with the same options is not run again.
+  // Not with --Trivedi.covariance_scaling empirical, which needs every pair at once.
+  std::string shard_path;
+  // The algorithm options as text, recorded in a shard (what varcal merge compares).
+  std::string options_record;
 };
 
 struct RefineControllerResult {
   int num_pairs = 0;
-  int num_failed = 0;   // pairs without a verified pose (degenerate ones included)
-  std::string summary;  // the lines for stdout, each ending in a newline
+  int num_failed = 0;    // pairs without a verified pose (degenerate ones included)
+  bool skipped = false;  // shard_path: the shard was complete already
+  std::string summary;   // the lines for stdout, each ending in a newline
 };
 
 // Estimates and writes every pair (progress under the stage "refine", and "empirical scaling"

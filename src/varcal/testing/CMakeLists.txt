@@ -6,7 +6,8 @@ varcal_add_library(NAME varcal_testing
 # COLMAP databases of synthetic scenes, for the controllers' tests and the end-to-end tests.
 varcal_add_library(NAME varcal_testing_database
   SRCS synthetic_database.h synthetic_database.cc
-  PUBLIC_LINK_LIBS varcal_testing varcal_colmap_io)
+  PUBLIC_LINK_LIBS varcal_testing varcal_colmap_io
+  PRIVATE_LINK_LIBS SQLite::SQLite3)
 if(VARCAL_TESTS_ENABLED)
   add_library(varcal_testing_main STATIC gtest_main.cc)
   target_link_libraries(varcal_testing_main PUBLIC varcal_testing GTest::gtest GTest::gmock)

@@ -2,7 +2,12 @@
 
 #include "varcal/util/logging.h"
 
+#include <algorithm>
 #include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <sqlite3.h>
 
 namespace varcal {
 namespace {
@@ -195,6 +200,46 @@ std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
   }
   transaction.Commit();
   return truths;
+}
+
+std::vector<std::string> DumpTableRows(const std::string& path, const std::string& table) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    sqlite3_close(db);
+    throw std::runtime_error("cannot open " + path);
+  }
+  std::vector<std::string> rows;
+  sqlite3_stmt* stmt = nullptr;
+  // The table name comes from the test's code; quoted as an identifier.
+  if (sqlite3_prepare_v2(db, ("SELECT * FROM \"" + table + "\"").c_str(), -1, &stmt, nullptr) ==
+      SQLITE_OK) {
+    while (sqlite3_step(stmt) == SQLITE_ROW) {
+      std::ostringstream row;
+      for (int c = 0; c < sqlite3_column_count(stmt); ++c) {
+        if (c > 0) row << "|";
+        switch (sqlite3_column_type(stmt, c)) {
+          case SQLITE_NULL:
+            row << "NULL";
+            break;
+          case SQLITE_BLOB: {
+            const auto* bytes = static_cast<const unsigned char*>(sqlite3_column_blob(stmt, c));
+            row << "x";
+            for (int b = 0; b < sqlite3_column_bytes(stmt, c); ++b) {
+              row << "0123456789abcdef"[bytes[b] >> 4] << "0123456789abcdef"[bytes[b] & 15];
+            }
+            break;
+          }
+          default:
+            row << reinterpret_cast<const char*>(sqlite3_column_text(stmt, c));
+        }
+      }
+      rows.push_back(row.str());
+    }
+  }
+  sqlite3_finalize(stmt);
+  sqlite3_close(db);
+  std::sort(rows.begin(), rows.end());
+  return rows;
 }
 
 }  // namespace varcal

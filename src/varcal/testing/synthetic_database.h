@@ -62,4 +62,9 @@ std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
     const SyntheticRigOptions& options,
     std::mt19937_64* rng);
 
+// Every row of a table of the database at `path`, each as text (columns separated by '|', blobs
+// in hex, NULL as "NULL"), sorted; empty when the table does not exist. For row-for-row
+// comparisons of databases.
+std::vector<std::string> DumpTableRows(const std::string& path, const std::string& table);
+
 }  // namespace varcal
