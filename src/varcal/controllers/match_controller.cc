@@ -220,6 +220,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       tasks.push_back({entry_of_id[id1], entry_of_id[id2], {}, {}});
     }
   }
+
   // Corners of every image, once (a shard: the stored corners of its pairs' images).
   HarrisOptions harris = options.matching.harris;
   harris.num_threads = 1;  // the images are processed in parallel instead
@@ -429,7 +430,11 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
   std::vector<const RelativePoseResult*> results;
   std::vector<int> image2_rotations_deg;
   size_t num_corners = 0;
-  for (const auto& entry : entries) num_corners += entry.features.corners.size();
+  size_t num_used = 0;
+  for (size_t i = 0; i < entries.size(); ++i) {
+    num_corners += entries[i].features.corners.size();
+    num_used += used[i];
+  }
   for (const auto& task : tasks) {
     rows.push_back({entries[task.index1].image.name,
                     entries[task.index2].image.name,
@@ -442,7 +447,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
     WriteTwoViewReport(options.report_path, rows, image2_rotations_deg);
   }
   std::ostringstream summary;
-  summary << entries.size() << " images, " << num_corners / std::max<size_t>(1, entries.size())
+  summary << num_used << " images, " << num_corners / std::max<size_t>(1, num_used)
           << " corners per image on average; " << SummarizeTwoViewResults("matched", results)
           << "\n";
   if (!empirical_line.empty()) summary << empirical_line << "\n";

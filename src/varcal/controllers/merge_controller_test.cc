@@ -133,25 +133,23 @@ class SplitRefineTest : public ::testing::Test {
 
 TEST_F(SplitRefineTest, ShardsMergeToTheRowsOfOneProcessAgainAndAfterAKilledTask) {
   const std::string folder = RunAllTasks();
-  const MergeControllerResult merged = Merge(folder);
-  EXPECT_EQ(merged.num_shards, kNumShards);
-  ExpectSameResults(project_, single_);
-  // The same shards again: the same database.
-  Merge(folder);
-  ExpectSameResults(project_, single_);
-
-  // A complete shard is not run again.
-  EXPECT_TRUE(RunTask(1, folder).skipped);
-  // Task 1 killed: its shard never renamed, a torn partial file left behind. Its re-run replaces
-  // the partial file, and merging again gives the same database.
+  // Task 1 killed: its shard never renamed, a torn partial file left behind; the others merged.
   const std::string killed = folder + "/" + ShardName(1);
   fs::rename(killed, killed + ".partial");
   std::ofstream(killed + ".partial", std::ios::binary | std::ios::app) << "torn page";
+  EXPECT_EQ(Merge(folder).num_shards, kNumShards - 1);
+  EXPECT_NE(DumpTableRows(project_, "two_view_geometries"),
+            DumpTableRows(single_, "two_view_geometries"));
+  // Its re-run replaces the partial file, and merging again gives one process's rows.
   EXPECT_FALSE(RunTask(1, folder).skipped);
   EXPECT_TRUE(fs::exists(killed));
   EXPECT_FALSE(fs::exists(killed + ".partial"));
+  EXPECT_EQ(Merge(folder).num_shards, kNumShards);
+  ExpectSameResults(project_, single_);
+  // The same shards again: the same database; a complete shard is not run again.
   Merge(folder);
   ExpectSameResults(project_, single_);
+  EXPECT_TRUE(RunTask(1, folder).skipped);
 }
 
 TEST_F(SplitRefineTest, RefusesShardsThatDoNotBelongAndChangesNothing) {

@@ -87,16 +87,34 @@ std::vector<PairShard> PartitionPairs(const std::vector<std::pair<image_t, image
   }
   if (used_block_size != nullptr) *used_block_size = static_cast<int>(block);
 
-  // Longest processing time first; ties by block order, so the partition is reproducible.
+  // Longest processing time first (ties by block order, so the partition is reproducible), each
+  // group to the shard that already opens most of its blocks among those it keeps within 2 % of
+  // the mean cost, else to the least loaded.
   std::stable_sort(groups.begin(), groups.end(), [](const PairGroup& a, const PairGroup& b) {
     return a.cost > b.cost;
   });
+  double total = 0;
+  for (const PairGroup& group : groups) total += group.cost;
+  const double target = 1.02 * total / num_shards;
   std::vector<PairShard> shards(static_cast<size_t>(num_shards));
+  std::vector<std::set<size_t>> shard_blocks(shards.size());
   for (const PairGroup& group : groups) {
-    PairShard& shard =
-        *std::min_element(shards.begin(), shards.end(), [](const PairShard& a, const PairShard& b) {
-          return a.cost < b.cost;
-        });
+    size_t best = 0;
+    int best_shared = -1;
+    for (size_t s = 0; s < shards.size(); ++s) {
+      if (shards[s].cost < shards[best].cost && best_shared < 0) best = s;
+      if (shards[s].cost + group.cost > target) continue;
+      const int shared = static_cast<int>(shard_blocks[s].count(group.blocks.first)) +
+                         static_cast<int>(group.blocks.second != group.blocks.first &&
+                                          shard_blocks[s].count(group.blocks.second));
+      if (shared > best_shared || (shared == best_shared && shards[s].cost < shards[best].cost)) {
+        best = s;
+        best_shared = shared;
+      }
+    }
+    PairShard& shard = shards[best];
+    shard_blocks[best].insert(group.blocks.first);
+    shard_blocks[best].insert(group.blocks.second);
     shard.cost += group.cost;
     for (const auto& pair : group.pairs) {
       shard.pairs.push_back(pair);

@@ -11,10 +11,10 @@
 // rows): correlation matching compares every corner of one image with every corner of the other
 // in its window, which dominates a pair's time; without keypoints every image counts alike. The
 // images, in id order, fall into blocks of block_size; the pairs of one pair of blocks form a
-// group, and groups go to shards largest first, each to the shard with the least cost so far
-// (longest processing time first: the largest shard exceeds the mean by at most the largest
-// group). The automatic block size is the largest whose largest group costs at most a quarter of
-// a shard's mean.
+// group, and groups go to shards largest first (longest processing time first), each to the
+// shard that already opens most of its blocks among those it keeps within 2 % of the mean cost,
+// else to the least loaded one. The automatic block size is the largest whose largest group costs
+// at most a quarter of a shard's mean.
 
 #include "varcal/util/types.h"
 

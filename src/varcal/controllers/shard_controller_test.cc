@@ -59,8 +59,9 @@ TEST(PartitionPairs, ExhaustiveIsBalancedAndOpensAFractionOfTheImages) {
       PartitionPairs(pairs, RandomCorners(kNumImages, &rng), kNumShards, 0, &block_size);
   const Partition partition = Measure(pairs, shards);
   EXPECT_LE(partition.max_over_mean_cost, 1.10);
-  // Without blocks every shard of an exhaustive set would open nearly every image.
-  EXPECT_LE(partition.mean_images, 0.75 * kNumImages);
+  // Without blocks every shard of an exhaustive set would open nearly every image; a shard of
+  // 1/8 of the pairs opens at least half of them (a square of blocks).
+  EXPECT_LE(partition.mean_images, 0.6 * kNumImages);
   EXPECT_GT(block_size, 1);
   EXPECT_LT(block_size, kNumImages);
 }
