@@ -86,7 +86,8 @@ missing_tasks() {
 # sbatch for one step: an array over the missing tasks (nothing when none is missing) or one job.
 # Prints the job id ("" when nothing was submitted).
 submit() {
-  local step=$1 dependency=$2 array=$3 last=$4 options=("${common[@]}" --job-name="varcal_$step")
+  local step=$1 dependency=$2 array=$3 last=$4
+  local options=("${common[@]}" --job-name="varcal_$step")
   [ -z "$dependency" ] || options+=(--dependency="afterok:$dependency")
   if [ "$array" = 1 ]; then
     local tasks
