@@ -38,6 +38,10 @@ varcal_add_test(NAME match_sequence_test SRCS match_sequence_test.cc
 if(TARGET e2e_match_sequence_test)
   add_dependencies(e2e_match_sequence_test varcal)
 endif()
+varcal_add_test(NAME split_test SRCS split_test.cc LINK_LIBS varcal_e2e_support)
+if(TARGET e2e_split_test)
+  add_dependencies(e2e_split_test varcal)
+endif()
 varcal_add_test(NAME horizon_test SRCS horizon_test.cc
   LINK_LIBS varcal_e2e_support varcal_horizon varcal_horizon_test_utils ${OpenCV_LIBS})
 if(TARGET e2e_horizon_test)

@@ -57,8 +57,18 @@ void TaskThroughput(const std::string& data, int width, int height, const std::s
     }
   }
   const std::string db = dir + "/project.db";
+  // A pinhole camera of the images' size (opencv-doc's focal length, scaled with the image).
+  char camera[128];
+  std::snprintf(camera,
+                sizeof(camera),
+                "%g,%g,%g,%g",
+                536.0 * width / 640,
+                536.0 * height / 480,
+                width / 2.0,
+                height / 2.0);
   TimedVarcal("import --format folder --image_path " + dir + "/images --database_path " + db +
-              " --pairs_path " + dir + "/all_pairs.txt");
+              " --pairs_path " + dir + "/all_pairs.txt --ImageReader.camera_model PINHOLE " +
+              "--ImageReader.camera_params " + camera);
   const double detect_s =
       TimedVarcal("detect --database_path " + db + " --image_path " + dir +
                   "/images --shard_path " + dir + "/detect/shard_0000.db --num_threads 1");
