@@ -1,10 +1,12 @@
 #include "tests/e2e_utils.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 
 namespace varcal {
@@ -36,6 +38,14 @@ CommandResult RunShell(const std::string& command_line) {
 
 CommandResult RunVarcal(const std::string& arguments) {
   return RunShell(std::string(VARCAL_BINARY) + " " + arguments);
+}
+
+void ExpectBadInput(const std::string& arguments, const std::string& expected_words) {
+  const CommandResult result = RunVarcal(arguments);
+  EXPECT_EQ(result.status, 2) << result.err;
+  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+  EXPECT_NE(result.err.find(expected_words), std::string::npos)
+      << "expected '" << expected_words << "' in: " << result.err;
 }
 
 CommandResult RunExample(const std::string& script, const std::string& output_dir) {

@@ -34,6 +34,9 @@ std::vector<std::pair<std::string, std::string>> MatchEuRoCSubset(const std::str
                                                                   const std::string& dir,
                                                                   int every,
                                                                   std::string* error);
+// Runs varcal on bad input: exit status 2 and a one-line error containing expected_words
+// (gtest expectations).
+void ExpectBadInput(const std::string& arguments, const std::string& expected_words);
 // Contents of a file ("" if missing).
 std::string ReadFileBytes(const std::string& path);
 std::string SourceDir();

@@ -166,14 +166,6 @@ TEST(Footprint, SimulatedSurveyWithoutControlPoints) {
   EXPECT_FALSE(fs::exists(dir + "/gcp_report.csv"));
 }
 
-void ExpectBadInput(const std::string& arguments, const std::string& expected_words) {
-  const CommandResult result = RunVarcal(arguments);
-  EXPECT_EQ(result.status, 2) << result.err;
-  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-  EXPECT_NE(result.err.find(expected_words), std::string::npos)
-      << "expected '" << expected_words << "' in: " << result.err;
-}
-
 TEST(Footprint, BadInput) {
   const std::string dir = CreateTestDir();
   SyntheticSurvey survey = MakeSyntheticSurvey(SyntheticSurveyControlPoints(), 0, 13);

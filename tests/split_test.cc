@@ -8,7 +8,6 @@
 #include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
-#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -94,15 +93,6 @@ TEST(Split, ShardsOfMatchMergeToOneProcessAnswerAfterAKilledTask) {
       EXPECT_EQ(DumpTableRows(dir + "/project.db", table), rows) << table << ", merge " << merge;
     }
   }
-}
-
-// A one-line error, exit status 2, nothing written.
-void ExpectBadInput(const std::string& arguments, const std::string& expected_words) {
-  const CommandResult result = RunVarcal(arguments);
-  EXPECT_EQ(result.status, 2) << result.err;
-  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-  EXPECT_NE(result.err.find(expected_words), std::string::npos)
-      << "expected '" << expected_words << "' in: " << result.err;
 }
 
 TEST(Split, BadInput) {

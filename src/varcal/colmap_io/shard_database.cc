@@ -32,6 +32,16 @@ std::optional<ShardRecord> ReadShardRecord(const std::string& path) {
   return ReadShardRecord(Database(path, Database::OpenMode::kReadOnly));
 }
 
+bool ShardIsDone(const std::string& path, const ShardRecord& record) {
+  const std::optional<ShardRecord> existing = ReadShardRecord(path);
+  if (!existing) return false;
+  if (!(*existing == record)) {
+    throw InputError(path + " is a complete shard made by varcal " + existing->command +
+                     " with other options; remove it to run the task again");
+  }
+  return true;
+}
+
 ShardWriter::ShardWriter(const std::string& path) : path_(path) {
   if (fs::path(path).has_parent_path()) fs::create_directories(fs::path(path).parent_path());
   fs::remove(PartialPath(path));

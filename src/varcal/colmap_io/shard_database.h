@@ -36,6 +36,11 @@ std::optional<ShardRecord> ReadShardRecord(const Database& database);
 // The record of the complete shard at `path`; nullopt when there is no file there.
 std::optional<ShardRecord> ReadShardRecord(const std::string& path);
 
+// Whether the task of `record` whose shard is at `path` is done: the shard there is complete and
+// was made with the same record (the task is then not run again). Throws InputError naming the
+// file when it was made with another record.
+bool ShardIsDone(const std::string& path, const ShardRecord& record);
+
 // Writes one shard: construct (removes a stale partial file and creates it anew), write the
 // results into database() inside a transaction that also calls WriteHeader, commit, Finish.
 class ShardWriter {

@@ -53,16 +53,10 @@ DetectControllerResult RunDetectController(const DetectControllerOptions& option
   }
   const ShardRecord record{"detect", options.options_record};
   DetectControllerResult outcome;
-  if (sharded) {
-    if (const auto existing = ReadShardRecord(options.shard_path)) {
-      if (!(*existing == record)) {
-        throw InputError(options.shard_path +
-                         " is a complete shard made with other options; remove it to run again");
-      }
-      outcome.skipped = true;
-      outcome.summary = options.shard_path + " is complete already; not run again\n";
-      return outcome;
-    }
+  if (sharded && ShardIsDone(options.shard_path, record)) {
+    outcome.skipped = true;
+    outcome.summary = options.shard_path + " is complete already; not run again\n";
+    return outcome;
   }
   Database database(options.database_path,
                     sharded ? Database::OpenMode::kReadOnly : Database::OpenMode::kReadWrite);

@@ -106,11 +106,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
           "--shard_path: --Matching.temporal 1 and --Trivedi.covariance_scaling empirical need "
           "every pair at once; run them in one process");
     }
-    if (const auto existing = ReadShardRecord(options.shard_path)) {
-      if (!(*existing == record)) {
-        throw InputError(options.shard_path +
-                         " is a complete shard made with other options; remove it to run again");
-      }
+    if (ShardIsDone(options.shard_path, record)) {
       MatchControllerResult outcome;
       outcome.skipped = true;
       outcome.summary = options.shard_path + " is complete already; not run again\n";

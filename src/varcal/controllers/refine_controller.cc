@@ -100,11 +100,7 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
           "--shard_path: --Trivedi.covariance_scaling empirical needs every pair at once; run it "
           "in one process");
     }
-    if (const auto existing = ReadShardRecord(options.shard_path)) {
-      if (!(*existing == record)) {
-        throw InputError(options.shard_path +
-                         " is a complete shard made with other options; remove it to run again");
-      }
+    if (ShardIsDone(options.shard_path, record)) {
       RefineControllerResult outcome;
       outcome.skipped = true;
       outcome.summary = options.shard_path + " is complete already; not run again\n";
