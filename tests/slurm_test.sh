@@ -3,7 +3,8 @@
 # opencv-doc's 26 stereo images (325 pairs) as detect, match and merge job arrays over 4 shards,
 # and the merged database must equal one process's `varcal match` row for row (keypoints, matches,
 # two-view geometries, covariances). Submitting again must run no detect or match task and leave
-# the same database. Starts munged, slurmctld and slurmd as root with everything in a temporary
+# the same database. Then `--command refine` (shard, refine array, merge) of the same pairs must
+# equal one process's `varcal refine`. Starts munged, slurmctld and slurmd as root with everything in a temporary
 # folder (its own munge key and socket, ports 16817-16818) and stops them by their recorded
 # process ids. Exits 77 (skipped) when not root or when slurm-wlm, munge, sqlite3 or opencv-doc
 # are missing.
@@ -149,6 +150,18 @@ for step in detect match; do
     { echo "slurm_test: FAILED: the second run submitted $step tasks" >&2; failures=$((failures + 1)); }
 done
 compare "after submitting again"
+
+# varcal refine of the matched pairs (replacing their geometries) as shards, against one process.
+"$varcal" refine --database_path "$tmp/single.db" --overwrite 1 --backup 0 "${options[@]}" \
+  --num_threads 2 >/dev/null 2>&1
+if ! "$root/examples/slurm/submit.sh" --command refine --varcal "$varcal" \
+  --database_path "$tmp/project.db" --work_path "$tmp/work_refine" --num_shards 4 \
+  --cpus_per_task 1 --time 10 --wait 1 -- --overwrite 1 "${options[@]}" 2>"$tmp/submit3.err"; then
+  cat "$tmp/submit3.err" "$tmp"/work_refine/logs/*.out >&2 || true
+  echo "slurm_test: FAILED: the Slurm run of refine failed" >&2
+  failures=$((failures + 1))
+fi
+compare "after refine"
 [ "$failures" -eq 0 ] || { echo "slurm_test: the run is kept in $tmp" >&2; exit 1; }
 echo "slurm_test: passed"
 stop

@@ -788,6 +788,18 @@ bool Database::HoldsResults() const {
          AnyRow(db_, "two_view_geometries", "rows > 0");
 }
 
+int64_t Database::NumKeypointRows() const {
+  Statement stmt(db_, "SELECT COUNT(*) FROM keypoints WHERE rows > 0");
+  stmt.Step();
+  return stmt.ColumnInt64(0);
+}
+
+int64_t Database::NumMatchRows() const {
+  Statement stmt(db_, "SELECT COUNT(*) FROM matches WHERE rows > 0");
+  stmt.Step();
+  return stmt.ColumnInt64(0);
+}
+
 std::string Database::Backup() const {
   if (sqlite3_get_autocommit(db_) == 0) {
     throw std::invalid_argument("Database::Backup called inside a transaction");

@@ -135,6 +135,9 @@ class Database {
   // Whether any keypoints, matches or two-view geometries (rows > 0) are stored: a database whose
   // results a write would touch, so that a backup is made first.
   bool HoldsResults() const;
+  // Rows of keypoints, and of matches, with rows > 0.
+  int64_t NumKeypointRows() const;
+  int64_t NumMatchRows() const;
 
   // Copies the database file to "<path>.varcal-backup-<YYYYmmdd-HHMMSS>" (plus "-1", "-2", ... if
   // that exists) and returns the new path. In WAL mode the WAL is checkpointed first

@@ -87,6 +87,16 @@ std::string Refusal(const Database& shard,
              " in the shard but " + std::to_string(stored->camera_id) + " in the database";
     }
   }
+  // New keypoints would leave the database's matches pointing at other corners.
+  if (shard.NumKeypointRows() > 0 && database.NumMatchRows() > 0) {
+    for (const Image& image : shard.ReadAllImages()) {
+      if (shard.ReadKeypoints(image.image_id) != database.ReadKeypoints(image.image_id)) {
+        return "its keypoints of " + image.name +
+               " differ from the database's, whose matches refer to them (match anew with "
+               "varcal match --overwrite 1, or merge into a database without matches)";
+      }
+    }
+  }
   return "";
 }
 
@@ -143,7 +153,15 @@ MergeControllerResult RunMergeController(const MergeControllerOptions& options) 
   MergeControllerResult outcome;
   {
     Database::Transaction transaction(&database);
+    const bool had_covariances = database.HasCovarianceTable();
     for (const auto& shard : shards) {
+      // A pair the shard could not verify has no covariance row: drop the database's old one,
+      // as a single process writing the pair does.
+      if (had_covariances) {
+        for (const auto& [id1, id2] : shard->ReadTwoViewGeometryPairs()) {
+          database.DeleteTwoViewCovariance(id1, id2);
+        }
+      }
       for (const std::string& table : ShardResultTables()) {
         outcome.num_rows += database.CopyRows(*shard, table);
       }

@@ -6,9 +6,10 @@
 // matches, two-view geometries, covariances, rows as stored. A shard that does not belong is
 // refused and nothing changes: not a complete shard, another command or other options than the
 // other shards or than the results of that command merged into the database before, an image
-// whose id, name or camera disagrees with the database, or a camera that differs (model, size,
-// parameters). Rows replace those of the same images and pairs, so that merging again, or after
-// a task was re-run, gives the same database.
+// whose id, name or camera disagrees with the database, a camera that differs (model, size,
+// parameters), or keypoints other than those the database's matches refer to. Rows replace those
+// of the same images and pairs (a pair's old covariance goes when the shard has none for it), so
+// that merging again, or after a task was re-run, gives the same database.
 
 #include <cstdint>
 #include <string>

@@ -186,6 +186,20 @@ TEST_F(SplitRefineTest, RefusesShardsThatDoNotBelongAndChangesNothing) {
                 ShardName(1),
                 "by varcal refine, " + ShardName(0) + " by varcal match");
 
+  // Corners detected anew would orphan the database's matches.
+  {
+    const std::string detect = dir_ + "/detect";
+    ShardWriter writer(detect + "/shard_0000.db");
+    Database::Transaction transaction(writer.database());
+    const Database project(project_, Database::OpenMode::kReadOnly);
+    const Image image = project.ReadAllImages().front();
+    writer.WriteHeader({"detect", ""}, {*project.ReadCamera(image.camera_id)}, {image});
+    writer.database()->WriteKeypoints(image.image_id, {Eigen::Vector2d(1.5, 2.5)});
+    transaction.Commit();
+    writer.Finish();
+    ExpectRefused(detect, "shard_0000.db", "differ from the database's, whose matches refer");
+  }
+
   // Once merged, shards made with other options are refused too.
   Merge(folder);
   const std::string others = dir_ + "/others";
