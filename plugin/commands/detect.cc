@@ -25,7 +25,10 @@ void AddDetectOptions(OptionManager* manager, DetectControllerOptions* options) 
       "shard_index", &options->shard_index, "With --shard_path: the block, 0 to num_shards - 1");
   manager->AddDefaultOption(
       "num_shards", &options->num_shards, "With --shard_path: the number of blocks");
-  manager->AddDefaultOption("overwrite", &options->overwrite, "Replace existing keypoints, 0 or 1");
+  manager->AddDefaultOption(
+      "overwrite",
+      &options->overwrite,
+      "Replace existing keypoints (dropping the matches made of them), 0 or 1");
   manager->AddDefaultOption(
       "backup", &options->backup, "Copy the database before replacing results, 0 or 1");
   manager->AddDefaultOption("num_threads", &options->num_threads, "Threads, -1 for all cores");

@@ -110,6 +110,9 @@ DetectControllerResult RunDetectController(const DetectControllerOptions& option
       for (const camera_t camera_id : camera_ids)
         cameras.push_back(*database.ReadCamera(camera_id));
       shard->WriteHeader(record, cameras, images);
+    } else {
+      // Matches refer to the keypoints they were made with.
+      database.DeleteAllMatchesAndGeometries();
     }
     size_t num_corners = 0;
     for (size_t i = 0; i < images.size(); ++i) {

@@ -24,7 +24,7 @@ struct DetectControllerOptions {
   std::string shard_path;  // empty: write into the database
   int shard_index = 0;     // with shard_path: the block of images, 0 <= shard_index < num_shards
   int num_shards = 1;
-  bool overwrite = false;  // replace the keypoints of a database that has some
+  bool overwrite = false;  // replace the keypoints (and drop the matches) of a database
   bool backup = true;
   int num_threads = -1;
   HarrisOptions harris;
