@@ -1754,5 +1754,77 @@ TEST(Database, DeleteDescriptorsAndAllMatchesAndGeometries) {
   transaction.Commit();
 }
 
+// ---------------------------------------------------------------------------------------------
+// varcal_corners, text records, rows copied between databases (split work)
+// ---------------------------------------------------------------------------------------------
+
+TEST(Database, CornersRoundTripAtFullPrecision) {
+  const std::string path = CreateTestDir() + "/db.db";
+  Database db(path, Database::OpenMode::kCreate);
+  const std::vector<Eigen::Vector3d> corners = {{10.123456789012, 20.987654321098, 1e-7},
+                                                {0.5, 479.5, 123.25}};
+  {
+    Database::Transaction transaction(&db);
+    const camera_t camera_id = db.WriteCamera(MakePinholeCamera());
+    const image_t image_id = db.WriteImage({0, "a.png", camera_id});
+    db.WriteCorners(image_id, corners);
+    db.WriteCorners(image_id, corners);  // replaces
+    EXPECT_THROW(db.WriteCorners(image_id + 1, corners), InputError);
+    transaction.Commit();
+  }
+  const auto read = db.ReadCorners(1);
+  ASSERT_TRUE(read);
+  ASSERT_EQ(read->size(), corners.size());
+  for (size_t i = 0; i < corners.size(); ++i) EXPECT_EQ((*read)[i], corners[i]);  // bit for bit
+  EXPECT_FALSE(db.ReadCorners(2));
+}
+
+TEST(Database, CopyRowsCopiesAsStoredAndRefusesMissingColumns) {
+  const std::string dir = CreateTestDir();
+  Database source(dir + "/source.db", Database::OpenMode::kCreate);
+  Database target(dir + "/target.db", Database::OpenMode::kCreate);
+  for (Database* db : {&source, &target}) {
+    Database::Transaction transaction(db);
+    const camera_t camera_id = db->WriteCamera(MakePinholeCamera());
+    db->WriteImage({0, "a.png", camera_id});
+    db->WriteImage({0, "b.png", camera_id});
+    transaction.Commit();
+  }
+  {
+    Database::Transaction transaction(&source);
+    source.WriteKeypoints(1, {{1.5, 2.5}, {3.5, 4.5}});
+    source.WriteCorners(2, {{1.25, 2.25, 3.0}});
+    source.WriteMatches(1, 2, {{0, 0}, {1, 0}});
+    source.WriteTextRecord("varcal_shard", "command", "match");
+    transaction.Commit();
+  }
+  {
+    Database::Transaction transaction(&target);
+    EXPECT_EQ(target.CopyRows(source, "keypoints"), 1);
+    EXPECT_EQ(target.CopyRows(source, "varcal_corners"), 1);  // the table is created
+    EXPECT_EQ(target.CopyRows(source, "matches"), 1);
+    EXPECT_EQ(target.CopyRows(source, "matches"), 1);  // again: replaced, not doubled
+    EXPECT_EQ(target.CopyRows(source, "varcal_two_view_covariances"), 0);  // not in the source
+    EXPECT_THROW(target.CopyRows(source, "matches; DROP TABLE images"), std::invalid_argument);
+    transaction.Commit();
+  }
+  EXPECT_EQ(target.ReadKeypoints(1), source.ReadKeypoints(1));
+  EXPECT_EQ(*target.ReadCorners(2), *source.ReadCorners(2));
+  EXPECT_EQ(target.NumMatches(1, 2), 2);
+  EXPECT_EQ(target.NumMatchRows(), 1);
+  EXPECT_EQ(source.ReadTextRecords("varcal_shard").at("command"), "match");
+  EXPECT_TRUE(target.ReadTextRecords("varcal_shard").empty());
+
+  RawDatabase(dir + "/source.db").Exec("ALTER TABLE matches ADD COLUMN extra INTEGER");
+  Database altered(dir + "/source.db", Database::OpenMode::kReadOnly);
+  Database::Transaction transaction(&target);
+  try {
+    target.CopyRows(altered, "matches");
+    ADD_FAILURE() << "a column the target lacks was copied";
+  } catch (const InputError& error) {
+    EXPECT_THAT(error.what(), HasSubstr("has no column 'extra'"));
+  }
+}
+
 }  // namespace
 }  // namespace varcal
