@@ -15,7 +15,8 @@
 # The database must hold the images and cameras (varcal import, or colmap feature_extractor);
 # --work_path must be visible from every node. --array_limit K runs at most K tasks at once
 # (sbatch --array=...%K; 0: no limit). --wait 1 returns when the last job ends, with its status.
-# Logs: WORK/logs/<step>_<task>.out.
+# Logs: WORK/logs/<step>_<task>.out. --num_shards is the size of the arrays (Slurm's MaxArraySize,
+# 1001 by default, bounds it).
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 
