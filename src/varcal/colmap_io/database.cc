@@ -1548,8 +1548,6 @@ void CheckTableName(const std::string& table) {
 
 }  // namespace
 
-bool Database::HasTable(const std::string& table) const { return TableExists(db_, table); }
-
 std::optional<std::vector<Eigen::Vector3d>> Database::ReadCorners(image_t image_id) const {
   if (!TableExists(db_, kCornersTable)) return std::nullopt;
   Statement stmt(db_, "SELECT rows, cols, data FROM varcal_corners WHERE image_id = ?");

@@ -249,7 +249,6 @@ class Database {
   std::map<std::string, std::string> ReadTextRecords(const std::string& table) const;
   void WriteTextRecord(const std::string& table, const std::string& key, const std::string& value);
 
-  bool HasTable(const std::string& table) const;
   // Copies every row of `table` of `source` into this database as stored (INSERT OR REPLACE,
   // columns by name), creating the table from the source's definition when this database lacks
   // it; nothing when the source lacks it. Returns the number of rows. InputError when this

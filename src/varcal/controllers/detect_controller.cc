@@ -13,8 +13,18 @@
 #include <set>
 
 namespace varcal {
+namespace {
 
 namespace fs = std::filesystem;
+
+// The block [first, last) of n items that shard `index` of `num_shards` takes (contiguous, sizes
+// differing by at most one).
+std::pair<size_t, size_t> ShardBlock(size_t n, int index, int num_shards) {
+  const auto bound = [&](int k) { return n * static_cast<size_t>(k) / num_shards; };
+  return {bound(index), bound(index + 1)};
+}
+
+}  // namespace
 
 std::vector<Eigen::Vector3d> CornerRows(const std::vector<Corner>& corners) {
   std::vector<Eigen::Vector3d> rows;
@@ -32,14 +42,6 @@ std::vector<Corner> CornersFromRows(const std::vector<Eigen::Vector3d>& rows) {
     corners[i].strength = rows[i].z();
   }
   return corners;
-}
-
-std::pair<size_t, size_t> ShardBlock(size_t n, int index, int num_shards) {
-  THROW_CHECK_GT(num_shards, 0);
-  THROW_CHECK_GE(index, 0);
-  THROW_CHECK_LT(index, num_shards);
-  const auto bound = [&](int k) { return n * static_cast<size_t>(k) / num_shards; };
-  return {bound(index), bound(index + 1)};
 }
 
 DetectControllerResult RunDetectController(const DetectControllerOptions& options,

@@ -49,8 +49,4 @@ DetectControllerResult RunDetectController(const DetectControllerOptions& option
 std::vector<Eigen::Vector3d> CornerRows(const std::vector<Corner>& corners);
 std::vector<Corner> CornersFromRows(const std::vector<Eigen::Vector3d>& rows);
 
-// The block [first, last) of n items that shard `index` of `num_shards` takes (contiguous, sizes
-// differing by at most one).
-std::pair<size_t, size_t> ShardBlock(size_t n, int index, int num_shards);
-
 }  // namespace varcal
