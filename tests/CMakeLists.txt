@@ -38,6 +38,10 @@ varcal_add_test(NAME match_sequence_test SRCS match_sequence_test.cc
 if(TARGET e2e_match_sequence_test)
   add_dependencies(e2e_match_sequence_test varcal)
 endif()
+varcal_add_test(NAME split_test SRCS split_test.cc LINK_LIBS varcal_e2e_support)
+if(TARGET e2e_split_test)
+  add_dependencies(e2e_split_test varcal)
+endif()
 varcal_add_test(NAME horizon_test SRCS horizon_test.cc
   LINK_LIBS varcal_e2e_support varcal_horizon varcal_horizon_test_utils ${OpenCV_LIBS})
 if(TARGET e2e_horizon_test)
@@ -51,4 +55,18 @@ varcal_add_benchmark(NAME refine_bench SRCS refine_bench.cc
   LINK_LIBS varcal_e2e_support ${OpenCV_LIBS})
 if(TARGET refine_bench)
   add_dependencies(refine_bench varcal)
+endif()
+
+# A real one-node Slurm cluster running examples/slurm/ (root, slurm-wlm and munge; skips otherwise).
+if(VARCAL_TESTS_ENABLED)
+  add_test(NAME e2e/slurm_test
+    COMMAND bash ${PROJECT_SOURCE_DIR}/tests/slurm_test.sh $<TARGET_FILE:varcal>)
+  set_tests_properties(e2e/slurm_test PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE LABELS slurm
+    TIMEOUT 900)
+endif()
+
+varcal_add_benchmark(NAME split_bench SRCS split_bench.cc
+  LINK_LIBS varcal_e2e_support ${OpenCV_LIBS})
+if(TARGET split_bench)
+  add_dependencies(split_bench varcal)
 endif()
