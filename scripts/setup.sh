@@ -9,7 +9,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 packages=(build-essential cmake pkg-config colmap libceres-dev libeigen3-dev libopencv-dev
           libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
           nlohmann-json3-dev libgoogle-glog-dev libboost-dev opencv-doc python3 clang-format)
-# Callers may ask for more (tests/run.sh: the Slurm cluster of tests/slurm_test.sh).
+# Callers may ask for more (tests/run.sh: the Slurm cluster of tests/slurm_test.sh, clang).
 read -r -a extra_packages <<< "${VARCAL_EXTRA_PACKAGES:-}"
 packages+=(${extra_packages[@]+"${extra_packages[@]}"})
 missing=()

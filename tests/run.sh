@@ -29,5 +29,6 @@ if [ "${VARCAL_SANITIZERS:-1}" != 0 ]; then
   # Leaks are findings too; a finding ends the program with a report and a failing status.
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  (cd build-sanitize && ctest --output-on-failure -j"$(nproc)" --timeout 2400)
+  # e2e/slurm_test runs the same controllers as e2e/split_test, through a cluster: once is enough.
+  (cd build-sanitize && ctest --output-on-failure -j"$(nproc)" --timeout 2400 -E "e2e/slurm_test")
 fi
