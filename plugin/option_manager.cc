@@ -231,6 +231,24 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
                    "In-plane turns of the second image tried for each pair, degrees (0, 90, 180, "
                    "270), e.g. 0,180 for upside-down views: the turn with the most matches is "
                    "kept; the disparity window turns with it");
+  frame_prediction_ = FramePredictionToString(options->frame_prediction);
+  AddDefaultOption("Matching.frame_prediction",
+                   &frame_prediction_,
+                   "Predict the turn (any angle) and scale of the second image from rotation-"
+                   "invariant matches and match on that window: for pairs the plain match leaves "
+                   "unverified, every pair, or never",
+                   {FramePredictionToString(FramePrediction::kWhenUnverified),
+                    FramePredictionToString(FramePrediction::kAlways),
+                    FramePredictionToString(FramePrediction::kNever)});
+  AddDefaultOption("Matching.frame_scales",
+                   &options->pair_frame.scales,
+                   "Scales of the second image against the first tried by the prediction");
+  AddDefaultOption("Matching.frame_max_corners",
+                   &options->pair_frame.max_corners,
+                   "Strongest corners of each image that the prediction matches");
+  AddDefaultOption("Matching.frame_min_votes",
+                   &options->pair_frame.min_votes,
+                   "Matches that must agree on the turn for a prediction");
   AddDefaultOption("Matching.num_guided_rounds",
                    &options->num_guided_rounds,
                    "Rounds of matching inside the epipolar band of the estimate");
@@ -289,6 +307,7 @@ int OptionManager::Parse(int argc, char** argv) {
   if (matching_options_ != nullptr) {
     CorrelationMatchingOptions& matching = matching_options_->matching;
     CorrelationMeasureFromString(matching_measure_, &matching.measure);
+    FramePredictionFromString(frame_prediction_, &matching_options_->frame_prediction);
     if (min_correlation_ >= 0) matching.min_correlation = min_correlation_;
     if (ambiguity_margin_ >= 0) matching.ambiguity_margin = ambiguity_margin_;
     if (!matching_options_->Check()) {

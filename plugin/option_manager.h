@@ -76,6 +76,7 @@ class OptionManager {
   RelativePoseOptions* relative_pose_options_ = nullptr;
   TwoViewMatchingOptions* matching_options_ = nullptr;
   std::string matching_measure_;
+  std::string frame_prediction_;
   double min_correlation_ = -1;
   double ambiguity_margin_ = -1;
 };

@@ -360,7 +360,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
 
   std::vector<TwoViewReportRow> rows;
   std::vector<const RelativePoseResult*> results;
-  std::vector<int> image2_rotations_deg;
+  std::vector<std::pair<double, double>> windows;
   size_t num_corners = 0;
   for (const auto& entry : entries) num_corners += entry.features.corners.size();
   for (const auto& task : tasks) {
@@ -368,11 +368,11 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
                     entries[task.index2].image.name,
                     static_cast<int>(task.result.matches.size()),
                     &task.result.pose});
-    image2_rotations_deg.push_back(task.result.image2_rotation_deg);
+    windows.emplace_back(task.result.image2_rotation_deg, task.result.image2_scale);
     results.push_back(&task.result.pose);
   }
   if (!options.report_path.empty()) {
-    WriteTwoViewReport(options.report_path, rows, image2_rotations_deg);
+    WriteTwoViewReport(options.report_path, rows, windows);
   }
   std::ostringstream summary;
   summary << entries.size() << " images, " << num_corners / std::max<size_t>(1, entries.size())
@@ -384,7 +384,11 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
     for (const int rotation_deg : options.matching.image_rotations_deg) {
       num_pairs_by_rotation[rotation_deg] = 0;
     }
-    for (const auto& task : tasks) ++num_pairs_by_rotation[task.result.image2_rotation_deg];
+    for (const auto& task : tasks) {
+      if (!task.result.predicted_frame) {
+        ++num_pairs_by_rotation[static_cast<int>(task.result.image2_rotation_deg)];
+      }
+    }
     summary << "matched with image 2 turned by";
     const char* separator = " ";
     for (const auto& [rotation_deg, count] : num_pairs_by_rotation) {
@@ -392,6 +396,14 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       separator = ", ";
     }
     summary << "\n";
+  }
+  if (options.matching.frame_prediction != FramePrediction::kNever) {
+    const int num_framed =
+        static_cast<int>(std::count_if(tasks.begin(), tasks.end(), [](const PairTask& task) {
+          return task.result.predicted_frame.has_value();
+        }));
+    summary << "matched on a predicted window (turn and scale of image 2): " << num_framed
+            << " pairs\n";
   }
   if (options.matching.temporal) {
     size_t num_consistent = 0;

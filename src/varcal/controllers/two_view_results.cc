@@ -78,12 +78,12 @@ void WriteTwoViewResult(image_t image_id1,
 
 void WriteTwoViewReport(const std::string& path,
                         const std::vector<TwoViewReportRow>& rows,
-                        const std::vector<int>& image2_rotations_deg) {
-  const bool with_rotation = !image2_rotations_deg.empty();
-  if (with_rotation) THROW_CHECK_EQ(image2_rotations_deg.size(), rows.size());
+                        const std::vector<std::pair<double, double>>& windows) {
+  const bool with_rotation = !windows.empty();
+  if (with_rotation) THROW_CHECK_EQ(windows.size(), rows.size());
   std::ofstream stream(path);
   if (!stream) throw InputError("cannot write --report_path " + path);
-  stream << "name1,name2,status,num_matches," << (with_rotation ? "image2_rotation_deg," : "")
+  stream << "name1,name2,status,num_matches," << (with_rotation ? "image2_rotation_deg,image2_scale," : "")
          << "num_inliers,chi2,variance_factor,epipolar_rms_px,"
             "rotation_angle_deg,rotation_angle_std_deg,rotation_x_deg,rotation_y_deg,"
             "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,message\n";
@@ -92,7 +92,7 @@ void WriteTwoViewReport(const std::string& path,
     const RelativePoseResult& r = *row.result;
     stream << row.name1 << "," << row.name2 << "," << RelativePoseStatusToString(r.status) << ","
            << row.num_matches << ",";
-    if (with_rotation) stream << image2_rotations_deg[k] << ",";
+    if (with_rotation) stream << windows[k].first << "," << windows[k].second << ",";
     stream << r.num_inliers << "," << r.chi2 << "," << r.variance_factor << ","
            << r.epipolar_rms_px;
     if (r.status == RelativePoseStatus::kSuccess) {

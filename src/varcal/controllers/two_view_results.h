@@ -9,6 +9,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace varcal {
@@ -62,11 +63,12 @@ struct TwoViewReportRow {
   int num_matches = 0;
   const RelativePoseResult* result = nullptr;
 };
-// image2_rotations_deg (varcal match), one per row or empty: the in-plane turn of image 2 each
-// pair's matches were found with, as column image2_rotation_deg (none when empty).
+// windows (varcal match), one per row or empty: the in-plane turn (degrees) and scale of image 2
+// each pair's matches were found with, as columns image2_rotation_deg and image2_scale (none when
+// empty).
 void WriteTwoViewReport(const std::string& path,
                         const std::vector<TwoViewReportRow>& rows,
-                        const std::vector<int>& image2_rotations_deg = {});
+                        const std::vector<std::pair<double, double>>& windows = {});
 
 // "refined 12 pairs: 11 ok 1 too_few_matches; median epipolar RMS 0.41 px" (verb "refined").
 std::string SummarizeTwoViewResults(const std::string& verb,

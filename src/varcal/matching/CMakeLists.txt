@@ -8,6 +8,7 @@ varcal_add_library(NAME varcal_matching
     epipolar_band.h epipolar_band.cc
     temporal_consistency.h temporal_consistency.cc
     least_squares_matching.h least_squares_matching.cc
+    pair_frame.h pair_frame.cc
   PUBLIC_LINK_LIBS varcal_features varcal_geometry varcal_util Eigen3::Eigen)
 # Synthetic images, real pairs with ground truth and judges of matches, for the tests and the
 # benchmark only.
@@ -25,6 +26,8 @@ varcal_add_test(NAME temporal_consistency_test SRCS temporal_consistency_test.cc
   LINK_LIBS varcal_matching_evaluation varcal_testing)
 varcal_add_test(NAME least_squares_matching_test SRCS least_squares_matching_test.cc
   LINK_LIBS varcal_matching_evaluation varcal_testing)
+varcal_add_test(NAME pair_frame_test SRCS pair_frame_test.cc
+  LINK_LIBS varcal_matching_evaluation varcal_testing ${OpenCV_LIBS})
 varcal_add_test(NAME real_pairs_test SRCS real_pairs_test.cc
   LINK_LIBS varcal_matching_evaluation varcal_testing ${OpenCV_LIBS})
 # Speed of the matcher and the measurements behind its defaults (a program, not a test).

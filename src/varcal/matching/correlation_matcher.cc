@@ -51,16 +51,32 @@ Eigen::Matrix<T, 2, 1> Turn(const Eigen::Matrix<T, 2, 1>& u, int rotation_deg) {
   }
 }
 
-// Where the disparity window sees corner x2_px of image 2: turned back, c1 + R^T (x2 - c2) with
-// the image centres c; x2 itself without a turn (the same when the images have the same size).
+// degrees in [0, 360).
+double NormalizedDegrees(double degrees) {
+  const double normalized = std::fmod(degrees, 360.0);
+  return normalized < 0.0 ? normalized + 360.0 : normalized;
+}
+
+// Where the disparity window sees corner x2_px of image 2: turned back, c1 + (s R)^-1 (x2 - c2)
+// with the image centres c; x2 itself without a turn or scale (the same when the images have the
+// same size).
 Eigen::Vector2d WindowPosition(const GrayImage& image1,
                                const GrayImage& image2,
                                const Eigen::Vector2d& x2_px,
-                               int rotation_deg) {
-  if (rotation_deg == 0) return x2_px;
+                               const CorrelationMatchingOptions& options) {
+  if (NormalizedDegrees(options.image2_rotation_deg) == 0.0 && options.image2_scale == 1.0) {
+    return x2_px;
+  }
   const Eigen::Vector2d centre1(0.5 * image1.width, 0.5 * image1.height);
   const Eigen::Vector2d centre2(0.5 * image2.width, 0.5 * image2.height);
-  return centre1 + Turn<double>(x2_px - centre2, (360 - rotation_deg) % 360);
+  return centre1 +
+         WindowMatrix(-options.image2_rotation_deg, 1.0 / options.image2_scale) * (x2_px - centre2);
+}
+
+// Whether every entry of the frame is -1, 0 or 1 (a quarter turn, possibly mirrored): integer
+// offsets stay integers.
+bool IsIntegerFrame(const Eigen::Matrix2d& frame) {
+  return (frame.array() == 0.0 || frame.array().abs() == 1.0).all();
 }
 
 // |C1 - C2| / (C1 + C2), 0 when both strengths are zero.
@@ -90,16 +106,23 @@ bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* m
                         measure);
 }
 
-bool IsQuarterTurn(int degrees) {
+bool IsQuarterTurn(double degrees) {
   return degrees == 0 || degrees == 90 || degrees == 180 || degrees == 270;
 }
 
-Eigen::Matrix2d QuarterTurnMatrix(int degrees) {
-  THROW_CHECK(IsQuarterTurn(degrees));
+Eigen::Matrix2d WindowMatrix(double degrees, double scale) {
+  THROW_CHECK(std::isfinite(degrees));
+  const double normalized = NormalizedDegrees(degrees);
   Eigen::Matrix2d turn;
-  turn.col(0) = Turn(Eigen::Vector2d::UnitX().eval(), degrees);
-  turn.col(1) = Turn(Eigen::Vector2d::UnitY().eval(), degrees);
-  return turn;
+  if (IsQuarterTurn(normalized)) {
+    const int quarter = static_cast<int>(normalized);
+    turn.col(0) = Turn(Eigen::Vector2d::UnitX().eval(), quarter);
+    turn.col(1) = Turn(Eigen::Vector2d::UnitY().eval(), quarter);
+  } else {
+    const double radians = normalized * M_PI / 180.0;
+    turn << std::cos(radians), -std::sin(radians), std::sin(radians), std::cos(radians);
+  }
+  return scale * turn;
 }
 
 double DefaultMinCorrelation(CorrelationMeasure measure) {
@@ -126,7 +149,10 @@ bool CorrelationMatchingOptions::Check() const {
   CHECK_OPTION_GE(max_disparity_y_px, 0.0);
   CHECK_OPTION(std::isfinite(disparity_offset_x_px));
   CHECK_OPTION(std::isfinite(disparity_offset_y_px));
-  CHECK_OPTION(IsQuarterTurn(image2_rotation_deg));
+  CHECK_OPTION(std::isfinite(image2_rotation_deg));
+  CHECK_OPTION_LE(std::abs(image2_rotation_deg), 360.0);
+  CHECK_OPTION_GE(image2_scale, 0.25);
+  CHECK_OPTION_LE(image2_scale, 4.0);
   CHECK_OPTION_GE(max_num_candidates, 2);
   CHECK_OPTION_GE(block_size, 1);
   return true;
@@ -140,14 +166,49 @@ double CorrelationMatchingOptions::AmbiguityMargin() const {
   return ambiguity_margin ? *ambiguity_margin : DefaultAmbiguityMargin(measure);
 }
 
+std::vector<double> CornerOrientations(const GrayImage& image,
+                                       const std::vector<Corner>& corners,
+                                       const CorrelationMatchingOptions& options,
+                                       double scale) {
+  THROW_CHECK(options.Check());
+  THROW_CHECK(!image.IsEmpty());
+  THROW_CHECK_GT(scale, 0.0);
+  // The weights on the integer grid of offsets u (image 1's pixels), the samples at corner + s u.
+  const double sigma = 1.5 * options.patch_sigma_px;
+  const int radius = static_cast<int>(std::ceil(2.0 * sigma));
+  struct Tap {
+    Eigen::Vector2d offset;  // s u
+    Eigen::Vector2d moment;  // w(u) u
+  };
+  std::vector<Tap> taps;
+  for (int dv = -radius; dv <= radius; ++dv) {
+    for (int du = -radius; du <= radius; ++du) {
+      if (du * du + dv * dv > radius * radius) continue;
+      const double w = std::exp(-(du * du + dv * dv) / (2.0 * sigma * sigma));
+      taps.push_back({scale * Eigen::Vector2d(du, dv), w * Eigen::Vector2d(du, dv)});
+    }
+  }
+  // The taps are symmetric about the corner (sum w u = 0), so the moment of I - mean is that of I.
+  std::vector<double> orientations(corners.size(), 0.0);
+  for (size_t k = 0; k < corners.size(); ++k) {
+    const Eigen::Vector2d& xy = corners[k].xy_px;
+    Eigen::Vector2d moment = Eigen::Vector2d::Zero();
+    for (const Tap& tap : taps) {
+      moment += SampleBilinear(image, xy.x() + tap.offset.x(), xy.y() + tap.offset.y()) * tap.moment;
+    }
+    orientations[k] = std::atan2(moment.y(), moment.x());
+  }
+  return orientations;
+}
+
 namespace internal {
 
 PatchMatrix ComputePatchVectors(const GrayImage& image,
                                 const std::vector<Corner>& corners,
                                 const CorrelationMatchingOptions& options,
-                                int rotation_deg) {
+                                const std::vector<Eigen::Matrix2d>& frames) {
   THROW_CHECK(options.Check());
-  THROW_CHECK(IsQuarterTurn(rotation_deg));
+  THROW_CHECK(frames.size() <= 1 || frames.size() == corners.size());
   THROW_CHECK(!image.IsEmpty());
   const int r = options.patch_radius;
   const int side = 2 * r + 1;
@@ -167,11 +228,26 @@ PatchMatrix ComputePatchVectors(const GrayImage& image,
   Eigen::VectorXd patch(dim);
   for (size_t k = 0; k < corners.size(); ++k) {
     const Eigen::Vector2d& xy = corners[k].xy_px;
-    for (int dv = -r; dv <= r; ++dv) {
-      for (int du = -r; du <= r; ++du) {
-        const Eigen::Vector2i offset = Turn<int>(Eigen::Vector2i(du, dv), rotation_deg);
-        patch((dv + r) * side + (du + r)) =
-            SampleBilinear(image, xy.x() + offset.x(), xy.y() + offset.y());
+    const Eigen::Matrix2d frame = frames.empty()        ? Eigen::Matrix2d::Identity()
+                                  : frames.size() == 1 ? frames[0]
+                                                       : frames[k];
+    if (IsIntegerFrame(frame)) {
+      // A quarter turn: integer offsets, the same samples as upright in another order.
+      const Eigen::Matrix2i turn = frame.cast<int>();
+      for (int dv = -r; dv <= r; ++dv) {
+        for (int du = -r; du <= r; ++du) {
+          const Eigen::Vector2i offset = turn * Eigen::Vector2i(du, dv);
+          patch((dv + r) * side + (du + r)) =
+              SampleBilinear(image, xy.x() + offset.x(), xy.y() + offset.y());
+        }
+      }
+    } else {
+      for (int dv = -r; dv <= r; ++dv) {
+        for (int du = -r; du <= r; ++du) {
+          const Eigen::Vector2d offset = frame * Eigen::Vector2d(du, dv);
+          patch((dv + r) * side + (du + r)) =
+              SampleBilinear(image, xy.x() + offset.x(), xy.y() + offset.y());
+        }
       }
     }
     if (options.measure == CorrelationMeasure::kZeroMeanNCC) {
@@ -291,20 +367,38 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
   THROW_CHECK_EQ(image1.data.size(), static_cast<size_t>(image1.width) * image1.height);
   THROW_CHECK_EQ(image2.data.size(), static_cast<size_t>(image2.width) * image2.height);
   if (correlations != nullptr) correlations->clear();
-  const int n1 = static_cast<int>(corners1.size());
-  const int n2 = static_cast<int>(corners2.size());
-  if (n1 == 0 || n2 == 0) return {};
+  if (corners1.empty() || corners2.empty()) return {};
 
   // Unit patch vectors: M12 = V1 V2^T.
   const internal::PatchMatrix vectors1 = internal::ComputePatchVectors(image1, corners1, options);
-  const internal::PatchMatrix vectors2 =
-      internal::ComputePatchVectors(image2, corners2, options, options.image2_rotation_deg);
+  const internal::PatchMatrix vectors2 = internal::ComputePatchVectors(
+      image2, corners2, options, {WindowMatrix(options.image2_rotation_deg, options.image2_scale)});
+  return internal::MatchPatchVectors(
+      image1, corners1, vectors1, image2, corners2, vectors2, options, band, correlations);
+}
+
+namespace internal {
+
+std::vector<FeatureMatch> MatchPatchVectors(const GrayImage& image1,
+                                            const std::vector<Corner>& corners1,
+                                            const PatchMatrix& vectors1,
+                                            const GrayImage& image2,
+                                            const std::vector<Corner>& corners2,
+                                            const PatchMatrix& vectors2,
+                                            const CorrelationMatchingOptions& options,
+                                            const EpipolarBand* band,
+                                            std::vector<float>* correlations) {
+  THROW_CHECK_EQ(static_cast<size_t>(vectors1.rows()), corners1.size());
+  THROW_CHECK_EQ(static_cast<size_t>(vectors2.rows()), corners2.size());
+  if (correlations != nullptr) correlations->clear();
+  const int n1 = static_cast<int>(corners1.size());
+  const int n2 = static_cast<int>(corners2.size());
+  if (n1 == 0 || n2 == 0) return {};
   // Where the disparity window sees image 2's corners (turned back for a turned image 2).
   std::vector<Eigen::Vector2d> window_points2;
   window_points2.reserve(n2);
   for (const Corner& corner : corners2) {
-    window_points2.push_back(
-        WindowPosition(image1, image2, corner.xy_px, options.image2_rotation_deg));
+    window_points2.push_back(WindowPosition(image1, image2, corner.xy_px, options));
   }
 
   // Normalized points and their covariances for the band, prepared once per corner.
@@ -359,4 +453,5 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
   return lists.SelectMatches(options.MinCorrelation(), options.AmbiguityMargin(), correlations);
 }
 
+}  // namespace internal
 }  // namespace varcal

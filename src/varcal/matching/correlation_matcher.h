@@ -22,12 +22,17 @@
 // default the lists for this cut also hold the runner-ups below rho (down to rho - delta): a pair
 // just above rho with a rival just below it is as ambiguous as one with a rival above it.
 //
-// Correlation patches are not invariant to a rotation in the image plane. For a pair whose second
-// image is turned by a quarter turn (a camera rolled by 90, 180 or 270 degrees, as some views of
-// the Middlebury temple ring), image 2's patches can be sampled on a turned window
-// (image2_rotation_deg): the window's offsets are integers and the weight is radial, so a turned
-// patch is the same samples in another order (for 180 degrees the reversed vector) and costs
-// nothing more.
+// Correlation patches are not invariant to a rotation in the image plane or to a change of scale.
+// Image 2's patches can be sampled on a window turned by any angle and scaled
+// (image2_rotation_deg, image2_scale): for a pair whose second image is turned (a camera rolled
+// about its axis, an aerial survey flown in any heading) or taken closer or farther. A quarter
+// turn at scale 1 (90, 180 or 270 degrees, as some views of the Middlebury temple ring) keeps the
+// window's integer offsets, and the weight is radial, so its patch is the same samples in another
+// order and costs nothing more; any other window is sampled bilinearly. Where the turn and scale
+// of a pair are not known, each corner's patch can be sampled in its own frame, turned by the
+// corner's orientation (CornerOrientations, the direction of its intensity centroid): rotation
+// invariant, but less precise than a common turn, so it serves to predict the pair's turn and
+// scale (matching/pair_frame.h).
 
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
@@ -53,10 +58,11 @@ enum class CorrelationMeasure {
 std::string CorrelationMeasureToString(CorrelationMeasure measure);
 bool CorrelationMeasureFromString(const std::string& name, CorrelationMeasure* measure);
 
-// Whether degrees is one of the turns the matcher supports: 0, 90, 180 or 270.
-bool IsQuarterTurn(int degrees);
-// The matrix R of that turn, R u as CorrelationMatchingOptions::image2_rotation_deg defines it.
-Eigen::Matrix2d QuarterTurnMatrix(int degrees);
+// Whether degrees is a quarter turn: 0, 90, 180 or 270.
+bool IsQuarterTurn(double degrees);
+// The matrix s R of a turn by degrees (any angle) and a scale s, R u as
+// CorrelationMatchingOptions::image2_rotation_deg defines it; exact for quarter turns.
+Eigen::Matrix2d WindowMatrix(double degrees, double scale = 1.0);
 
 // Defaults of the absolute cut rho and the ambiguity margin delta for each measure, chosen from the
 // measurements of matching_benchmark (see the comments in correlation_matcher.cc and the report
@@ -101,14 +107,16 @@ struct CorrelationMatchingOptions {
   double max_disparity_y_px = 0.0;
   double disparity_offset_x_px = 0.0;
   double disparity_offset_y_px = 0.0;
-  // In-plane turn of image 2 against image 1, degrees (0, 90, 180 or 270). In pixel coordinates
-  // (x right, y down) the offset u from a corner of image 1 is compared with the offset R u from a
-  // corner of image 2, R = [cos -sin; sin cos] (90 turns the x axis onto the y axis: clockwise as
-  // displayed; a camera rolled by +90 deg about its optical axis, z forward). The disparity window
-  // bounds x2' - x1 instead of x2 - x1, where x2' = c1 + R^T (x2 - c2) is image 2's corner turned
-  // back onto image 1 about the image centres c = (width / 2, height / 2): the window of the
-  // upright pair. The epipolar band needs no turn (it is geometry, not appearance).
-  int image2_rotation_deg = 0;
+  // In-plane turn of image 2 against image 1, degrees (any angle in [-360, 360]). In pixel
+  // coordinates (x right, y down) the offset u from a corner of image 1 is compared with the offset
+  // s R u from a corner of image 2, R = [cos -sin; sin cos] (90 turns the x axis onto the y axis:
+  // clockwise as displayed; a camera rolled by +90 deg about its optical axis, z forward) and s =
+  // image2_scale (image 2 shows the scene s times larger). The disparity window bounds x2' - x1
+  // instead of x2 - x1, where x2' = c1 + (s R)^-1 (x2 - c2) is image 2's corner turned back onto
+  // image 1 about the image centres c = (width / 2, height / 2): the window of the upright pair.
+  // The epipolar band needs no turn (it is geometry, not appearance).
+  double image2_rotation_deg = 0.0;
+  double image2_scale = 1.0;
   // Length of each corner's candidate list (the best candidates by M12). The mutual best and the
   // ambiguity cut need at least 2.
   int max_num_candidates = 8;
@@ -124,7 +132,8 @@ struct CorrelationMatchingOptions {
 
 // Matches the corners of two images (see the top of this file). When band is given, a candidate
 // must also be compatible with it (the corners are given in the pixels of band's cameras). Image
-// 2's patches and the disparity window are turned by options.image2_rotation_deg.
+// 2's patches and the disparity window are turned by options.image2_rotation_deg and scaled by
+// options.image2_scale.
 // Returns the matches (point2D_idx1 indexes corners1, point2D_idx2 corners2), ordered by
 // point2D_idx1. Throws std::invalid_argument when options.Check() fails or an image is empty.
 std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
@@ -143,18 +152,28 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
                                        const EpipolarBand* band,
                                        std::vector<float>* correlations);
 
+// The orientation of each corner, radians in (-pi, pi]: the direction, in pixel coordinates (x
+// right, y down), from the corner to the centroid of the intensity around it (zero-mean,
+// Gaussian-weighted with sigma = scale * 1.5 patch_sigma_px out to 3 sigma). It turns with the
+// image: under a turn R by theta of the image the orientation grows by theta.
+std::vector<double> CornerOrientations(const GrayImage& image,
+                                       const std::vector<Corner>& corners,
+                                       const CorrelationMatchingOptions& options,
+                                       double scale = 1.0);
+
 namespace internal {
 
 // Row-major matrix of patch vectors, one row per corner.
 using PatchMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // The unit patch vectors v (one row per corner, (2r + 1)^2 columns; a flat patch gives v = 0), so
-// that M12 = v1 . v2 for the chosen measure. With rotation_deg (a quarter turn), entry u of each
-// vector holds the image at the corner + R u (see image2_rotation_deg).
+// that M12 = v1 . v2 for the chosen measure. Entry u of corner k's vector holds the image at the
+// corner + A_k u, A_k = frames[k] (frames.size() == corners.size()), or frames[0] for every corner
+// (one entry), or the identity (none).
 PatchMatrix ComputePatchVectors(const GrayImage& image,
                                 const std::vector<Corner>& corners,
                                 const CorrelationMatchingOptions& options,
-                                int rotation_deg = 0);
+                                const std::vector<Eigen::Matrix2d>& frames = {});
 
 struct MatchCandidate {
   int index = -1;           // index of the corner in the other image
@@ -181,6 +200,18 @@ class CandidateLists {
   std::vector<std::vector<MatchCandidate>> lists1_;
   std::vector<std::vector<MatchCandidate>> lists2_;
 };
+
+// MatchCorners on given patch vectors (ComputePatchVectors' rows for the corners): the search
+// region, the cuts and the selection.
+std::vector<FeatureMatch> MatchPatchVectors(const GrayImage& image1,
+                                            const std::vector<Corner>& corners1,
+                                            const PatchMatrix& vectors1,
+                                            const GrayImage& image2,
+                                            const std::vector<Corner>& corners2,
+                                            const PatchMatrix& vectors2,
+                                            const CorrelationMatchingOptions& options,
+                                            const EpipolarBand* band,
+                                            std::vector<float>* correlations);
 
 // The selection of MatchCorners on a given correlation matrix (n1 x n2): entries that are NaN are
 // outside the search region; the asymmetry cut uses the strengths, then the candidate lists, the

@@ -119,9 +119,10 @@ TEST(CorrelationMatchingOptions, DefaultsAreValidAndCheckRejectsBadValues) {
   bad.max_disparity_x_px = -1;
   EXPECT_FALSE(bad.Check());
   bad = CorrelationMatchingOptions();
-  bad.image2_rotation_deg = 45;
+  bad.image2_rotation_deg = 361;
   EXPECT_FALSE(bad.Check());
-  bad.image2_rotation_deg = 360;
+  bad.image2_rotation_deg = 45;
+  bad.image2_scale = 0.2;
   EXPECT_FALSE(bad.Check());
   EXPECT_THROW(MatchCorners(GrayImage(8, 8), {}, GrayImage(8, 8), {}, bad), std::invalid_argument);
 }
@@ -237,13 +238,13 @@ TEST(ComputePatchVectors, TurnedPatchesOfATurnedImageAreTheUprightPatches) {
       for (const Corner& corner : corners) {
         turned_corners.push_back({(h * corner.xy_px.homogeneous()).hnormalized(), 1.0});
       }
-      const internal::PatchMatrix vectors =
-          internal::ComputePatchVectors(turned, turned_corners, options, rotation_deg);
+      const internal::PatchMatrix vectors = internal::ComputePatchVectors(
+          turned, turned_corners, options, {WindowMatrix(rotation_deg)});
       EXPECT_LT((vectors - upright).cwiseAbs().maxCoeff(), /*tol=*/1e-5)
           << CorrelationMeasureToString(measure) << ", " << rotation_deg << " deg";
     }
     const internal::PatchMatrix half_turned =
-        internal::ComputePatchVectors(image, corners, options, /*rotation_deg=*/180);
+        internal::ComputePatchVectors(image, corners, options, {WindowMatrix(180)});
     EXPECT_LT((half_turned.rowwise().reverse() - upright).cwiseAbs().maxCoeff(), /*tol=*/1e-5);
   }
 }

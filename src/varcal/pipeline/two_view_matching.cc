@@ -2,8 +2,10 @@
 
 #include "varcal/matching/epipolar_band.h"
 #include "varcal/pipeline/pose_support.h"
+#include "varcal/util/enum_utils.h"
 #include "varcal/util/logging.h"
 
+#include <algorithm>
 #include <map>
 #include <optional>
 #include <set>
@@ -52,7 +54,8 @@ void RefineByLeastSquaresMatching(const Camera& camera1,
     inlier_points1.push_back(points1_px[i]);
     inlier_points2.push_back(points2_px[i]);
   }
-  const Eigen::Matrix2d turn_affine = QuarterTurnMatrix(options.matching.image2_rotation_deg);
+  const Eigen::Matrix2d turn_affine =
+      WindowMatrix(options.matching.image2_rotation_deg, options.matching.image2_scale);
   std::vector<int> refined;             // indices into matches
   std::map<std::string, int> refusals;  // by status, for the log
   std::vector<Eigen::Vector2d> refined1, refined2;
@@ -144,6 +147,38 @@ bool AreDistinctQuarterTurns(const std::vector<int>& degrees) {
 
 }  // namespace
 
+std::string FramePredictionToString(FramePrediction mode) {
+  switch (mode) {
+    case FramePrediction::kNever:
+      return "never";
+    case FramePrediction::kWhenUnverified:
+      return "when_unverified";
+    case FramePrediction::kAlways:
+      return "always";
+  }
+  return "unknown";
+}
+
+bool FramePredictionFromString(const std::string& name, FramePrediction* mode) {
+  THROW_CHECK(mode != nullptr);
+  return EnumFromString(
+      name,
+      {FramePrediction::kNever, FramePrediction::kWhenUnverified, FramePrediction::kAlways},
+      &FramePredictionToString,
+      mode);
+}
+
+bool IsVerified(const TwoViewMatchingResult& result, int min_num_inliers) {
+  const RelativePoseResult& pose = result.pose;
+  if (pose.status == RelativePoseStatus::kSuccess) return true;
+  if (pose.status != RelativePoseStatus::kDegeneratePlanar &&
+      pose.status != RelativePoseStatus::kDegeneratePureRotation) {
+    return false;
+  }
+  if (pose.inlier_mask.size() != result.matches.size()) return false;
+  return std::count(pose.inlier_mask.begin(), pose.inlier_mask.end(), 1) >= min_num_inliers;
+}
+
 bool TwoViewMatchingOptions::Check() const {
   CHECK_OPTION(harris.Check());
   CHECK_OPTION(matching.Check());
@@ -152,6 +187,7 @@ bool TwoViewMatchingOptions::Check() const {
   CHECK_OPTION_GT(band_probability, 0.0);
   CHECK_OPTION_LT(band_probability, 1.0);
   CHECK_OPTION(AreDistinctQuarterTurns(image_rotations_deg));
+  CHECK_OPTION(pair_frame.Check());
   CHECK_OPTION(least_squares.Check());
   CHECK_OPTION_GE(least_squares_neighbours, 4);
   CHECK_OPTION_GT(least_squares_radius_px, 0.0);
@@ -190,22 +226,62 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
                                    const ImageFeatures& features2,
                                    const TwoViewMatchingOptions& options) {
   THROW_CHECK(options.Check());
-  // The unguided round for every turn; the most matches win, the first listed among equals.
-  TwoViewMatchingOptions turned = options;
-  std::vector<FeatureMatch> best_matches;
-  for (const int rotation_deg : options.image_rotations_deg) {
-    CorrelationMatchingOptions matching = options.matching;
-    matching.image2_rotation_deg = rotation_deg;
-    std::vector<FeatureMatch> matches = MatchUnguided(features1, features2, matching);
-    VLOG(2) << "unguided round, image 2 turned by " << rotation_deg << " deg: " << matches.size()
-            << " matches";
-    if (rotation_deg == options.image_rotations_deg.front() ||
-        matches.size() > best_matches.size()) {
-      best_matches = std::move(matches);
-      turned.matching.image2_rotation_deg = rotation_deg;
+  // The plain match: the unguided round for every turn; the most matches win, the first listed
+  // among equals.
+  const auto match_plain = [&]() {
+    TwoViewMatchingOptions turned = options;
+    std::vector<FeatureMatch> best_matches;
+    for (const int rotation_deg : options.image_rotations_deg) {
+      CorrelationMatchingOptions matching = options.matching;
+      matching.image2_rotation_deg = rotation_deg;
+      matching.image2_scale = 1.0;
+      std::vector<FeatureMatch> matches = MatchUnguided(features1, features2, matching);
+      VLOG(2) << "unguided round, image 2 turned by " << rotation_deg << " deg: " << matches.size()
+              << " matches";
+      if (rotation_deg == options.image_rotations_deg.front() ||
+          matches.size() > best_matches.size()) {
+        best_matches = std::move(matches);
+        turned.matching.image2_rotation_deg = rotation_deg;
+        turned.matching.image2_scale = 1.0;
+      }
     }
+    return MatchTwoView(camera1, features1, camera2, features2, turned, std::move(best_matches));
+  };
+  if (options.frame_prediction == FramePrediction::kNever) return match_plain();
+  const int min_num_inliers = options.relative_pose.min_num_inliers;
+  std::optional<TwoViewMatchingResult> plain;
+  if (options.frame_prediction == FramePrediction::kWhenUnverified) {
+    plain = match_plain();
+    if (IsVerified(*plain, min_num_inliers)) return std::move(*plain);
   }
-  return MatchTwoView(camera1, features1, camera2, features2, turned, std::move(best_matches));
+
+  const std::optional<PairFrame> frame = PredictPairFrame(features1.image,
+                                                          features1.corners,
+                                                          features2.image,
+                                                          features2.corners,
+                                                          options.matching,
+                                                          options.pair_frame);
+  if (!frame) {
+    VLOG(2) << "no window predicted";
+    return plain ? std::move(*plain) : match_plain();
+  }
+  TwoViewMatchingOptions framed = options;
+  framed.matching.image2_rotation_deg = frame->rotation_deg;
+  framed.matching.image2_scale = frame->scale;
+  TwoViewMatchingResult result = MatchTwoView(camera1,
+                                              features1,
+                                              camera2,
+                                              features2,
+                                              framed,
+                                              MatchUnguided(features1, features2, framed.matching));
+  result.predicted_frame = frame;
+  VLOG(2) << "predicted window: turn " << frame->rotation_deg << " deg, scale " << frame->scale
+          << " (trial " << frame->trial_scale << ", " << frame->num_votes << " of "
+          << frame->num_matches << " votes): " << RelativePoseStatusToString(result.pose.status)
+          << ", " << result.pose.num_inliers << " inliers";
+  // The plain match failed: its result stands unless the window's is verified.
+  if (plain && !IsVerified(result, min_num_inliers)) return std::move(*plain);
+  return result;
 }
 
 TwoViewMatchingResult MatchTwoView(const Camera& camera1,
@@ -254,6 +330,7 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
   result.matches = std::move(initial_matches);
   result.num_initial_matches = static_cast<int>(result.matches.size());
   result.image2_rotation_deg = options.matching.image2_rotation_deg;
+  result.image2_scale = options.matching.image2_scale;
   PoseSupportCheck check;
   result.pose = estimate(result.matches, options.relative_pose, &check);
   result.num_rounds = 1;

@@ -15,11 +15,24 @@
 #include "varcal/geometry/camera_models.h"
 #include "varcal/matching/correlation_matcher.h"
 #include "varcal/matching/least_squares_matching.h"
+#include "varcal/matching/pair_frame.h"
 #include "varcal/util/types.h"
 
+#include <optional>
+#include <string>
 #include <vector>
 
 namespace varcal {
+
+// When MatchTwoView predicts a pair's window (turn and scale of image 2, matching/pair_frame.h).
+enum class FramePrediction {
+  kNever,           // upright pairs at one scale (and the quarter turns of image_rotations_deg)
+  kWhenUnverified,  // only for a pair that the plain match leaves without a verified geometry
+  kAlways,          // every pair (the plain match only where no window is predicted)
+};
+// "never" / "when_unverified" / "always"; the parser returns false for an unknown name.
+std::string FramePredictionToString(FramePrediction mode);
+bool FramePredictionFromString(const std::string& name, FramePrediction* mode);
 
 struct TwoViewMatchingOptions {
   // Corner detection (ExtractImageFeatures).
@@ -39,6 +52,15 @@ struct TwoViewMatchingOptions {
   // ring (examples/temple.sh) the wrong turn gives at most 19 matches and no pose, the chosen one
   // a pose on every pair where either turn alone gives one (19 of 120 pairs; 15 upright only).
   std::vector<int> image_rotations_deg = {0};
+  // Pairs turned by any angle or seen at another scale (unordered photographs, aerial surveys):
+  // predict image 2's window from rotation-invariant matches of the strongest corners
+  // (PredictPairFrame with pair_frame), then match and estimate as usual on that window (turn and
+  // scale), the guided rounds too. The default predicts only for a pair that the plain match
+  // leaves without a verified geometry (IsVerified), and keeps the window's result when that is
+  // verified: a pair the plain match verifies is matched exactly as without prediction, at no
+  // cost.
+  FramePrediction frame_prediction = FramePrediction::kWhenUnverified;
+  PairFrameOptions pair_frame;
   // Relative pose of every round.
   RelativePoseOptions relative_pose;
   // Guided rounds after the first estimate: match again inside the epipolar band of the pose and
@@ -115,8 +137,12 @@ struct TwoViewMatchingResult {
   RelativePoseResult pose;
   // Number of matches of the unguided round.
   int num_initial_matches = 0;
-  // The turn of image 2 the matches were found with (of options.image_rotations_deg), degrees.
-  int image2_rotation_deg = 0;
+  // The window of image 2 the matches were found with: a turn of options.image_rotations_deg at
+  // scale 1, or the predicted frame's turn and scale.
+  double image2_rotation_deg = 0.0;
+  double image2_scale = 1.0;
+  // The prediction the matches were found with (none: the plain match's result).
+  std::optional<PairFrame> predicted_frame;
   // Rounds run, the unguided one included: every round that estimated a pose, also a guided round
   // whose estimate failed and was discarded (a guided round that found the previous round's
   // matches again stops the rounds without estimating and is not counted). `rounds` holds one
@@ -135,7 +161,12 @@ struct TwoViewMatchingResult {
   std::vector<Eigen::Matrix2d> refined_covariances2_px;
 };
 
-// Matches the corners of two images and estimates their relative pose cam2_from_cam1:
+// Whether the result holds a verified geometry: a pose, or a plane or pure rotation with at least
+// min_num_inliers inliers (written with its inliers for colmap mapper).
+bool IsVerified(const TwoViewMatchingResult& result, int min_num_inliers);
+
+// Matches the corners of two images and estimates their relative pose cam2_from_cam1 (steps 1-3;
+// with options.frame_prediction, also or instead on a predicted window, see that option):
 //   1. MatchCorners in the disparity window of options.matching, once for each turn of
 //      options.image_rotations_deg, keeping the turn with the most matches; EstimateRelativePose
 //      on its matches. Every estimate is checked against RANSAC's pose of the same matches
