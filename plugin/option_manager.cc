@@ -236,16 +236,25 @@ void OptionManager::AddTwoViewMatchingOptions(TwoViewMatchingOptions* options) {
                    &frame_prediction_,
                    "Predict the turn (any angle) and scale of the second image from rotation-"
                    "invariant matches and match on that window: for pairs the plain match leaves "
-                   "unverified, every pair, or never",
-                   {FramePredictionToString(FramePrediction::kWhenUnverified),
+                   "unverified or weak, every pair, or never",
+                   {FramePredictionToString(FramePrediction::kWhenWeak),
                     FramePredictionToString(FramePrediction::kAlways),
                     FramePredictionToString(FramePrediction::kNever)});
+  AddDefaultOption("Matching.frame_weak_inlier_fraction",
+                   &options->weak_inlier_fraction,
+                   "With when_weak: a verified pair with fewer inliers than this fraction of the "
+                   "corners of its smaller image is also matched on a predicted window");
   AddDefaultOption("Matching.frame_scales",
                    &options->pair_frame.scales,
                    "Scales of the second image against the first tried by the prediction");
   AddDefaultOption("Matching.frame_max_corners",
                    &options->pair_frame.max_corners,
-                   "Strongest corners of each image that the prediction matches");
+                   "Strongest corners of each image that the prediction matches at the first "
+                   "scale");
+  AddDefaultOption("Matching.frame_max_corners_scaled",
+                   &options->pair_frame.max_corners_scaled,
+                   "Strongest corners of each image that the prediction matches at the other "
+                   "scales");
   AddDefaultOption("Matching.frame_min_votes",
                    &options->pair_frame.min_votes,
                    "Matches that must agree on the turn for a prediction");

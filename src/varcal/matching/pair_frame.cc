@@ -46,6 +46,7 @@ struct Trial {
   double scale = 1.0;
   std::vector<FeatureMatch> matches;
   std::vector<double> turns_deg;  // one per match: orientation 2 - orientation 1
+  std::vector<Eigen::Vector2d> points1, points2;  // one per match: the corners' positions
   double turn_deg = 0.0;          // the turn most matches agree on
   std::vector<size_t> agreeing;   // indices into matches
 };
@@ -74,9 +75,11 @@ bool PairFrameOptions::Check() const {
     CHECK_OPTION_LE(scale, 4.0);
   }
   CHECK_OPTION_GE(max_corners, 2);
+  CHECK_OPTION_GE(max_corners_scaled, 2);
   CHECK_OPTION_GT(vote_window_deg, 0.0);
   CHECK_OPTION_LE(vote_window_deg, 180.0);
   CHECK_OPTION_GE(min_votes, 2);
+  CHECK_OPTION_GE(decisive_votes, min_votes);
   CHECK_OPTION_GE(min_vote_fraction, 0.0);
   CHECK_OPTION_LE(min_vote_fraction, 1.0);
   CHECK_OPTION_GT(min_baseline_px, 0.0);
@@ -96,40 +99,67 @@ std::optional<PairFrame> PredictPairFrame(const GrayImage& image1,
   oriented.image2_scale = 1.0;
   oriented.max_disparity_x_px = 0.0;
   oriented.max_disparity_y_px = 0.0;
-  const std::vector<Corner> strongest1 = StrongestCorners(corners1, options.max_corners);
-  const std::vector<Corner> strongest2 = StrongestCorners(corners2, options.max_corners);
-  if (strongest1.size() < 2 || strongest2.size() < 2) return std::nullopt;
-
-  const std::vector<double> orientations1 = CornerOrientations(image1, strongest1, matching);
-  std::vector<Eigen::Matrix2d> frames1;
-  for (const double angle : orientations1) frames1.push_back(WindowMatrix(angle * kDegreesPerRadian));
-  const internal::PatchMatrix vectors1 =
-      internal::ComputePatchVectors(image1, strongest1, matching, frames1);
-
-  std::optional<Trial> best;
-  for (const double scale : options.scales) {
-    Trial trial;
-    trial.scale = scale;
-    const std::vector<double> orientations2 =
-        CornerOrientations(image2, strongest2, matching, scale);
-    std::vector<Eigen::Matrix2d> frames2;
-    for (const double angle : orientations2) {
-      frames2.push_back(WindowMatrix(angle * kDegreesPerRadian, scale));
+  // Image 1's oriented patches for a number of corners (the first trial's, then the others').
+  struct Side {
+    std::vector<Corner> corners;
+    std::vector<double> orientations;
+    internal::PatchMatrix vectors;
+  };
+  const auto oriented_side = [&](const GrayImage& image,
+                                 const std::vector<Corner>& corners,
+                                 int max_corners,
+                                 double scale) {
+    Side side;
+    side.corners = StrongestCorners(corners, max_corners);
+    side.orientations = CornerOrientations(image, side.corners, matching, scale);
+    std::vector<Eigen::Matrix2d> frames;
+    frames.reserve(side.orientations.size());
+    for (const double angle : side.orientations) {
+      frames.push_back(WindowMatrix(angle * kDegreesPerRadian, scale));
     }
-    const internal::PatchMatrix vectors2 =
-        internal::ComputePatchVectors(image2, strongest2, matching, frames2);
-    trial.matches = internal::MatchPatchVectors(
-        image1, strongest1, vectors1, image2, strongest2, vectors2, oriented, nullptr, nullptr);
+    side.vectors = internal::ComputePatchVectors(image, side.corners, matching, frames);
+    return side;
+  };
+
+  std::optional<Side> side1;
+  std::optional<Trial> best;
+  for (size_t t = 0; t < options.scales.size(); ++t) {
+    const int max_corners = t == 0 ? options.max_corners : options.max_corners_scaled;
+    if (!side1 || static_cast<int>(side1->corners.size()) !=
+                      std::min<int>(max_corners, static_cast<int>(corners1.size()))) {
+      side1 = oriented_side(image1, corners1, max_corners, 1.0);
+    }
+    const Side side2 = oriented_side(image2, corners2, max_corners, options.scales[t]);
+    Trial trial;
+    trial.scale = options.scales[t];
+    trial.matches = internal::MatchPatchVectors(image1,
+                                                side1->corners,
+                                                side1->vectors,
+                                                image2,
+                                                side2.corners,
+                                                side2.vectors,
+                                                oriented,
+                                                nullptr,
+                                                nullptr);
     for (const FeatureMatch& match : trial.matches) {
-      trial.turns_deg.push_back(WrappedDegrees(
-          (orientations2[match.point2D_idx2] - orientations1[match.point2D_idx1]) *
-          kDegreesPerRadian));
+      trial.turns_deg.push_back(WrappedDegrees((side2.orientations[match.point2D_idx2] -
+                                                side1->orientations[match.point2D_idx1]) *
+                                               kDegreesPerRadian));
+      trial.points1.push_back(side1->corners[match.point2D_idx1].xy_px);
+      trial.points2.push_back(side2.corners[match.point2D_idx2].xy_px);
     }
     Vote(options.vote_window_deg, &trial);
-    VLOG(3) << "pair frame: trial scale " << scale << ", " << trial.matches.size() << " matches, "
-            << trial.agreeing.size() << " agree on a turn of " << trial.turn_deg << " deg";
+    VLOG(3) << "pair frame: trial scale " << trial.scale << ", " << trial.matches.size()
+            << " matches, " << trial.agreeing.size() << " agree on a turn of " << trial.turn_deg
+            << " deg";
     if (!best || trial.agreeing.size() > best->agreeing.size()) best = std::move(trial);
+    const int votes = static_cast<int>(best->agreeing.size());
+    if (votes >= options.decisive_votes &&
+        votes >= options.min_vote_fraction * static_cast<double>(best->matches.size())) {
+      break;
+    }
   }
+  if (!best) return std::nullopt;
   const int num_votes = static_cast<int>(best->agreeing.size());
   if (num_votes < options.min_votes ||
       num_votes < options.min_vote_fraction * static_cast<double>(best->matches.size())) {
@@ -141,12 +171,9 @@ std::optional<PairFrame> PredictPairFrame(const GrayImage& image1,
   std::vector<double> log_scales;
   for (size_t a = 0; a < best->agreeing.size(); ++a) {
     for (size_t b = a + 1; b < best->agreeing.size(); ++b) {
-      const FeatureMatch& match_a = best->matches[best->agreeing[a]];
-      const FeatureMatch& match_b = best->matches[best->agreeing[b]];
-      const Eigen::Vector2d segment1 =
-          strongest1[match_b.point2D_idx1].xy_px - strongest1[match_a.point2D_idx1].xy_px;
-      const Eigen::Vector2d segment2 =
-          strongest2[match_b.point2D_idx2].xy_px - strongest2[match_a.point2D_idx2].xy_px;
+      const size_t k = best->agreeing[a], l = best->agreeing[b];
+      const Eigen::Vector2d segment1 = best->points1[l] - best->points1[k];
+      const Eigen::Vector2d segment2 = best->points2[l] - best->points2[k];
       if (segment1.norm() < options.min_baseline_px || segment2.norm() == 0.0) continue;
       turns_deg.push_back(WrappedDegrees(
           (std::atan2(segment2.y(), segment2.x()) - std::atan2(segment1.y(), segment1.x())) *

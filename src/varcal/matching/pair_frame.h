@@ -10,7 +10,8 @@
 //      (CornerOrientations; image 2's window scaled by s): rotation invariant matching, with the
 //      paper's measure and cuts.
 //   2. Each match votes for a turn, the difference of its corners' orientations. The trial scale
-//      whose matches agree best (most votes within vote_window_deg of one turn) wins.
+//      whose matches agree best (most votes within vote_window_deg of one turn) wins; a decisive
+//      vote ends the trials early.
 //   3. From the agreeing matches, the turn and scale of the pair: the medians over pairs of
 //      matches (at least min_baseline_px apart in image 1) of the turn and of the ratio of the
 //      segment joining them in image 2 to that in image 1. A segment turns and scales with the
@@ -31,9 +32,13 @@ struct PairFrameOptions {
   // one rotation-invariant matching of max_corners corners. 1.5 and 1 / 1.5 cover scale changes
   // out to about 2 (the chosen trial scale is then refined from the matches).
   std::vector<double> scales = {1.0, 1.5, 1.0 / 1.5};
-  // The strongest corners of each image that take part (fewer is faster: the correlation matrix
-  // grows with the product).
-  int max_corners = 1000;
+  // The strongest corners of each image that take part in the first trial scale, and in the
+  // others (fewer is faster: the correlation matrix grows with the product). On the kite survey
+  // (README) 1000 instead of all 2000 at the first scale loses 10 of the 273 pairs that SIFT links
+  // with at least 25 inliers, all with a small overlap; a change of scale leaves fewer corners
+  // in common anyway, and its pairs overlap widely or not at all.
+  int max_corners = 2000;
+  int max_corners_scaled = 1000;
   // Matches vote for a turn within this window, degrees (the corners' orientations scatter by a
   // few degrees).
   double vote_window_deg = 20.0;
@@ -41,6 +46,9 @@ struct PairFrameOptions {
   // trial's matches (wrong matches vote for any turn).
   int min_votes = 8;
   double min_vote_fraction = 0.2;
+  // A trial scale with at least this many agreeing votes (and min_vote_fraction) ends the search:
+  // the scales after it in `scales` are not tried.
+  int decisive_votes = 40;
   // Pairs of agreeing matches at least this far apart in image 1 give the turn and the scale.
   double min_baseline_px = 40.0;
 

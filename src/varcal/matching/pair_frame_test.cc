@@ -84,8 +84,8 @@ TEST(CornerOrientations, TurnWithTheImage) {
   }
 }
 
-// Every turn in steps of 15 degrees, at scales 0.67 to 1.5: the prediction's turn within 2 degrees
-// and its scale within 4 %.
+// Every turn in steps of 15 degrees, at scales 0.67 to 1.5: the prediction's turn within 0.5
+// degrees and its scale within 1 % (measured: 0.03 deg and 0.03 % at most).
 TEST(PredictPairFrame, TurnedAndScaledAerialPhotograph) {
   const auto data = OpenCVSampleDataDir();
   if (!data) GTEST_SKIP() << "opencv-doc is absent";
@@ -107,8 +107,8 @@ TEST(PredictPairFrame, TurnedAndScaledAerialPhotograph) {
       ASSERT_TRUE(frame) << name;
       const double turn_error = AngleDifferenceDeg(frame->rotation_deg, rotation_deg);
       const double scale_error = std::abs(frame->scale / scale - 1.0);
-      EXPECT_LT(turn_error, 2.0) << name;
-      EXPECT_LT(scale_error, 0.04) << name;
+      EXPECT_LT(turn_error, 0.5) << name;
+      EXPECT_LT(scale_error, 0.01) << name;
       max_turn_error = std::max(max_turn_error, turn_error);
       max_scale_error = std::max(max_scale_error, scale_error);
       std::cout << name << ": " << frame->num_votes << " of " << frame->num_matches

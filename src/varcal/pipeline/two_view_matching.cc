@@ -136,6 +136,12 @@ Matrix6d BandCovariance(const RelativePoseResult& pose) {
   return std::max(1.0, pose.variance_factor) * pose.covariance_a_priori;
 }
 
+// A predicted window closer to upright than this (turn, degrees, and relative scale) is the plain
+// match's: ZNCC of 15 x 15 patches holds up to about 10 degrees and 10 % (on the kite survey of
+// the README, the plain match verifies 95 % of the pairs turned by less than 10 degrees).
+constexpr double kUprightTurnDeg = 5.0;
+constexpr double kUprightScale = 0.05;
+
 // At least one turn, each of 0, 90, 180 and 270 at most once.
 bool AreDistinctQuarterTurns(const std::vector<int>& degrees) {
   std::set<int> seen;
@@ -151,8 +157,8 @@ std::string FramePredictionToString(FramePrediction mode) {
   switch (mode) {
     case FramePrediction::kNever:
       return "never";
-    case FramePrediction::kWhenUnverified:
-      return "when_unverified";
+    case FramePrediction::kWhenWeak:
+      return "when_weak";
     case FramePrediction::kAlways:
       return "always";
   }
@@ -163,7 +169,7 @@ bool FramePredictionFromString(const std::string& name, FramePrediction* mode) {
   THROW_CHECK(mode != nullptr);
   return EnumFromString(
       name,
-      {FramePrediction::kNever, FramePrediction::kWhenUnverified, FramePrediction::kAlways},
+      {FramePrediction::kNever, FramePrediction::kWhenWeak, FramePrediction::kAlways},
       &FramePredictionToString,
       mode);
 }
@@ -188,6 +194,8 @@ bool TwoViewMatchingOptions::Check() const {
   CHECK_OPTION_LT(band_probability, 1.0);
   CHECK_OPTION(AreDistinctQuarterTurns(image_rotations_deg));
   CHECK_OPTION(pair_frame.Check());
+  CHECK_OPTION_GE(weak_inlier_fraction, 0.0);
+  CHECK_OPTION_LE(weak_inlier_fraction, 1.0);
   CHECK_OPTION(least_squares.Check());
   CHECK_OPTION_GE(least_squares_neighbours, 4);
   CHECK_OPTION_GT(least_squares_radius_px, 0.0);
@@ -249,10 +257,20 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
   };
   if (options.frame_prediction == FramePrediction::kNever) return match_plain();
   const int min_num_inliers = options.relative_pose.min_num_inliers;
+  // The number of inliers of a verified result (planes and pure rotations included).
+  const auto num_verified_inliers = [&](const TwoViewMatchingResult& result) {
+    if (!IsVerified(result, min_num_inliers)) return 0;
+    return static_cast<int>(
+        std::count(result.pose.inlier_mask.begin(), result.pose.inlier_mask.end(), 1));
+  };
   std::optional<TwoViewMatchingResult> plain;
-  if (options.frame_prediction == FramePrediction::kWhenUnverified) {
+  if (options.frame_prediction == FramePrediction::kWhenWeak) {
     plain = match_plain();
-    if (IsVerified(*plain, min_num_inliers)) return std::move(*plain);
+    const size_t num_corners = std::min(features1.corners.size(), features2.corners.size());
+    if (IsVerified(*plain, min_num_inliers) &&
+        num_verified_inliers(*plain) >= options.weak_inlier_fraction * num_corners) {
+      return std::move(*plain);
+    }
   }
 
   const std::optional<PairFrame> frame = PredictPairFrame(features1.image,
@@ -261,8 +279,10 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
                                                           features2.corners,
                                                           options.matching,
                                                           options.pair_frame);
-  if (!frame) {
-    VLOG(2) << "no window predicted";
+  // Near upright, the window is the plain match's own.
+  if (!frame || (std::abs(frame->rotation_deg) < kUprightTurnDeg &&
+                 std::abs(frame->scale - 1.0) < kUprightScale)) {
+    VLOG(2) << "no window predicted, or an upright one";
     return plain ? std::move(*plain) : match_plain();
   }
   TwoViewMatchingOptions framed = options;
@@ -279,8 +299,10 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
           << " (trial " << frame->trial_scale << ", " << frame->num_votes << " of "
           << frame->num_matches << " votes): " << RelativePoseStatusToString(result.pose.status)
           << ", " << result.pose.num_inliers << " inliers";
-  // The plain match failed: its result stands unless the window's is verified.
-  if (plain && !IsVerified(result, min_num_inliers)) return std::move(*plain);
+  // The plain match's result stands unless the window's is verified with more inliers.
+  if (plain && num_verified_inliers(result) <= num_verified_inliers(*plain)) {
+    return std::move(*plain);
+  }
   return result;
 }
 

@@ -27,10 +27,10 @@ namespace varcal {
 // When MatchTwoView predicts a pair's window (turn and scale of image 2, matching/pair_frame.h).
 enum class FramePrediction {
   kNever,           // upright pairs at one scale (and the quarter turns of image_rotations_deg)
-  kWhenUnverified,  // only for a pair that the plain match leaves without a verified geometry
+  kWhenWeak,  // only for a pair that the plain match leaves unverified or weak (see frame_prediction)
   kAlways,          // every pair (the plain match only where no window is predicted)
 };
-// "never" / "when_unverified" / "always"; the parser returns false for an unknown name.
+// "never" / "when_weak" / "always"; the parser returns false for an unknown name.
 std::string FramePredictionToString(FramePrediction mode);
 bool FramePredictionFromString(const std::string& name, FramePrediction* mode);
 
@@ -55,11 +55,14 @@ struct TwoViewMatchingOptions {
   // Pairs turned by any angle or seen at another scale (unordered photographs, aerial surveys):
   // predict image 2's window from rotation-invariant matches of the strongest corners
   // (PredictPairFrame with pair_frame), then match and estimate as usual on that window (turn and
-  // scale), the guided rounds too. The default predicts only for a pair that the plain match
-  // leaves without a verified geometry (IsVerified), and keeps the window's result when that is
-  // verified: a pair the plain match verifies is matched exactly as without prediction, at no
-  // cost.
-  FramePrediction frame_prediction = FramePrediction::kWhenUnverified;
+  // scale), the guided rounds too. A predicted window within 5 degrees and 5 % of upright is the
+  // plain match's own and is not matched again. The default predicts only for a pair that the
+  // plain match leaves unverified (IsVerified) or weak (fewer inliers than
+  // weak_inlier_fraction of the smaller image's corners), and keeps the window's result when it is
+  // verified with more inliers: a pair the plain match verifies well is matched exactly as
+  // without prediction, at no cost.
+  FramePrediction frame_prediction = FramePrediction::kWhenWeak;
+  double weak_inlier_fraction = 0.1;
   PairFrameOptions pair_frame;
   // Relative pose of every round.
   RelativePoseOptions relative_pose;

@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -479,6 +480,8 @@ TEST(MatchTwoView, RolledCameraIsMatchedWithImageRotations) {
   options.matching.max_disparity_x_px = 80;
   options.matching.disparity_offset_x_px = -60;
   options.matching.max_disparity_y_px = 50;
+  // The quarter turns alone (the prediction of a window would find the roll too).
+  options.frame_prediction = FramePrediction::kNever;
   TwoViewMatchingOptions turned_options = options;
   turned_options.image_rotations_deg = {0, 90, 180, 270};
   const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
@@ -552,6 +555,82 @@ TEST(MatchTwoView, RolledCameraIsMatchedWithImageRotations) {
 
 // A single textured plane: the matches are right (to the homography) but the relative pose is
 // two-fold ambiguous, and MatchTwoView says so instead of returning a pose.
+// A real photograph (opencv-doc's aero1.jpg, an aerial view) turned by every angle in steps of 15
+// degrees and scaled by 0.67 to 1.5 about its centre, with noise of 1 grey level: the truth is the
+// warp itself, x2 = H x1. The default options (a window predicted where the plain match fails or
+// is weak) must verify every pair (a view of a plane, or a turn about the axis: PLANAR or
+// PANORAMIC with inliers) with at least 98 % of the output inliers right: |H x1 - x2| < 1.5 px in
+// the pixels of the coarser image (1.5 max(1, s) px in image 2's), since a corner of either image
+// is only as precise as its pixels.
+TEST(MatchTwoView, TurnedAndScaledPhotographIsMatchedAtEveryAngleAndScale) {
+  const auto opencv = OpenCVSampleDataDir();
+  if (!opencv) GTEST_SKIP() << "opencv-doc sample images are not installed";
+  TwoViewMatchingOptions options;
+  options.harris = me::EvaluationHarrisOptions(/*max_corners=*/2000);
+  const ImageFeatures features1 =
+      ExtractImageFeatures(ReadGrayImage(*opencv + "/aero1.jpg"), options.harris);
+  const GrayImage& image = features1.image;
+  const Camera camera = MakePinholeCamera(1.2 * image.width, image.width, image.height);
+  const Eigen::Vector2d centre(0.5 * image.width, 0.5 * image.height);
+  int min_inliers = std::numeric_limits<int>::max();
+  double min_precision = 1.0;
+  int num_framed = 0;
+  for (const double scale : {0.67, 0.8, 1.0, 1.25, 1.5}) {
+    for (int rotation_deg = 0; rotation_deg < 360; rotation_deg += 15) {
+      Eigen::Matrix3d h = Eigen::Matrix3d::Identity();
+      h.topLeftCorner<2, 2>() = WindowMatrix(rotation_deg, scale);
+      h.topRightCorner<2, 1>() = centre - h.topLeftCorner<2, 2>() * centre;
+      const ImageFeatures features2 = ExtractImageFeatures(
+          me::WarpImage(image, h, 1.0, 0.0, /*noise_sigma=*/1.0, /*seed=*/rotation_deg),
+          options.harris);
+      const TwoViewMatchingResult result =
+          MatchTwoView(camera, features1, camera, features2, options);
+      const std::string name =
+          "turn " + std::to_string(rotation_deg) + " deg, scale " + std::to_string(scale);
+      ASSERT_TRUE(IsVerified(result, options.relative_pose.min_num_inliers))
+          << name << ": " << RelativePoseStatusToString(result.pose.status) << " "
+          << result.pose.message;
+      const int num_inliers = static_cast<int>(
+          std::count(result.pose.inlier_mask.begin(), result.pose.inlier_mask.end(), 1));
+      const int num_right = CountCorrect(
+          result,
+          features1,
+          features2,
+          me::HomographyJudge(h, 1.5 * std::max(1.0, scale)),
+          /*inliers_only=*/true);
+      const double precision = static_cast<double>(num_right) / num_inliers;
+      std::cout << name << ": " << RelativePoseStatusToString(result.pose.status) << ", "
+                << num_inliers << " inliers, " << 100 * precision << " % right"
+                << (result.predicted_frame ? ", on a predicted window" : "") << "\n";
+      EXPECT_GE(num_inliers, 50) << name;
+      EXPECT_GE(precision, 0.98) << name;
+      min_inliers = std::min(min_inliers, num_inliers);
+      min_precision = std::min(min_precision, precision);
+      num_framed += result.predicted_frame.has_value();
+    }
+  }
+  std::cout << "fewest inliers " << min_inliers << ", lowest precision " << 100 * min_precision
+            << " %, " << num_framed << " of 120 pairs on a predicted window\n";
+}
+
+// The plain match's verified pairs are matched exactly as without the prediction.
+TEST(MatchTwoView, FramePredictionLeavesVerifiedPairsAlone) {
+  const TwoPlaneScene scene;
+  const TwoViewMatchingOptions options = TwoPlaneOptions();
+  const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
+  const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
+  TwoViewMatchingOptions never = options;
+  never.frame_prediction = FramePrediction::kNever;
+  const TwoViewMatchingResult with = MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+  const TwoViewMatchingResult without =
+      MatchTwoView(scene.camera, features1, scene.camera, features2, never);
+  ASSERT_EQ(without.pose.status, RelativePoseStatus::kSuccess);
+  EXPECT_FALSE(with.predicted_frame);
+  EXPECT_EQ(with.matches, without.matches);
+  EXPECT_EQ(with.pose.inlier_mask, without.pose.inlier_mask);
+  EXPECT_EQ(with.pose.cam2_from_cam1.rotation.coeffs(), without.pose.cam2_from_cam1.rotation.coeffs());
+}
+
 TEST(MatchTwoView, SinglePlaneIsReportedAsDegenerate) {
   TwoPlaneScene scene;
   scene.near_plane.texture = GrayImage();  // no near panel: the far plane alone
