@@ -83,7 +83,8 @@ void WriteTwoViewReport(const std::string& path,
   if (with_rotation) THROW_CHECK_EQ(windows.size(), rows.size());
   std::ofstream stream(path);
   if (!stream) throw InputError("cannot write --report_path " + path);
-  stream << "name1,name2,status,num_matches," << (with_rotation ? "image2_rotation_deg,image2_scale," : "")
+  stream << "name1,name2,status,num_matches,"
+         << (with_rotation ? "image2_rotation_deg,image2_scale," : "")
          << "num_inliers,chi2,variance_factor,epipolar_rms_px,"
             "rotation_angle_deg,rotation_angle_std_deg,rotation_x_deg,rotation_y_deg,"
             "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,message\n";

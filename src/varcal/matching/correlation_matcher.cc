@@ -194,7 +194,8 @@ std::vector<double> CornerOrientations(const GrayImage& image,
     const Eigen::Vector2d& xy = corners[k].xy_px;
     Eigen::Vector2d moment = Eigen::Vector2d::Zero();
     for (const Tap& tap : taps) {
-      moment += SampleBilinear(image, xy.x() + tap.offset.x(), xy.y() + tap.offset.y()) * tap.moment;
+      moment +=
+          SampleBilinear(image, xy.x() + tap.offset.x(), xy.y() + tap.offset.y()) * tap.moment;
     }
     orientations[k] = std::atan2(moment.y(), moment.x());
   }
@@ -228,7 +229,7 @@ PatchMatrix ComputePatchVectors(const GrayImage& image,
   Eigen::VectorXd patch(dim);
   for (size_t k = 0; k < corners.size(); ++k) {
     const Eigen::Vector2d& xy = corners[k].xy_px;
-    const Eigen::Matrix2d frame = frames.empty()        ? Eigen::Matrix2d::Identity()
+    const Eigen::Matrix2d frame = frames.empty()       ? Eigen::Matrix2d::Identity()
                                   : frames.size() == 1 ? frames[0]
                                                        : frames[k];
     if (IsIntegerFrame(frame)) {

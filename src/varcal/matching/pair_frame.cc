@@ -24,9 +24,10 @@ std::vector<Corner> StrongestCorners(const std::vector<Corner>& corners, int max
   if (static_cast<int>(corners.size()) <= max_corners) return corners;
   std::vector<size_t> order(corners.size());
   std::iota(order.begin(), order.end(), 0);
-  std::nth_element(order.begin(), order.begin() + max_corners, order.end(), [&](size_t a, size_t b) {
-    return corners[a].strength > corners[b].strength;
-  });
+  std::nth_element(
+      order.begin(), order.begin() + max_corners, order.end(), [&](size_t a, size_t b) {
+        return corners[a].strength > corners[b].strength;
+      });
   order.resize(max_corners);
   std::sort(order.begin(), order.end());
   std::vector<Corner> strongest;
@@ -45,10 +46,10 @@ double Median(std::vector<double> values) {
 struct Trial {
   double scale = 1.0;
   std::vector<FeatureMatch> matches;
-  std::vector<double> turns_deg;  // one per match: orientation 2 - orientation 1
+  std::vector<double> turns_deg;                  // one per match: orientation 2 - orientation 1
   std::vector<Eigen::Vector2d> points1, points2;  // one per match: the corners' positions
-  double turn_deg = 0.0;          // the turn most matches agree on
-  std::vector<size_t> agreeing;   // indices into matches
+  double turn_deg = 0.0;                          // the turn most matches agree on
+  std::vector<size_t> agreeing;                   // indices into matches
 };
 
 // The turn that most of the turns lie within half a window of, and those that do.
@@ -142,9 +143,9 @@ std::optional<PairFrame> PredictPairFrame(const GrayImage& image1,
                                                 nullptr,
                                                 nullptr);
     for (const FeatureMatch& match : trial.matches) {
-      trial.turns_deg.push_back(WrappedDegrees((side2.orientations[match.point2D_idx2] -
-                                                side1->orientations[match.point2D_idx1]) *
-                                               kDegreesPerRadian));
+      trial.turns_deg.push_back(WrappedDegrees(
+          (side2.orientations[match.point2D_idx2] - side1->orientations[match.point2D_idx1]) *
+          kDegreesPerRadian));
       trial.points1.push_back(side1->corners[match.point2D_idx1].xy_px);
       trial.points2.push_back(side2.corners[match.point2D_idx2].xy_px);
     }

@@ -16,7 +16,8 @@
 //      matches (at least min_baseline_px apart in image 1) of the turn and of the ratio of the
 //      segment joining them in image 2 to that in image 1. A segment turns and scales with the
 //      whole image, and its estimate is far more precise than a corner's orientation.
-// The matcher then matches the pair as usual on the predicted window (pipeline/two_view_matching.h).
+// The matcher then matches the pair as usual on the predicted window
+// (pipeline/two_view_matching.h).
 
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
@@ -43,8 +44,9 @@ struct PairFrameOptions {
   // few degrees).
   double vote_window_deg = 20.0;
   // A prediction needs at least this many agreeing votes, and at least min_vote_fraction of the
-  // trial's matches (wrong matches vote for any turn).
-  int min_votes = 8;
+  // trial's matches (wrong matches vote for any turn). On the kite survey 6 instead of 8 adds 3
+  // pairs of small overlap; a wrong window still has to pass the pose estimate.
+  int min_votes = 6;
   double min_vote_fraction = 0.2;
   // A trial scale with at least this many agreeing votes (and min_vote_fraction) ends the search:
   // the scales after it in `scales` are not tried.

@@ -28,9 +28,7 @@ Eigen::Matrix3d SimilarityAboutCentre(const GrayImage& image, double rotation_de
   return h;
 }
 
-double AngleDifferenceDeg(double a, double b) {
-  return std::abs(std::remainder(a - b, 360.0));
-}
+double AngleDifferenceDeg(double a, double b) { return std::abs(std::remainder(a - b, 360.0)); }
 
 TEST(PairFrameOptions, Check) {
   EXPECT_TRUE(PairFrameOptions().Check());
@@ -70,8 +68,8 @@ TEST(CornerOrientations, TurnWithTheImage) {
       if (x.x() < 30 || x.y() < 30 || x.x() > image.width - 30 || x.y() > image.height - 30) {
         continue;
       }
-      errors.push_back(AngleDifferenceDeg((orientations[k] - upright[k]) * 180.0 / M_PI,
-                                          rotation_deg));
+      errors.push_back(
+          AngleDifferenceDeg((orientations[k] - upright[k]) * 180.0 / M_PI, rotation_deg));
     }
     ASSERT_GT(errors.size(), 100u);
     std::sort(errors.begin(), errors.end());

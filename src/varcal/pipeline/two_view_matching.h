@@ -26,9 +26,10 @@ namespace varcal {
 
 // When MatchTwoView predicts a pair's window (turn and scale of image 2, matching/pair_frame.h).
 enum class FramePrediction {
-  kNever,           // upright pairs at one scale (and the quarter turns of image_rotations_deg)
-  kWhenWeak,  // only for a pair that the plain match leaves unverified or weak (see frame_prediction)
-  kAlways,          // every pair (the plain match only where no window is predicted)
+  kNever,     // upright pairs at one scale (and the quarter turns of image_rotations_deg)
+  kWhenWeak,  // only for a pair that the plain match leaves unverified or weak (see
+              // frame_prediction)
+  kAlways,    // every pair (the plain match only where no window is predicted)
 };
 // "never" / "when_weak" / "always"; the parser returns false for an unknown name.
 std::string FramePredictionToString(FramePrediction mode);

@@ -592,12 +592,11 @@ TEST(MatchTwoView, TurnedAndScaledPhotographIsMatchedAtEveryAngleAndScale) {
           << result.pose.message;
       const int num_inliers = static_cast<int>(
           std::count(result.pose.inlier_mask.begin(), result.pose.inlier_mask.end(), 1));
-      const int num_right = CountCorrect(
-          result,
-          features1,
-          features2,
-          me::HomographyJudge(h, 1.5 * std::max(1.0, scale)),
-          /*inliers_only=*/true);
+      const int num_right = CountCorrect(result,
+                                         features1,
+                                         features2,
+                                         me::HomographyJudge(h, 1.5 * std::max(1.0, scale)),
+                                         /*inliers_only=*/true);
       const double precision = static_cast<double>(num_right) / num_inliers;
       std::cout << name << ": " << RelativePoseStatusToString(result.pose.status) << ", "
                 << num_inliers << " inliers, " << 100 * precision << " % right"
@@ -621,14 +620,16 @@ TEST(MatchTwoView, FramePredictionLeavesVerifiedPairsAlone) {
   const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
   TwoViewMatchingOptions never = options;
   never.frame_prediction = FramePrediction::kNever;
-  const TwoViewMatchingResult with = MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+  const TwoViewMatchingResult with =
+      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
   const TwoViewMatchingResult without =
       MatchTwoView(scene.camera, features1, scene.camera, features2, never);
   ASSERT_EQ(without.pose.status, RelativePoseStatus::kSuccess);
   EXPECT_FALSE(with.predicted_frame);
   EXPECT_EQ(with.matches, without.matches);
   EXPECT_EQ(with.pose.inlier_mask, without.pose.inlier_mask);
-  EXPECT_EQ(with.pose.cam2_from_cam1.rotation.coeffs(), without.pose.cam2_from_cam1.rotation.coeffs());
+  EXPECT_EQ(with.pose.cam2_from_cam1.rotation.coeffs(),
+            without.pose.cam2_from_cam1.rotation.coeffs());
 }
 
 TEST(MatchTwoView, SinglePlaneIsReportedAsDegenerate) {
