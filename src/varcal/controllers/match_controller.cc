@@ -397,11 +397,11 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
     }
     summary << "\n";
   }
-  if (options.matching.frame_prediction != FramePrediction::kNever) {
-    const int num_framed =
-        static_cast<int>(std::count_if(tasks.begin(), tasks.end(), [](const PairTask& task) {
-          return task.result.predicted_frame.has_value();
-        }));
+  const int num_framed =
+      static_cast<int>(std::count_if(tasks.begin(), tasks.end(), [](const PairTask& task) {
+        return task.result.predicted_frame.has_value();
+      }));
+  if (num_framed > 0) {
     summary << "matched on a predicted window (turn and scale of image 2): " << num_framed
             << " pairs\n";
   }
