@@ -154,7 +154,8 @@ std::vector<FeatureMatch> MatchCorners(const GrayImage& image1,
 
 // The orientation of each corner, radians in (-pi, pi]: the direction, in pixel coordinates (x
 // right, y down), from the corner to the centroid of the intensity around it (zero-mean,
-// Gaussian-weighted with sigma = scale * 1.5 patch_sigma_px out to 3 sigma). It turns with the
+// Gaussian-weighted with sigma = 1.5 patch_sigma_px out to 2 sigma, sampled at scale times those
+// offsets). It turns with the
 // image: under a turn R by theta of the image the orientation grows by theta.
 std::vector<double> CornerOrientations(const GrayImage& image,
                                        const std::vector<Corner>& corners,

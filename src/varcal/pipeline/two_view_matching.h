@@ -40,8 +40,9 @@ struct TwoViewMatchingOptions {
   HarrisOptions harris;
   // Correlation matching. The first, unguided round searches the disparity window of these
   // options; guided rounds use the same cuts and patches but search the epipolar band instead of
-  // the window (the window's fields are ignored there). matching.image2_rotation_deg is set by
-  // MatchTwoView from image_rotations_deg (it is used as given only with given initial matches).
+  // the window (the window's fields are ignored there). matching.image2_rotation_deg and
+  // image2_scale are set by MatchTwoView from image_rotations_deg or the predicted window (they are
+  // used as given only with given initial matches).
   CorrelationMatchingOptions matching;
   // In-plane turns of image 2 that the unguided round tries, degrees (each 0, 90, 180 or 270, no
   // repeats): it matches once per turn (image 2's patches and the disparity window turned, see
