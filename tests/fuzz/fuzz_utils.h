@@ -15,7 +15,8 @@
 
 namespace varcal {
 
-// A folder for this process's files, made once (removed by the test's temporary directory).
+// A folder for this process's files, made once in the temporary folder (a few small files, each
+// rewritten by every input, that stay there).
 inline const std::string& ScratchDir() {
   static const std::string dir = [] {
     const std::string path =
