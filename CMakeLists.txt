@@ -32,8 +32,6 @@ if(VARCAL_FUZZERS_ENABLED)
     message(FATAL_ERROR "VARCAL_FUZZERS_ENABLED needs clang's libFuzzer: configure with "
       "-DCMAKE_CXX_COMPILER=clang++")
   endif()
-  # Coverage for libFuzzer in every library; the fuzz targets link the fuzzer's main.
-  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

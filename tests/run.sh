@@ -29,6 +29,9 @@ if [ "${VARCAL_SANITIZERS:-1}" != 0 ]; then
   # Leaks are findings too; a finding ends the program with a report and a failing status.
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  # e2e/slurm_test runs the same controllers as e2e/split_test, through a cluster: once is enough.
-  (cd build-sanitize && ctest --output-on-failure -j"$(nproc)" --timeout 2400 -E "e2e/slurm_test")
+  # The unit tests, the fuzz targets, and the end-to-end tests that run varcal alone: those that
+  # run colmap's own process (label colmap, e2e/match_sequence_test) and the cluster of
+  # e2e/slurm_test (whose controllers e2e/split_test runs) only in the build above.
+  (cd build-sanitize && ctest --output-on-failure -j"$(nproc)" --timeout 2400 -LE "colmap|slurm" \
+    -E "e2e/match_sequence_test")
 fi

@@ -2,6 +2,12 @@
 # builds them with the sanitizers). Each ctest entry "fuzz/<name>" runs a fixed number of inputs
 # from the committed seeds in corpus/<name>/; a crash, a sanitizer finding or an exception other
 # than InputError fails it, and the input is left in the build folder as fuzz/<name>-crash-*.
+# Coverage for libFuzzer only in the code the targets fuzz (everywhere, it would slow every other
+# test of the sanitizer build several times over).
+foreach(library varcal_colmap_io varcal_plugin)
+  target_compile_options(${library} PRIVATE -fsanitize=fuzzer-no-link)
+endforeach()
+
 varcal_add_library(NAME varcal_fuzz_database_template
   SRCS database_template.h database_template.cc
   PUBLIC_LINK_LIBS varcal_colmap_io)
