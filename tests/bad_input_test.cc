@@ -122,14 +122,6 @@ TEST(BadInput, NonFiniteKeypoints) {
   ExpectBadInput("refine --database_path " + path, path, "2 of 60 keypoints are NaN or infinite");
 }
 
-// A bit flipped in a coordinate's exponent puts the keypoint far outside its image.
-TEST(BadInput, KeypointOutsideItsImage) {
-  const std::string dir = CreateTestDir();
-  const std::string path = MakeDatabase(dir);
-  SetKeypointCoordinate(path, 3, 1, 3.4e30f);
-  ExpectBadInput("refine --database_path " + path, path, "keypoint 3 at (");
-}
-
 TEST(BadInput, CameraWithoutASize) {
   for (const int width : {0, -640}) {
     const std::string dir = CreateTestDir();

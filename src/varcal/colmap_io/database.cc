@@ -1147,31 +1147,11 @@ std::vector<Eigen::Vector2d> Database::ReadKeypoints(image_t image_id) const {
     keypoints[i] = Eigen::Vector2d(values[i * cols], values[i * cols + 1]);
     num_not_finite += !keypoints[i].allFinite();
   }
-  // A position that is NaN or infinite, or outside the image (a bit flipped in an exponent), is
-  // damage, not a keypoint: refused, since leaving it out would shift the index of every later
-  // keypoint that the matches refer to.
+  // A position that is NaN or infinite is damage, not a keypoint: refused, since leaving it out
+  // would shift the index of every later keypoint that the matches refer to.
   if (num_not_finite > 0) {
     throw InputError(label + ": " + std::to_string(num_not_finite) + " of " + std::to_string(rows) +
                      " keypoints are NaN or infinite; extract this image's features again");
-  }
-  Statement size(db_,
-                 "SELECT cameras.width, cameras.height FROM images JOIN cameras ON "
-                 "images.camera_id = cameras.camera_id WHERE images.image_id = ?");
-  size.BindInt64(1, image_id);
-  if (size.Step()) {
-    // One pixel of slack around the image's extent [0, width] x [0, height].
-    const Eigen::Array2d low(-1, -1);
-    const Eigen::Array2d high(size.ColumnInt64(0) + 1.0, size.ColumnInt64(1) + 1.0);
-    const auto outside = std::find_if(keypoints.begin(), keypoints.end(), [&](const auto& x) {
-      return (x.array() < low).any() || (x.array() > high).any();
-    });
-    if (outside != keypoints.end()) {
-      std::ostringstream message;
-      message << label << ": keypoint " << outside - keypoints.begin() << " at (" << outside->x()
-              << ", " << outside->y() << ") lies outside the " << size.ColumnInt64(0) << " x "
-              << size.ColumnInt64(1) << " image; extract this image's features again";
-      throw InputError(message.str());
-    }
   }
   return keypoints;
 }
