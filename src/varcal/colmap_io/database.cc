@@ -803,7 +803,8 @@ Database::Database(const std::string& path, OpenMode mode) : path_(path) {
           "sigma_px",
           "scaling",
           "method"}},
-        {kCameraCovarianceTable, {"camera_id", "rows", "cols", "data"}}};
+        {kCameraCovarianceTable, {"camera_id", "rows", "cols", "data"}},
+        {kCornersTable, {"image_id", "rows", "cols", "data"}}};
     for (const RequiredTable& table : varcal_tables) {
       if (!TableExists(db_, table.name)) continue;
       const std::vector<std::string> columns = TableColumns(db_, table.name);
