@@ -24,8 +24,6 @@
 namespace varcal {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
 // A blurred random texture around the grey level 128: corners everywhere, of all strengths, with a
 // strength proportional to contrast^4.
 GrayImage RandomTexture(int width, int height, double contrast, uint64_t seed) {
