@@ -341,13 +341,21 @@ std::string KeypointsRowLabel(sqlite3* db, image_t image_id) {
 }
 
 // 2: x, y; 4: x, y, scale, orientation; 6: x, y, a11, a12, a21, a22. An empty row may have any
-// cols (COLMAP >= 4.0 accepts that too).
-void CheckKeypointsSize(const std::string& label, int64_t rows, int64_t cols, size_t num_bytes) {
-  if (rows > 0 && cols != 2 && cols != 4 && cols != 6) {
+// cols (COLMAP >= 4.0 accepts that too). The label (a query for the image's name) is made only
+// for the error: the count is checked on every read of matches.
+void CheckKeypointsSize(
+    sqlite3* db, image_t image_id, int64_t rows, int64_t cols, size_t num_bytes) {
+  const int64_t used_cols = rows > 0 ? cols : 0;
+  const bool valid = (used_cols == 0 || cols == 2 || cols == 4 || cols == 6) && rows >= 0 &&
+                     rows <= std::numeric_limits<int32_t>::max() &&
+                     static_cast<uint64_t>(rows * used_cols) * sizeof(float) == num_bytes;
+  if (valid) return;
+  const std::string label = KeypointsRowLabel(db, image_id);
+  if (used_cols != 0 && cols != 2 && cols != 4 && cols != 6) {
     throw InputError(label + ": cols = " + std::to_string(cols) +
                      ", expected 2, 4 or 6 (float32 x, y[, shape])");
   }
-  CheckBlobSize(label, BlobView{nullptr, num_bytes}, rows, rows > 0 ? cols : 0, sizeof(float));
+  CheckBlobSize(label, BlobView{nullptr, num_bytes}, rows, used_cols, sizeof(float));
 }
 
 // The keypoint count of the image's keypoints row, checked against its blob, or nullopt when the
@@ -358,10 +366,8 @@ std::optional<int64_t> KeypointRows(sqlite3* db, image_t image_id) {
   stmt.BindInt64(1, image_id);
   if (!stmt.Step()) return std::nullopt;
   const int64_t rows = stmt.ColumnInt64(0);
-  CheckKeypointsSize(KeypointsRowLabel(db, image_id),
-                     rows,
-                     stmt.ColumnInt64(1),
-                     static_cast<size_t>(stmt.ColumnInt64(2)));
+  CheckKeypointsSize(
+      db, image_id, rows, stmt.ColumnInt64(1), static_cast<size_t>(stmt.ColumnInt64(2)));
   return rows;
 }
 
@@ -1135,11 +1141,10 @@ std::vector<Eigen::Vector2d> Database::ReadKeypoints(image_t image_id) const {
   Statement stmt(db_, "SELECT rows, cols, data FROM keypoints WHERE image_id = ?");
   stmt.BindInt64(1, image_id);
   if (!stmt.Step()) return {};
-  const std::string label = KeypointsRowLabel(db_, image_id);
   const int64_t rows = stmt.ColumnInt64(0);
   const int64_t cols = stmt.ColumnInt64(1);
   const BlobView blob = stmt.ColumnBlob(2);
-  CheckKeypointsSize(label, rows, cols, blob.num_bytes);
+  CheckKeypointsSize(db_, image_id, rows, cols, blob.num_bytes);
   std::vector<float> values(static_cast<size_t>(rows * (rows > 0 ? cols : 0)));
   if (!values.empty()) std::memcpy(values.data(), blob.data, blob.num_bytes);
   std::vector<Eigen::Vector2d> keypoints(static_cast<size_t>(rows));
@@ -1151,7 +1156,8 @@ std::vector<Eigen::Vector2d> Database::ReadKeypoints(image_t image_id) const {
   // A position that is NaN or infinite is damage, not a keypoint: refused, since leaving it out
   // would shift the index of every later keypoint that the matches refer to.
   if (num_not_finite > 0) {
-    throw InputError(label + ": " + std::to_string(num_not_finite) + " of " + std::to_string(rows) +
+    throw InputError(KeypointsRowLabel(db_, image_id) + ": " + std::to_string(num_not_finite) +
+                     " of " + std::to_string(rows) +
                      " keypoints are NaN or infinite; extract this image's features again");
   }
   return keypoints;
