@@ -6,6 +6,7 @@
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -217,7 +218,8 @@ TEST(CalibratePlanar, RecoversEachModelWithoutNoise) {
     EXPECT_EQ(result.num_removed_corners, 0);
     // FULL_OPENCV's rational factor is nearly degenerate (3e-5 px measured), the others ~1e-9 px.
     EXPECT_LT(MaxProjectionDifference(camera, result.camera), /*max_px=*/1e-4);
-    for (int k = 0; k < 4; ++k) {
+    // The focal lengths and the principal point (SIMPLE_PINHOLE has three parameters in all).
+    for (size_t k = 0; k < std::min<size_t>(4, camera.params.size()); ++k) {
       EXPECT_NEAR(result.camera.params[k], camera.params[k], 1e-5) << "parameter " << k;
     }
   }
