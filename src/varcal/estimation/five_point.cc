@@ -458,9 +458,13 @@ void EssentialConstraints(const Eigen::Matrix3d& E,
 // constraints, with the step kept orthogonal to a (the constraints are homogeneous, so only the
 // direction of a matters): minimise |f + J d|^2 + (a^T d)^2. This removes the rounding errors that
 // the elimination, the determinant expansion and the root finding leave in ill-conditioned cases,
-// at the cost of two small 4x4 solves. Keeps a step only if it reduces |f|.
-void PolishSolution(const std::array<Eigen::Matrix3d, 4>& basis, Eigen::Vector4d* a) {
-  constexpr int kMaxIterations = 2;
+// at the cost of a few small 4x4 solves. Keeps a step only if it reduces |f|, and stops at |f| of
+// about machine precision (|E| = 1): a well-separated root gets there in one step, a root in a
+// cluster of close ones (|det B'(z)| ~ 1e-4) may start at |f| ~ 0.06 and need four or five.
+// Returns |f|^2 at the end.
+double PolishSolution(const std::array<Eigen::Matrix3d, 4>& basis, Eigen::Vector4d* a) {
+  constexpr int kMaxIterations = 10;
+  constexpr double kConvergedSquaredResidual = 1e-30;
   const auto matrix_of = [&](const Eigen::Vector4d& c) {
     return Eigen::Matrix3d(c(0) * basis[0] + c(1) * basis[1] + c(2) * basis[2] + c(3) * basis[3]);
   };
@@ -468,21 +472,23 @@ void PolishSolution(const std::array<Eigen::Matrix3d, 4>& basis, Eigen::Vector4d
   Eigen::Matrix<double, 10, 4> jacobian;
   EssentialConstraints(matrix_of(*a), basis, &f, &jacobian);
   double residual = f.squaredNorm();
-  for (int iteration = 0; iteration < kMaxIterations && residual > 0.0; ++iteration) {
+  for (int iteration = 0; iteration < kMaxIterations && residual > kConvergedSquaredResidual;
+       ++iteration) {
     const Eigen::Matrix4d normal = jacobian.transpose() * jacobian + (*a) * a->transpose();
     const Eigen::Vector4d step = -normal.ldlt().solve(jacobian.transpose() * f);
-    if (!step.allFinite()) return;
+    if (!step.allFinite()) break;
     const Eigen::Vector4d next = (*a + step).normalized();
     Eigen::Matrix<double, 10, 1> next_f;
     Eigen::Matrix<double, 10, 4> next_jacobian;
     EssentialConstraints(matrix_of(next), basis, &next_f, &next_jacobian);
     const double next_residual = next_f.squaredNorm();
-    if (!(next_residual < residual)) return;
+    if (!(next_residual < residual)) break;
     *a = next;
     f = next_f;
     jacobian = next_jacobian;
     residual = next_residual;
   }
+  return residual;
 }
 
 }  // namespace
@@ -560,7 +566,11 @@ std::vector<Eigen::Matrix3d> EssentialMatrixFivePoint(const Eigen::Vector3d* x1,
     const double norm = a.norm();
     if (!(norm > 0.0) || !a.allFinite()) continue;
     a /= norm;
-    PolishSolution(basis, &a);
+    // A real solution polishes to |f| ~ 1e-16. Two close real roots of det B(z) whose |f| stays
+    // far above that are the shadow of a complex pair (measured: |f| 1.2e-5 at its minimum, where
+    // J has two singular values of 1e-5 and 1e-6): no essential matrix lies there.
+    constexpr double kMaxSquaredResidual = 1e-16;
+    if (!(PolishSolution(basis, &a) <= kMaxSquaredResidual)) continue;
     solutions.push_back(a(0) * basis[0] + a(1) * basis[1] + a(2) * basis[2] + a(3) * basis[3]);
   }
   return solutions;

@@ -61,8 +61,10 @@ TEST(EssentialMatrixFivePoint, ContainsTrueSolutionOverManySeeds) {
   EXPECT_LE(failure_rate, kMaxFailureRate);
 }
 
+// Also the roots inside a cluster of close ones, which two polishing steps left as far as
+// |det E| = 3e-5 from essential (seeds 936 and 1889 with GCC, 83 with clang).
 TEST(EssentialMatrixFivePoint, EverySolutionIsEssential) {
-  constexpr int kNumSeeds = 200;
+  constexpr int kNumSeeds = 3000;
   constexpr double kMaxDet = 1e-9;               // |det E| for |E| = 1
   constexpr double kMaxSingularValueGap = 1e-8;  // (s1 - s2) / s1
   constexpr double kMaxEpipolar = 1e-9;          // |x2^T E x1| for |E| = 1
