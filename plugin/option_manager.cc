@@ -161,6 +161,17 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
   AddDefaultOption("Trivedi.min_num_inliers",
                    &options->min_num_inliers,
                    "Pairs with fewer inliers fail (too_few_inliers)");
+  AddDefaultOption("TwoViewGeometry.multiple_models",
+                   &options->detect_multiple_motions,
+                   "Estimate a second pose on the matches the pose leaves out; a pair where it "
+                   "has enough support fails (multiple_motions, config MULTIPLE), 0 or 1");
+  AddDefaultOption("TwoViewGeometry.min_second_motion_inliers",
+                   &options->min_second_motion_inliers,
+                   "multiple_motions: fewest matches the second pose explains");
+  AddDefaultOption("TwoViewGeometry.min_second_motion_ratio",
+                   &options->min_second_motion_ratio,
+                   "multiple_motions: fewest matches the second pose explains, as a fraction of "
+                   "the first pose's support");
 }
 
 void OptionManager::AddHarrisOptions(HarrisOptions* options) {

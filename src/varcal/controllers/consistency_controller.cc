@@ -129,9 +129,14 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
 
   std::vector<ConsistencyPair> pairs;
   std::set<image_t> used;
+  int num_multiple_motions = 0;
   if (database.HasCovarianceTable()) {
     for (const auto& [id1, id2] : database.ReadTwoViewGeometryPairs()) {
       const auto geometry = database.ReadTwoViewGeometry(id1, id2);
+      if (geometry && geometry->config == TwoViewConfig::kMultiple) {
+        ++num_multiple_motions;
+        continue;
+      }
       if (!geometry || !geometry->cam2_from_cam1 || geometry->inlier_matches.empty()) continue;
       const auto covariance = database.ReadTwoViewCovariance(id1, id2);
       if (!covariance) continue;
@@ -186,6 +191,7 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   ConsistencyControllerResult result;
   result.num_pairs = static_cast<int>(pairs.size());
   result.num_images = static_cast<int>(views.size());
+  result.num_multiple_motions = num_multiple_motions;
   result.report = CheckConsistency(views, pairs, options.check, progress);
   const ConsistencyReport& report = result.report;
 
@@ -203,6 +209,7 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   summary["database_path"] = options.database_path;
   summary["num_pairs"] = result.num_pairs;
   summary["num_images"] = result.num_images;
+  summary["num_multiple_motions_left_out"] = result.num_multiple_motions;
   summary["verdict"] = ConsistencyVerdictToString(report.verdict);
   summary["suggested_variance_factor"] = report.suggested_variance_factor;
   summary["triplets"] = SummaryJson(report.triplet_summary);
@@ -243,6 +250,10 @@ std::string ConsistencyVerdictLine(const ConsistencyControllerResult& result) {
   if (report.spatial_summary.count > 0) {
     line << "; spatial halves (left-right, top-bottom) of " << report.spatial_summary.count
          << " splits: " << Describe(report.spatial_summary);
+  }
+  if (result.num_multiple_motions > 0) {
+    line << "; " << result.num_multiple_motions
+         << " pairs with multiple motions (config MULTIPLE) left out";
   }
   if (report.verdict != ConsistencyVerdict::kConsistent) {
     line << std::fixed << std::setprecision(2) << "; a variance factor of "

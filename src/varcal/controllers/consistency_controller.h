@@ -24,6 +24,9 @@ struct ConsistencyControllerResult {
   ConsistencyReport report;
   int num_pairs = 0;  // pairs with a varcal pose and covariance
   int num_images = 0;
+  // Pairs left out of the triplets and halves because they hold two motions (config MULTIPLE, e.g.
+  // varcal's multiple_motions status): no pose of them is one of the cameras'.
+  int num_multiple_motions = 0;
 };
 
 // Reads the database (read-only), runs the checks and writes the reports. Throws InputError for a

@@ -7,11 +7,15 @@
 #include "varcal/colmap_io/sparse_model.h"
 #include "varcal/controllers/compare_controller.h"
 #include "varcal/controllers/refine_controller.h"
+#include "varcal/controllers/two_view_results.h"
 #include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <string>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -75,6 +79,53 @@ TEST(ConsistencyController, RightCovariancesPassAndTooSmallOnesAreFlagged) {
   EXPECT_GT(flagged.report.suggested_variance_factor, 4);
   EXPECT_EQ(ConsistencyVerdictLine(flagged).rfind("OVERCONFIDENT", 0), 0u)
       << ConsistencyVerdictLine(flagged);
+}
+
+TEST(ConsistencyController, PairsWithMultipleMotionsAreLeftOut) {
+  // One of the 15 pairs rewritten as refine and match write a pair with two motions: config
+  // MULTIPLE, the inliers of both motions, no pose, no covariance row.
+  const Scene scene = MakeScene(0.5, CovarianceScaling::kConservative);
+  image_t id1 = 0;
+  image_t id2 = 0;
+  {
+    Database database(scene.database_path, Database::OpenMode::kReadWrite);
+    std::tie(id1, id2) = database.ReadTwoViewGeometryPairs().front();
+    const std::vector<FeatureMatch> matches = database.ReadMatches(id1, id2);
+    ASSERT_GE(matches.size(), 4u);
+    RelativePoseResult result;
+    result.status = RelativePoseStatus::kMultipleMotions;
+    result.inlier_mask.assign(matches.size(), 0);
+    result.second_motion_mask.assign(matches.size(), 0);
+    result.inlier_mask[0] = result.inlier_mask[1] = 1;
+    result.second_motion_mask[2] = 1;
+    const Camera camera = database.ReadAllCameras().front();
+    Database::Transaction transaction(&database);
+    WriteTwoViewResult(id1, id2, camera, camera, matches, result, TrivediOptions(), &database);
+    transaction.Commit();
+  }
+  {
+    const Database database(scene.database_path, Database::OpenMode::kReadOnly);
+    const auto geometry = database.ReadTwoViewGeometry(id1, id2);
+    ASSERT_TRUE(geometry);
+    EXPECT_EQ(geometry->config, TwoViewConfig::kMultiple);
+    EXPECT_EQ(geometry->inlier_matches.size(), 3u);  // both motions' inliers
+    EXPECT_FALSE(geometry->cam2_from_cam1);
+    EXPECT_FALSE(database.ReadTwoViewCovariance(id1, id2));
+  }
+  ConsistencyControllerOptions options;
+  options.database_path = scene.database_path;
+  options.output_path = scene.dir + "/check";
+  const ConsistencyControllerResult result = RunConsistencyController(options);
+  EXPECT_EQ(result.num_pairs, 14);
+  EXPECT_EQ(result.num_multiple_motions, 1);
+  // 4 of the 20 triplets of 6 views hold the pair.
+  EXPECT_EQ(result.report.triplet_summary.count, 16);
+  EXPECT_NE(ConsistencyVerdictLine(result).find("1 pairs with multiple motions"), std::string::npos)
+      << ConsistencyVerdictLine(result);
+  std::ifstream summary(fs::path(options.output_path) / "summary.json");
+  const std::string text((std::istreambuf_iterator<char>(summary)),
+                         std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\"num_multiple_motions_left_out\": 1"), std::string::npos) << text;
 }
 
 TEST(CompareController, EstimatesAgreeWithTheTrueCameras) {

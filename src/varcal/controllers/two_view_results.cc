@@ -32,6 +32,20 @@ void WriteTwoViewResult(image_t image_id1,
       if (result.inlier_mask[i]) geometry.inlier_matches.push_back(matches[i]);
     }
   }
+  if (result.status == RelativePoseStatus::kMultipleMotions &&
+      matches.size() == result.inlier_mask.size()) {
+    // As COLMAP's --TwoViewGeometry.multiple_models: config MULTIPLE, the inliers of both motions
+    // (the mapper uses them as tracks), no geometry and no covariance.
+    for (size_t i = 0; i < matches.size(); ++i) {
+      const bool second =
+          result.second_motion_mask.size() == matches.size() && result.second_motion_mask[i];
+      if (result.inlier_mask[i] || second) geometry.inlier_matches.push_back(matches[i]);
+    }
+    geometry.config = TwoViewConfig::kMultiple;
+    database->WriteTwoViewGeometry(image_id1, image_id2, geometry);
+    database->DeleteTwoViewCovariance(image_id1, image_id2);
+    return;
+  }
   if (result.status != RelativePoseStatus::kSuccess) {
     // As COLMAP: a pure rotation is PANORAMIC with H = K2 R K1^-1, a plane PLANAR (H left NULL),
     // both with their inliers (the mapper uses them as tracks) but no relative pose; other failures
@@ -87,7 +101,9 @@ void WriteTwoViewReport(const std::string& path,
          << (with_rotation ? "image2_rotation_deg,image2_scale," : "")
          << "num_inliers,chi2,variance_factor,epipolar_rms_px,"
             "rotation_angle_deg,rotation_angle_std_deg,rotation_x_deg,rotation_y_deg,"
-            "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,message\n";
+            "rotation_z_deg,azimuth_deg,azimuth_std_deg,elevation_deg,elevation_std_deg,"
+            "num_left_out,num_second_motion_inliers,second_motion_rotation_deg,"
+            "second_motion_translation_deg,message\n";
   for (size_t k = 0; k < rows.size(); ++k) {
     const TwoViewReportRow& row = rows[k];
     const RelativePoseResult& r = *row.result;
@@ -104,6 +120,16 @@ void WriteTwoViewReport(const std::string& path,
              << a.elevation_std_deg;
     } else {
       stream << std::string(9, ',');
+    }
+    if (r.second_motion_tested) {
+      stream << "," << r.num_left_out << "," << r.num_second_motion_inliers << ",";
+      if (r.num_second_motion_inliers > 0) {
+        stream << r.second_motion_rotation_deg << "," << r.second_motion_translation_deg;
+      } else {
+        stream << ",";
+      }
+    } else {
+      stream << std::string(4, ',');
     }
     std::string message = r.message;
     std::replace(message.begin(), message.end(), ',', ';');

@@ -389,5 +389,68 @@ StepStatus CheckRivalPose(const PreparedMatches& matches,
   return {RelativePoseStatus::kAmbiguous, message.str()};
 }
 
+StepStatus CheckSecondMotion(const PreparedMatches& matches,
+                             const Rigid3d& pose,
+                             const RelativePoseOptions& options,
+                             RelativePoseResult* result) {
+  const std::vector<int>& valid_indices = matches.valid_indices;
+  const double max_error_px = options.ransac.max_error_px;
+  const std::vector<char> pose_support =
+      RansacSupportMask(matches.x1, matches.x2, matches.pixel_scales, pose, max_error_px);
+  std::vector<Eigen::Vector3d> rest_x1;
+  std::vector<Eigen::Vector3d> rest_x2;
+  std::vector<double> rest_scales;
+  int num_supported = 0;
+  for (size_t k = 0; k < valid_indices.size(); ++k) {
+    if (pose_support[k]) {
+      ++num_supported;
+      continue;
+    }
+    rest_x1.push_back(matches.x1[k]);
+    rest_x2.push_back(matches.x2[k]);
+    rest_scales.push_back(matches.pixel_scales[k]);
+  }
+  const int num_left_out = static_cast<int>(rest_x1.size());
+  const double min_support = std::max<double>(options.min_second_motion_inliers,
+                                              options.min_second_motion_ratio * num_supported);
+  if (num_left_out < options.min_second_motion_inliers || num_left_out < min_support) return {};
+  result->second_motion_tested = true;
+  result->num_left_out = num_left_out;
+  RansacOptions second_options = options.ransac;
+  second_options.random_seed = options.ransac.random_seed + 3;
+  second_options.local_optimization = true;
+  second_options.min_num_trials = std::max(second_options.min_num_trials, kMinRivalTrials);
+  const RansacReport second =
+      EstimateRelativePoseRansac(rest_x1, rest_x2, rest_scales, second_options);
+  if (!second.success) return {};
+  const std::vector<char> second_support = RansacSupportMask(
+      matches.x1, matches.x2, matches.pixel_scales, second.cam2_from_cam1, max_error_px);
+  int second_only = 0;
+  result->second_motion_mask.assign(matches.correspondences.size(), 0);
+  for (size_t k = 0; k < valid_indices.size(); ++k) {
+    if (second_support[k] && !pose_support[k]) {
+      ++second_only;
+      result->second_motion_mask[valid_indices[k]] = 1;
+    }
+  }
+  result->num_second_motion_inliers = second_only;
+  result->second_cam2_from_cam1 = second.cam2_from_cam1;
+  result->second_motion_rotation_deg =
+      second.cam2_from_cam1.rotation.angularDistance(pose.rotation) * 180 / M_PI;
+  result->second_motion_translation_deg =
+      std::acos(std::clamp(
+          second.cam2_from_cam1.translation.normalized().dot(pose.translation.normalized()),
+          -1.0,
+          1.0)) *
+      180 / M_PI;
+  if (second_only < min_support) return {};
+  std::ostringstream message;
+  message << "a second pose (" << result->second_motion_rotation_deg << " deg in rotation, "
+          << result->second_motion_translation_deg << " deg in translation away) explains "
+          << second_only << " of the " << num_left_out << " matches that the pose (support "
+          << num_supported << ") leaves out: multiple motions";
+  return {RelativePoseStatus::kMultipleMotions, message.str()};
+}
+
 }  // namespace internal
 }  // namespace varcal

@@ -123,5 +123,16 @@ StepStatus CheckRivalPose(const PreparedMatches& matches,
                           double noise_scale,
                           const RansacOptions& ransac);
 
+// Step 9, a second motion (RelativePoseOptions::detect_multiple_motions): 5-point RANSAC with local
+// optimisation (seed ransac.random_seed + 3, at least 500 samples) on the valid matches that `pose`
+// leaves beyond ransac.max_error_px; the second pose's support among them is compared with
+// max(min_second_motion_inliers, min_second_motion_ratio * the support of `pose`). Fills the
+// second-motion fields of *result (RelativePoseResult) whenever the test runs; kMultipleMotions
+// when the second pose has that support.
+StepStatus CheckSecondMotion(const PreparedMatches& matches,
+                             const Rigid3d& pose,
+                             const RelativePoseOptions& options,
+                             RelativePoseResult* result);
+
 }  // namespace internal
 }  // namespace varcal

@@ -76,6 +76,8 @@ std::string RelativePoseStatusToString(RelativePoseStatus status) {
       return "no_convergence";
     case RelativePoseStatus::kAmbiguous:
       return "ambiguous";
+    case RelativePoseStatus::kMultipleMotions:
+      return "multiple_motions";
   }
   return "unknown";
 }
@@ -96,6 +98,8 @@ bool RelativePoseOptions::Check() const {
   // 5 parameters: at least 6 points for a chi-square with a positive number of degrees of freedom.
   CHECK_OPTION_GE(min_num_matches, 6);
   CHECK_OPTION_GE(min_num_inliers, 6);
+  CHECK_OPTION_GE(min_second_motion_inliers, 6);
+  CHECK_OPTION_GE(min_second_motion_ratio, 0.0);
   if (prior_cam2_from_cam1) {
     CHECK_OPTION_GT(prior_cam2_from_cam1->translation.norm(), 0.0);
   }
@@ -302,6 +306,12 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   // 8. Rival poses of a dominant plane.
   step = internal::CheckRivalPose(matches, outcome.pose, outcome.noise_scale, options.ransac);
   if (!step.ok()) return fail(step);
+
+  // 9. A second motion in the matches the pose leaves out.
+  if (options.detect_multiple_motions) {
+    step = internal::CheckSecondMotion(matches, outcome.pose, options, &result);
+    if (!step.ok()) return fail(step);
+  }
 
   // The covariance as reported: scaled, with the intrinsics' share.
   step = internal::ReportCovariance(camera1,

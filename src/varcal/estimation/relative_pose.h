@@ -72,6 +72,22 @@ struct RelativePoseOptions {
   int min_num_matches = 8;
   // Fewer inliers after rogue removal than this: kTooFewInliers.
   int min_num_inliers = 15;
+  // A second motion in the matches (a moving object, or the static background of a pair taken at
+  // two instants by a camera that moved): after a successful estimate, 5-point RANSAC (with local
+  // optimisation, seed ransac.random_seed + 3) on the matches that the pose leaves unexplained
+  // (beyond ransac.max_error_px). When that second pose explains, of those matches, at least
+  // max(min_second_motion_inliers, min_second_motion_ratio * the pose's support), the pair fails
+  // with kMultipleMotions (COLMAP's --TwoViewGeometry.multiple_models; config MULTIPLE in the
+  // database): a pose fitted where two motions meet is biased in a way its covariance cannot know.
+  // 15 is min_num_inliers, the fewest varcal calls a pose; by chance a 5-point model explains 5
+  // and a few more: at most 11 of up to 27 left-out matches on the 325 opencv-doc pairs (every
+  // round), 0 pairs tested on EuRoC's 95 stereo pairs and the temple ring (never 15 left out), and
+  // fewer than 15 of 90 uniform outliers in the tests. Flagged on none of those real pairs; a
+  // simulated object of 90 points next to 200 is flagged, one of 30 (below a quarter) is not.
+  // false: no test.
+  bool detect_multiple_motions = true;
+  int min_second_motion_inliers = 15;
+  double min_second_motion_ratio = 0.25;
   // Start from this pose instead of RANSAC (e.g. R = I, t along x for side-by-side stereo).
   std::optional<Rigid3d> prior_cam2_from_cam1;
   // Covariances of the cameras' intrinsic parameters, in the order of the camera model's params
@@ -98,9 +114,13 @@ enum class RelativePoseStatus {
   // one explains that the other does not: the data cannot tell the two apart (typically a
   // dominant plane, whose points fit both, and a repeated texture off it).
   kAmbiguous,
+  // A second pose explains many of the matches that this one leaves out (see
+  // RelativePoseOptions::detect_multiple_motions): two motions, no pose for the pair. COLMAP's
+  // MULTIPLE configuration.
+  kMultipleMotions,
 };
 // "ok", "too_few_matches", "too_few_inliers", "degenerate_pure_rotation", "degenerate_planar",
-// "no_convergence", "ambiguous".
+// "no_convergence", "ambiguous", "multiple_motions".
 std::string RelativePoseStatusToString(RelativePoseStatus status);
 
 // The correspondence of the matched pixels point1_px, point2_px (COLMAP's pixel convention):
@@ -166,6 +186,19 @@ struct RelativePoseResult {
   // The robust noise scale of the rogue-point test (>= 1): median of e_i over the inliers against
   // the chi-square(1) median; the rogue threshold is chi2_1(rogue_probability) times this.
   double noise_scale = 1;
+  // The second-motion test (RelativePoseOptions::detect_multiple_motions), when it ran (a pose was
+  // found and enough matches were left out): the matches the pose leaves out (beyond
+  // ransac.max_error_px), of them the number the second pose explains (0: no second pose found),
+  // the second pose and its support mask (one per input correspondence; empty when none), and the
+  // angles between the two poses' rotations and translation directions. With kMultipleMotions the
+  // result holds the first pose and its inlier_mask (no covariance) besides these.
+  bool second_motion_tested = false;
+  int num_left_out = 0;
+  int num_second_motion_inliers = 0;
+  Rigid3d second_cam2_from_cam1;
+  std::vector<char> second_motion_mask;
+  double second_motion_rotation_deg = 0;
+  double second_motion_translation_deg = 0;
 };
 
 // Estimates cam2_from_cam1 from matched pixel points (COLMAP's pixel convention) of two cameras.

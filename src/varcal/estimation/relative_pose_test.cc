@@ -424,6 +424,133 @@ TEST(EstimateRelativePose, CovarianceHasStorageConvention) {
   EXPECT_GT(result.num_iterations, 0);
 }
 
+// Two motions in one pair: a static scene seen by a camera that moved (pose P), and an object that
+// moved between the two images, so that its points follow the apparent pose P * M (M its motion in
+// camera 1's frame). Both sets are simulated by SynthesizeTwoView with a fixed pose and the same
+// cameras; the object's points are drawn at 2-5 depth units, in front of the scene.
+struct TwoMotionScene {
+  SyntheticTwoView scene;
+  Rigid3d object_pose;  // apparent cam2_from_cam1 of the object's points, |t| = 1
+  std::vector<Eigen::Vector2d> points1_px;
+  std::vector<Eigen::Vector2d> points2_px;
+  std::vector<char> on_object;
+};
+
+TwoMotionScene MakeTwoMotionScene(int num_scene,
+                                  int num_object,
+                                  double object_turn_deg,
+                                  uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  SyntheticTwoViewOptions scene_options = SceneOptions(num_scene, 0.5);
+  scene_options.max_rotation_deg = 10;
+  TwoMotionScene out;
+  out.scene = SynthesizeTwoView(scene_options, &rng);
+  // The object turns about a random axis and shifts by half a baseline.
+  const Eigen::Vector3d axis = Eigen::Vector3d(0.3, 1, 0.2).normalized();
+  const Rigid3d motion(Eigen::Quaterniond(Eigen::AngleAxisd(object_turn_deg * kPi / 180, axis)),
+                       Eigen::Vector3d(0.5, -0.2, 0.3));
+  const Rigid3d& pose = out.scene.cam2_from_cam1;
+  out.object_pose = Rigid3d(pose.rotation * motion.rotation,
+                            pose.rotation * motion.translation + pose.translation);
+  out.object_pose.translation.normalize();
+  out.points1_px = out.scene.points1_px;
+  out.points2_px = out.scene.points2_px;
+  out.on_object.assign(out.points1_px.size(), 0);
+  if (num_object > 0) {
+    SyntheticTwoViewOptions object_options = SceneOptions(num_object, 0.5);
+    object_options.cam2_from_cam1 = out.object_pose;
+    object_options.min_baseline = object_options.max_baseline = 1;
+    object_options.min_depth = 2;
+    object_options.max_depth = 5;
+    const SyntheticTwoView object = SynthesizeTwoView(object_options, &rng);
+    out.points1_px.insert(out.points1_px.end(), object.points1_px.begin(), object.points1_px.end());
+    out.points2_px.insert(out.points2_px.end(), object.points2_px.begin(), object.points2_px.end());
+    out.on_object.resize(out.points1_px.size(), 1);
+  }
+  return out;
+}
+
+TEST(EstimateRelativePose, SecondMotionWithLargeSupportIsMultipleMotions) {
+  // 200 scene points and 90 on an object turned by 8 deg: RANSAC takes the scene, the second pose
+  // the object's, and the pair fails. Without the test (or before it existed) the same pair is ok.
+  int num_flagged = 0;
+  for (uint64_t seed = 1; seed <= 5; ++seed) {
+    const TwoMotionScene two = MakeTwoMotionScene(200, 90, 8, seed);
+    const RelativePoseOptions options = EstimatorOptions(0.5);
+    const RelativePoseResult result = EstimateRelativePose(
+        two.scene.camera1, two.scene.camera2, two.points1_px, two.points2_px, options);
+    ASSERT_TRUE(result.second_motion_tested) << "seed " << seed;
+    EXPECT_EQ(result.status, RelativePoseStatus::kMultipleMotions) << "seed " << seed;
+    num_flagged += result.status == RelativePoseStatus::kMultipleMotions;
+    // The first pose is the scene's, the second the object's, each explaining its own points.
+    EXPECT_LT(RotationError(result.cam2_from_cam1, two.scene.cam2_from_cam1), 0.5 * kPi / 180);
+    EXPECT_LT(RotationError(result.second_cam2_from_cam1, two.object_pose), 1.0 * kPi / 180);
+    // Of the 90 object points, those that the scene's pose explains too (within 2 px) are not
+    // counted: 75-88 remain on these seeds.
+    EXPECT_GE(result.num_second_motion_inliers, 65) << "of 90 object points";
+    int second_on_object = 0;
+    for (size_t i = 0; i < two.on_object.size(); ++i) {
+      second_on_object += result.second_motion_mask[i] && two.on_object[i];
+    }
+    EXPECT_GE(second_on_object, result.num_second_motion_inliers - 5);
+    EXPECT_EQ(RelativePoseStatusToString(result.status), "multiple_motions");
+
+    RelativePoseOptions without = options;
+    without.detect_multiple_motions = false;
+    const RelativePoseResult plain = EstimateRelativePose(
+        two.scene.camera1, two.scene.camera2, two.points1_px, two.points2_px, without);
+    EXPECT_EQ(plain.status, RelativePoseStatus::kSuccess) << plain.message;
+  }
+  EXPECT_EQ(num_flagged, 5);
+}
+
+TEST(EstimateRelativePose, SmallOrSameSecondMotionIsNotFlagged) {
+  for (uint64_t seed = 1; seed <= 5; ++seed) {
+    const RelativePoseOptions options = EstimatorOptions(0.5);
+    // Too little support: 12 object points (below min_second_motion_inliers = 15) next to 200.
+    {
+      const TwoMotionScene two = MakeTwoMotionScene(200, 12, 8, seed);
+      const RelativePoseResult result = EstimateRelativePose(
+          two.scene.camera1, two.scene.camera2, two.points1_px, two.points2_px, options);
+      EXPECT_EQ(result.status, RelativePoseStatus::kSuccess)
+          << "seed " << seed << ": " << result.message;
+      EXPECT_LT(result.num_second_motion_inliers, options.min_second_motion_inliers);
+    }
+    // Support above 15 but below a quarter of the scene's: 30 object points next to 200.
+    {
+      const TwoMotionScene two = MakeTwoMotionScene(200, 30, 8, seed);
+      const RelativePoseResult result = EstimateRelativePose(
+          two.scene.camera1, two.scene.camera2, two.points1_px, two.points2_px, options);
+      EXPECT_EQ(result.status, RelativePoseStatus::kSuccess)
+          << "seed " << seed << ": " << result.message;
+    }
+    // The "object" does not move (M = I up to its shift being the scene's own): one rigid scene of
+    // 290 points at two depth ranges.
+    {
+      std::mt19937_64 rng(seed);
+      SyntheticTwoViewOptions scene_options = SceneOptions(290, 0.5);
+      scene_options.min_depth = 2;
+      const SyntheticTwoView scene = SynthesizeTwoView(scene_options, &rng);
+      const RelativePoseResult result = EstimateRelativePose(
+          scene.camera1, scene.camera2, scene.points1_px, scene.points2_px, options);
+      EXPECT_EQ(result.status, RelativePoseStatus::kSuccess)
+          << "seed " << seed << ": " << result.message;
+    }
+    // A rigid scene with 30 % random outliers: they hold no second motion.
+    {
+      std::mt19937_64 rng(seed);
+      SyntheticTwoViewOptions scene_options = SceneOptions(300, 0.5);
+      scene_options.outlier_ratio = 0.3;
+      const SyntheticTwoView scene = SynthesizeTwoView(scene_options, &rng);
+      const RelativePoseResult result = EstimateRelativePose(
+          scene.camera1, scene.camera2, scene.points1_px, scene.points2_px, options);
+      EXPECT_EQ(result.status, RelativePoseStatus::kSuccess)
+          << "seed " << seed << ": " << result.message;
+      EXPECT_LT(result.num_second_motion_inliers, options.min_second_motion_inliers);
+    }
+  }
+}
+
 TEST(PoseAngles, JacobianMatchesCentralDifferences) {
   std::mt19937_64 rng(1200);
   std::normal_distribution<double> normal;

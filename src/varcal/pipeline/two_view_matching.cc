@@ -178,7 +178,8 @@ bool IsVerified(const TwoViewMatchingResult& result, int min_num_inliers) {
   const RelativePoseResult& pose = result.pose;
   if (pose.status == RelativePoseStatus::kSuccess) return true;
   if (pose.status != RelativePoseStatus::kDegeneratePlanar &&
-      pose.status != RelativePoseStatus::kDegeneratePureRotation) {
+      pose.status != RelativePoseStatus::kDegeneratePureRotation &&
+      pose.status != RelativePoseStatus::kMultipleMotions) {
     return false;
   }
   if (pose.inlier_mask.size() != result.matches.size()) return false;

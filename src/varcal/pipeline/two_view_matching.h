@@ -166,8 +166,9 @@ struct TwoViewMatchingResult {
   std::vector<Eigen::Matrix2d> refined_covariances2_px;
 };
 
-// Whether the result holds a verified geometry: a pose, or a plane or pure rotation with at least
-// min_num_inliers inliers (written with its inliers for colmap mapper).
+// Whether the result holds a verified geometry: a pose, or a plane, pure rotation or two motions
+// (multiple_motions) with at least min_num_inliers inliers (written with its inliers for colmap
+// mapper).
 bool IsVerified(const TwoViewMatchingResult& result, int min_num_inliers);
 
 // Matches the corners of two images and estimates their relative pose cam2_from_cam1 (steps 1-3;
@@ -176,7 +177,9 @@ bool IsVerified(const TwoViewMatchingResult& result, int min_num_inliers);
 //      options.image_rotations_deg, keeping the turn with the most matches; EstimateRelativePose
 //      on its matches. Every estimate is checked against RANSAC's pose of the same matches
 //      (CheckPoseSupport, pose_support.h): a refined pose that explains clearly fewer matches
-//      fails with kNoConvergence ("a second minimum"). If the estimate fails otherwise, or
+//      fails with kNoConvergence ("a second minimum"). A pair with two motions
+//      (kMultipleMotions, RelativePoseOptions::detect_multiple_motions) stops here: the guided
+//      band would leave the second motion's matches out. If the estimate fails otherwise, or
 //      RANSAC's pose explains fewer than min_num_inliers matches, the result is returned as it is
 //      (pose.status and pose.message say why).
 //   2. Up to options.num_guided_rounds times: build the EpipolarBand of the current pose and its
