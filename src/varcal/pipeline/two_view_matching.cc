@@ -414,6 +414,13 @@ TwoViewMatchingResult MatchTwoView(const Camera& camera1,
             << RelativePoseStatusToString(pose.status) << ", " << pose.num_inliers
             << " inliers; support " << check.refined_support << ", RANSAC's "
             << check.ransac_support;
+    if (pose.status == RelativePoseStatus::kMultipleMotions) {
+      // A second motion among the band's matches: the pair's result, as in the unguided round.
+      result.rounds.back().accepted = true;
+      result.matches = std::move(matches);
+      result.pose = std::move(pose);
+      break;
+    }
     if (pose.status != RelativePoseStatus::kSuccess) {
       // Keep the previous round's matches and pose; a later round would start from the same pose
       // and give the same matches again.
