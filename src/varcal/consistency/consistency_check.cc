@@ -430,6 +430,8 @@ SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
   pose_options.trivedi = pair.trivedi;
   pose_options.prior_cam2_from_cam1 = pair.cam2_from_cam1;
   pose_options.ransac.random_seed = rng();
+  // A half holds inliers of one pose only: no second motion to look for.
+  pose_options.detect_multiple_motions = false;
   RelativePoseResult halves[2];
   for (int h = 0; h < 2; ++h) {
     std::vector<Eigen::Vector2d> x1, x2;
