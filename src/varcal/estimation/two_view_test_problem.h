@@ -5,6 +5,7 @@
 // sideways or forward motion, pixel noise and outliers.
 
 #include "varcal/geometry/rigid3.h"
+#include "varcal/testing/random_draws.h"
 
 #include <algorithm>
 #include <cmath>
@@ -32,7 +33,7 @@ inline Eigen::Vector3d RandomUnitVector(std::mt19937_64* rng) {
   std::normal_distribution<double> normal(0.0, 1.0);
   Eigen::Vector3d v;
   do {
-    v = Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng));
+    v = DrawVector3(normal, rng);
   } while (v.norm() < 1e-6);
   return v.normalized();
 }
@@ -45,10 +46,13 @@ inline Rigid3d RandomPose(Motion motion, double max_rotation_deg, std::mt19937_6
   const Eigen::Quaterniond rotation(Eigen::AngleAxisd(angle, RandomUnitVector(rng)));
   Eigen::Vector3d t = RandomUnitVector(rng);
   const double wobble = 1.0 * kDegToRad;
-  if (motion == Motion::SIDEWAYS) {
-    t = (Eigen::Vector3d(uniform(*rng) < 0.5 ? -1 : 1, 0, 0) + wobble * RandomUnitVector(rng));
-  } else if (motion == Motion::FORWARD) {
-    t = (Eigen::Vector3d(0, 0, uniform(*rng) < 0.5 ? -1 : 1) + wobble * RandomUnitVector(rng));
+  if (motion != Motion::RANDOM) {
+    // The wobble is drawn before the sign (random_draws.h: GCC's order of the operands).
+    const Eigen::Vector3d wobble_direction = RandomUnitVector(rng);
+    const double sign = uniform(*rng) < 0.5 ? -1 : 1;
+    const Eigen::Vector3d axis =
+        motion == Motion::SIDEWAYS ? Eigen::Vector3d(sign, 0, 0) : Eigen::Vector3d(0, 0, sign);
+    t = axis + wobble * wobble_direction;
   }
   return Rigid3d(rotation, t.normalized());
 }
@@ -81,7 +85,7 @@ inline TwoViewProblem MakeProblem(const Rigid3d& cam2_from_cam1,
   problem.cam2_from_cam1 = cam2_from_cam1;
   const int num_outliers = static_cast<int>(std::round(outlier_ratio * num_points));
   while (static_cast<int>(problem.x1.size()) < num_points) {
-    const Eigen::Vector2d px1(kWidth * u(*rng), kHeight * u(*rng));
+    const Eigen::Vector2d px1 = DrawVector2(u, rng).cwiseProduct(Eigen::Vector2d(kWidth, kHeight));
     const double depth = min_depth + (max_depth - min_depth) * u(*rng);
     const Eigen::Vector3d point_in_cam1 = depth * PixelToNormalized(px1);
     const Eigen::Vector3d point_in_cam2 = cam2_from_cam1 * point_in_cam1;
@@ -90,9 +94,11 @@ inline TwoViewProblem MakeProblem(const Rigid3d& cam2_from_cam1,
         kFocalPx * point_in_cam2.hnormalized() + Eigen::Vector2d(0.5 * kWidth, 0.5 * kHeight);
     if (px2.x() < 0 || px2.x() > kWidth || px2.y() < 0 || px2.y() > kHeight) continue;
     const bool outlier = static_cast<int>(problem.x1.size()) < num_outliers;
-    const Eigen::Vector2d noisy1 = px1 + Eigen::Vector2d(noise(*rng), noise(*rng));
-    const Eigen::Vector2d noisy2 = outlier ? Eigen::Vector2d(kWidth * u(*rng), kHeight * u(*rng))
-                                           : px2 + Eigen::Vector2d(noise(*rng), noise(*rng));
+    const Eigen::Vector2d noisy1 = px1 + DrawVector2(noise, rng);
+    const Eigen::Vector2d noisy2 =
+        outlier
+            ? Eigen::Vector2d(DrawVector2(u, rng).cwiseProduct(Eigen::Vector2d(kWidth, kHeight)))
+            : Eigen::Vector2d(px2 + DrawVector2(noise, rng));
     problem.x1.push_back(PixelToNormalized(noisy1));
     problem.x2.push_back(PixelToNormalized(noisy2));
     problem.pixel_scales.push_back(kFocalPx);

@@ -1,7 +1,8 @@
 set(FOLDER_NAME "testing")
 # Synthetic scenes, shared by unit tests, end-to-end tests and benchmarks.
 varcal_add_library(NAME varcal_testing
-  SRCS synthetic_two_view.h synthetic_two_view.cc pose_error.h pose_error.cc test_utils.h test_utils.cc
+  SRCS synthetic_two_view.h synthetic_two_view.cc pose_error.h pose_error.cc random_draws.h test_utils.h
+    test_utils.cc
   PUBLIC_LINK_LIBS varcal_geometry varcal_util GTest::gtest)
 # COLMAP databases of synthetic scenes, for the controllers' tests and the end-to-end tests.
 varcal_add_library(NAME varcal_testing_database

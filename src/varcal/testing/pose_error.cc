@@ -1,5 +1,7 @@
 #include "varcal/testing/pose_error.h"
 
+#include "varcal/testing/random_draws.h"
+
 #include <Eigen/SVD>
 
 namespace varcal {
@@ -29,8 +31,8 @@ double RelativePoseNees(const Rigid3d& estimate, const Matrix6d& covariance, con
 
 Rigid3d RandomUnitRelativePose(std::mt19937_64* rng, double rotation_scale) {
   std::normal_distribution<double> normal;
-  const Eigen::Vector3d w(normal(*rng), normal(*rng), normal(*rng));
-  const Eigen::Vector3d t(normal(*rng), normal(*rng), normal(*rng));
+  const Eigen::Vector3d w = DrawVector3(normal, rng);
+  const Eigen::Vector3d t = DrawVector3(normal, rng);
   const double angle = rotation_scale * w.norm();
   return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized())), t.normalized());
 }

@@ -1,5 +1,6 @@
 #include "varcal/testing/synthetic_database.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
@@ -79,7 +80,7 @@ std::vector<Rigid3d> WriteSyntheticSceneDatabase(const std::string& path,
   // at the origin.
   std::uniform_real_distribution<double> box(-2, 2);
   std::vector<Eigen::Vector3d> points(options.num_points);
-  for (auto& point : points) point = Eigen::Vector3d(box(*rng), box(*rng), box(*rng));
+  for (auto& point : points) point = DrawVector3(box, rng);
   std::vector<Rigid3d> cam_from_world;
   for (int v = 0; v < options.num_views; ++v) {
     const double angle = (v - (options.num_views - 1) / 2.0) / std::max(1, options.num_views - 1) *
@@ -108,7 +109,7 @@ std::vector<Rigid3d> WriteSyntheticSceneDatabase(const std::string& path,
       const Eigen::Vector3d in_cam = cam_from_world[v] * point;
       THROW_CHECK_GT(in_cam.z(), 0);
       const Eigen::Vector2d px = camera.ImgFromCam(in_cam.hnormalized());
-      keypoints.emplace_back(px.x() + noise(*rng), px.y() + noise(*rng));
+      keypoints.push_back(px + DrawVector2(noise, rng));
     }
     Image image;
     image.name = "view" + std::to_string(v) + ".png";
@@ -164,16 +165,16 @@ std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
     view.camera1 = view.camera2 = camera;
     view.cam2_from_cam1 = cam2_from_cam1[k];
     while (static_cast<int>(view.points1_px.size()) < options.num_points) {
-      const Eigen::Vector2d point1(pixel_x(*rng), pixel_y(*rng));
+      const Eigen::Vector2d point1 = DrawVector2(pixel_x, pixel_y, rng);
       const Eigen::Vector3d point3D = depth(*rng) * camera.CamFromImg(point1).homogeneous();
       const Eigen::Vector3d in_cam2 = view.cam2_from_cam1 * point3D;
       if (in_cam2.z() <= 0) continue;
       const Eigen::Vector2d point2 = camera.ImgFromCam(in_cam2.hnormalized());
       if (!inside(point2)) continue;
       const bool outlier = is_outlier(*rng);
-      view.points1_px.push_back(point1 + Eigen::Vector2d(noise(*rng), noise(*rng)));
-      view.points2_px.push_back(outlier ? Eigen::Vector2d(pixel_x(*rng), pixel_y(*rng))
-                                        : point2 + Eigen::Vector2d(noise(*rng), noise(*rng)));
+      view.points1_px.push_back(point1 + DrawVector2(noise, rng));
+      view.points2_px.push_back(outlier ? DrawVector2(pixel_x, pixel_y, rng)
+                                        : Eigen::Vector2d(point2 + DrawVector2(noise, rng)));
       view.points3D_in_cam1.push_back(point3D);
       view.is_inlier.push_back(!outlier);
     }

@@ -1,5 +1,6 @@
 #include "varcal/testing/synthetic_two_view.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/util/logging.h"
 
 #include <algorithm>
@@ -32,7 +33,7 @@ Eigen::Vector3d RandomUnitVector(std::mt19937_64* rng) {
   std::normal_distribution<double> normal(0.0, 1.0);
   Eigen::Vector3d v;
   do {
-    v = Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng));
+    v = DrawVector3(normal, rng);
   } while (v.norm() < 1e-12);
   return v.normalized();
 }
@@ -162,7 +163,7 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
               << " attempts; the options leave (almost) no overlap between the two views";
       internal::ThrowCheckFailure(__FILE__, __LINE__, message.str());
     }
-    const Eigen::Vector2d point1_px(sample_x(*rng), sample_y(*rng));
+    const Eigen::Vector2d point1_px = DrawVector2(sample_x, sample_y, rng);
     const Eigen::Vector3d ray = view.camera1.CamFromImg(point1_px).homogeneous();  // z = 1
     if ((view.camera1.ImgFromCam(ray.head<2>()) - point1_px).norm() > kMaxRoundTripErrorPx) {
       continue;  // pixel outside the invertible part of a (strongly) distorted camera 1
@@ -192,8 +193,8 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
     std::normal_distribution<double> noise_x(0.0, options.aspect_ratio * options.noise_px);
     std::normal_distribution<double> noise_y(0.0, options.noise_px);
     for (int i = 0; i < options.num_points; ++i) {
-      view.points1_px[i] += Eigen::Vector2d(noise_x(*rng), noise_y(*rng));
-      view.points2_px[i] += Eigen::Vector2d(noise_x(*rng), noise_y(*rng));
+      view.points1_px[i] += DrawVector2(noise_x, noise_y, rng);
+      view.points2_px[i] += DrawVector2(noise_x, noise_y, rng);
     }
   }
 
@@ -212,7 +213,7 @@ SyntheticTwoView SynthesizeTwoView(const SyntheticTwoViewOptions& options, std::
     std::uniform_real_distribution<double> outlier_y(0.0, options.height);
     for (int i = 0; i < num_outliers; ++i) {
       const int index = indices[i];
-      view.points2_px[index] = Eigen::Vector2d(outlier_x(*rng), outlier_y(*rng));
+      view.points2_px[index] = DrawVector2(outlier_x, outlier_y, rng);
       view.is_inlier[index] = 0;
     }
   }
