@@ -84,8 +84,10 @@ struct RelativePoseOptions {
   // round), 0 pairs tested on EuRoC's 95 stereo pairs and the temple ring (never 15 left out), and
   // fewer than 15 of 90 uniform outliers in the tests. Flagged on none of those real pairs; a
   // simulated object of 90 points next to 200 is flagged, one of 30 (below a quarter) is not.
-  // false: no test.
-  bool detect_multiple_motions = true;
+  // Off by default, as in COLMAP: on real pairs it changed nothing with varcal's own matches, and
+  // on colmap's SIFT matches of a moving chessboard it made the split halves consistent but not
+  // the loops (README, "Pairs with two motions").
+  bool detect_multiple_motions = false;
   int min_second_motion_inliers = 15;
   double min_second_motion_ratio = 0.25;
   // Start from this pose instead of RANSAC (e.g. R = I, t along x for side-by-side stereo).

@@ -472,11 +472,12 @@ TwoMotionScene MakeTwoMotionScene(int num_scene,
 
 TEST(EstimateRelativePose, SecondMotionWithLargeSupportIsMultipleMotions) {
   // 200 scene points and 90 on an object turned by 8 deg: RANSAC takes the scene, the second pose
-  // the object's, and the pair fails. Without the test (or before it existed) the same pair is ok.
+  // the object's, and the pair fails. Without the test (the default) the same pair is ok.
   int num_flagged = 0;
   for (uint64_t seed = 1; seed <= 5; ++seed) {
     const TwoMotionScene two = MakeTwoMotionScene(200, 90, 8, seed);
-    const RelativePoseOptions options = EstimatorOptions(0.5);
+    RelativePoseOptions options = EstimatorOptions(0.5);
+    options.detect_multiple_motions = true;  // off by default
     const RelativePoseResult result = EstimateRelativePose(
         two.scene.camera1, two.scene.camera2, two.points1_px, two.points2_px, options);
     ASSERT_TRUE(result.second_motion_tested) << "seed " << seed;
@@ -495,10 +496,11 @@ TEST(EstimateRelativePose, SecondMotionWithLargeSupportIsMultipleMotions) {
     EXPECT_GE(second_on_object, result.num_second_motion_inliers - 5);
     EXPECT_EQ(RelativePoseStatusToString(result.status), "multiple_motions");
 
-    RelativePoseOptions without = options;
-    without.detect_multiple_motions = false;
-    const RelativePoseResult plain = EstimateRelativePose(
-        two.scene.camera1, two.scene.camera2, two.points1_px, two.points2_px, without);
+    const RelativePoseResult plain = EstimateRelativePose(two.scene.camera1,
+                                                          two.scene.camera2,
+                                                          two.points1_px,
+                                                          two.points2_px,
+                                                          EstimatorOptions(0.5));
     EXPECT_EQ(plain.status, RelativePoseStatus::kSuccess) << plain.message;
   }
   EXPECT_EQ(num_flagged, 5);
@@ -506,7 +508,8 @@ TEST(EstimateRelativePose, SecondMotionWithLargeSupportIsMultipleMotions) {
 
 TEST(EstimateRelativePose, SmallOrSameSecondMotionIsNotFlagged) {
   for (uint64_t seed = 1; seed <= 5; ++seed) {
-    const RelativePoseOptions options = EstimatorOptions(0.5);
+    RelativePoseOptions options = EstimatorOptions(0.5);
+    options.detect_multiple_motions = true;
     // Too little support: 12 object points (below min_second_motion_inliers = 15) next to 200.
     {
       const TwoMotionScene two = MakeTwoMotionScene(200, 12, 8, seed);
