@@ -2,9 +2,8 @@
 # Runs every test of varcal: installs what is missing, builds (warnings are errors), then ctest
 # runs the unit tests beside the code and the end-to-end tests of tests/ (with the real colmap
 # binary). Tests that need ../shared/data or opencv-doc skip when those are absent. Then the same
-# tests again, built with AddressSanitizer and UndefinedBehaviorSanitizer in build-sanitize/, and
-# the fuzz targets of tests/fuzz, built by clang (libFuzzer) in build-fuzz/. VARCAL_SANITIZERS=0
-# leaves those two stages out.
+# tests again, built by clang with AddressSanitizer and UndefinedBehaviorSanitizer in
+# build-sanitize/, with the fuzz targets of tests/fuzz; VARCAL_SANITIZERS=0 leaves that stage out.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -23,26 +22,16 @@ export QT_QPA_PLATFORM=offscreen
 (cd build && ctest --output-on-failure -j"$(nproc)" --timeout 1200)
 
 if [ "${VARCAL_SANITIZERS:-1}" != 0 ]; then
+  cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
+    -DVARCAL_TESTS_ENABLED=ON -DVARCAL_BENCHMARKS_ENABLED=OFF -DVARCAL_WERROR_ENABLED=ON \
+    -DVARCAL_SANITIZERS_ENABLED=ON -DVARCAL_FUZZERS_ENABLED=ON >/dev/null
+  cmake --build build-sanitize -j"$(nproc)" 2>&1 | { grep -v -E '^\[ *[0-9]+%\]' || true; }
   # Leaks are findings too; a finding ends the program with a report and a failing status.
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  # The same compiler as above, so that the simulated scenes are the same: the tests' scenes
-  # draw several random numbers as the arguments of one call (Eigen::Vector3d(n(rng), n(rng),
-  # n(rng))), whose order of evaluation GCC and clang choose differently.
-  cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Release \
-    -DVARCAL_TESTS_ENABLED=ON -DVARCAL_BENCHMARKS_ENABLED=OFF -DVARCAL_WERROR_ENABLED=ON \
-    -DVARCAL_SANITIZERS_ENABLED=ON >/dev/null
-  cmake --build build-sanitize -j"$(nproc)" 2>&1 | { grep -v -E '^\[ *[0-9]+%\]' || true; }
-  # The unit tests and the end-to-end tests that run varcal alone: those that run colmap's own
-  # process (label colmap, e2e/match_sequence_test) and the cluster of e2e/slurm_test (whose
-  # controllers e2e/split_test runs) only in the build above.
+  # The unit tests, the fuzz targets, and the end-to-end tests that run varcal alone: those that
+  # run colmap's own process (label colmap, e2e/match_sequence_test) and the cluster of
+  # e2e/slurm_test (whose controllers e2e/split_test runs) only in the build above.
   (cd build-sanitize && ctest --output-on-failure -j"$(nproc)" --timeout 2400 -LE "colmap|slurm" \
     -E "e2e/match_sequence_test")
-  # libFuzzer is clang's: the fuzz targets and the libraries they link, with the sanitizers.
-  cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
-    -DVARCAL_TESTS_ENABLED=ON -DVARCAL_BENCHMARKS_ENABLED=OFF -DVARCAL_WERROR_ENABLED=ON \
-    -DVARCAL_SANITIZERS_ENABLED=ON -DVARCAL_FUZZERS_ENABLED=ON >/dev/null
-  cmake --build build-fuzz -j"$(nproc)" --target varcal_fuzzers 2>&1 |
-    { grep -v -E '^\[ *[0-9]+%\]' || true; }
-  (cd build-fuzz && ctest --output-on-failure -j"$(nproc)" --timeout 2400 -R "^fuzz/")
 fi

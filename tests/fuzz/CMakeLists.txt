@@ -13,9 +13,6 @@ varcal_add_library(NAME varcal_fuzz_database_template
   PUBLIC_LINK_LIBS varcal_colmap_io)
 target_include_directories(varcal_fuzz_database_template PUBLIC ${PROJECT_SOURCE_DIR})
 
-# All fuzz targets (tests/run.sh builds only these in build-fuzz/).
-add_custom_target(varcal_fuzzers)
-
 # varcal_add_fuzzer(NAME n SRCS ... LINK_LIBS ... RUNS n MAX_LEN bytes)
 function(varcal_add_fuzzer)
   cmake_parse_arguments(ARG "" "NAME;RUNS;MAX_LEN" "SRCS;LINK_LIBS" ${ARGN})
@@ -26,7 +23,6 @@ function(varcal_add_fuzzer)
   target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer)
   target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS})
-  add_dependencies(varcal_fuzzers ${target})
   # New inputs go to a folder of the build; the committed seeds are only read.
   set(work ${CMAKE_CURRENT_BINARY_DIR}/corpus_${ARG_NAME})
   file(MAKE_DIRECTORY ${work})
