@@ -88,6 +88,15 @@ TEST(BadInput, KeypointRowsThatDisagreeWithTheBlobInExport) {
                  "keypoints row image_id=2");
 }
 
+// Keypoints without columns (and so an empty blob) are not keypoints: found by fuzz/database_rows,
+// whose input is in its corpus; ReadKeypoints read past the end of the empty blob before.
+TEST(BadInput, KeypointsWithoutColumns) {
+  const std::string dir = CreateTestDir();
+  const std::string path = MakeDatabase(dir);
+  Sql(path, "UPDATE keypoints SET cols = 0, data = NULL WHERE image_id = 2");
+  ExpectBadInput("refine --database_path " + path, path, "cols = 0, expected 2, 4 or 6");
+}
+
 // Sets coordinate `coordinate` (0: x, 1: y) of keypoint `index` of image 1.
 void SetKeypointCoordinate(const std::string& path, int index, int coordinate, float value) {
   sqlite3* db = nullptr;

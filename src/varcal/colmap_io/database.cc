@@ -346,12 +346,13 @@ std::string KeypointsRowLabel(sqlite3* db, image_t image_id) {
 void CheckKeypointsSize(
     sqlite3* db, image_t image_id, int64_t rows, int64_t cols, size_t num_bytes) {
   const int64_t used_cols = rows > 0 ? cols : 0;
-  const bool valid = (used_cols == 0 || cols == 2 || cols == 4 || cols == 6) && rows >= 0 &&
-                     rows <= std::numeric_limits<int32_t>::max() &&
+  // With no keypoints any cols will do (COLMAP writes 2 or 0); with some, each needs x and y.
+  const bool valid_cols = rows <= 0 || cols == 2 || cols == 4 || cols == 6;
+  const bool valid = valid_cols && rows >= 0 && rows <= std::numeric_limits<int32_t>::max() &&
                      static_cast<uint64_t>(rows * used_cols) * sizeof(float) == num_bytes;
   if (valid) return;
   const std::string label = KeypointsRowLabel(db, image_id);
-  if (used_cols != 0 && cols != 2 && cols != 4 && cols != 6) {
+  if (!valid_cols) {
     throw InputError(label + ": cols = " + std::to_string(cols) +
                      ", expected 2, 4 or 6 (float32 x, y[, shape])");
   }
