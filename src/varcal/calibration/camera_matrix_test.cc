@@ -2,6 +2,7 @@
 
 #include "varcal/calibration/gold_standard.h"
 #include "varcal/calibration/points_file.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
@@ -33,7 +34,7 @@ void MakePoints(const Matrix34d& P,
   std::mt19937_64 rng(4);
   std::uniform_real_distribution<double> uniform(-0.5, 0.5);
   for (int i = 0; i < count; ++i) {
-    points3D->emplace_back(uniform(rng), uniform(rng), uniform(rng));
+    points3D->push_back(DrawVector3(uniform, &rng));
     points2D->push_back((P * points3D->back().homogeneous()).hnormalized());
   }
 }

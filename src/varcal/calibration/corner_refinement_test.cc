@@ -1,6 +1,7 @@
 #include "varcal/calibration/corner_refinement.h"
 
 #include "varcal/features/synthetic_image.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/util/logging.h"
 
 #include <random>
@@ -21,8 +22,9 @@ TEST(RefineCorners, WholePixelClicksMoveOntoTheTrueCorners) {
   std::uniform_real_distribution<double> jitter(-1.5, 1.5);
   std::vector<Eigen::Vector2d> clicks;
   for (const auto& corner : board.corners_px) {
-    clicks.emplace_back(std::floor(corner.x() + jitter(rng)) + 0.5,
-                        std::floor(corner.y() + jitter(rng)) + 0.5);
+    const Eigen::Vector2d offset = DrawVector2(jitter, &rng);
+    clicks.emplace_back(std::floor(corner.x() + offset.x()) + 0.5,
+                        std::floor(corner.y() + offset.y()) + 0.5);
   }
   const RefinedCorners refined = RefineCorners(board.image, clicks);
   EXPECT_EQ(refined.num_refined, static_cast<int>(clicks.size()));

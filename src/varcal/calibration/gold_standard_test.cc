@@ -1,5 +1,6 @@
 #include "varcal/calibration/gold_standard.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
 
@@ -84,7 +85,7 @@ TEST(GoldStandard, CovarianceOfTheIntrinsicsIsConsistent) {
   Eigen::VectorXd sum_normalized = Eigen::VectorXd::Zero(5);
   for (int f = 0; f < kFits; ++f) {
     std::vector<Eigen::Vector2d> points2D = scene.points2D;
-    for (auto& point : points2D) point += Eigen::Vector2d(noise(rng), noise(rng));
+    for (auto& point : points2D) point += DrawVector2(noise, &rng);
     const GoldStandardResult result = CalibrateGoldStandard(scene.points3D, points2D, options);
     ASSERT_TRUE(result.converged);
     Eigen::VectorXd error(5);

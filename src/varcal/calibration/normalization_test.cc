@@ -1,5 +1,6 @@
 #include "varcal/calibration/normalization.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/util/logging.h"
 
 #include <cmath>
@@ -17,8 +18,8 @@ TEST(NormalizePoints, CentroidAtTheOriginAndMeanDistanceSqrt2OrSqrt3) {
   std::vector<Eigen::Vector2d> points2;
   std::vector<Eigen::Vector3d> points3;
   for (int i = 0; i < 50; ++i) {
-    points2.emplace_back(uniform(rng), uniform(rng));
-    points3.emplace_back(uniform(rng), uniform(rng), uniform(rng));
+    points2.push_back(DrawVector2(uniform, &rng));
+    points3.push_back(DrawVector3(uniform, &rng));
   }
   const Normalized2D n2 = NormalizePoints2D(points2);
   const Normalized3D n3 = NormalizePoints3D(points3);

@@ -3,6 +3,7 @@
 #include "varcal/calibration/chessboard.h"
 #include "varcal/geometry/camera_models.h"
 #include "varcal/geometry/camera_models_templated.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
@@ -77,12 +78,14 @@ SimulatedViews SimulateViews(const Camera& camera,
   while (static_cast<int>(simulated.views.size()) < num_views) {
     const double tilt_axis_angle = 2 * kPi * uniform(*rng);
     const Eigen::Vector3d tilt_axis(std::cos(tilt_axis_angle), std::sin(tilt_axis_angle), 0);
+    // The roll is drawn before the tilt, and y before x (random_draws.h: GCC's order).
+    const double roll = (60 * uniform(*rng) - 30) * kPi / 180;
+    const double tilt = 45 * kPi / 180 * uniform(*rng);
     const Eigen::Matrix3d rotation =
-        (Eigen::AngleAxisd(45 * kPi / 180 * uniform(*rng), tilt_axis) *
-         Eigen::AngleAxisd((60 * uniform(*rng) - 30) * kPi / 180, Eigen::Vector3d::UnitZ()))
+        (Eigen::AngleAxisd(tilt, tilt_axis) * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()))
             .toRotationMatrix();
-    const Eigen::Vector2d target_px(kWidth * (0.1 + 0.8 * uniform(*rng)),
-                                    kHeight * (0.1 + 0.8 * uniform(*rng)));
+    const double target_y = kHeight * (0.1 + 0.8 * uniform(*rng));
+    const Eigen::Vector2d target_px(kWidth * (0.1 + 0.8 * uniform(*rng)), target_y);
     const double depth = 0.25 + 0.25 * uniform(*rng);
     const Eigen::Vector3d centre_in_cam = depth * camera.CamFromImg(target_px).homogeneous();
     const Rigid3d cam_from_board(Eigen::Quaterniond(rotation),
@@ -97,7 +100,7 @@ SimulatedViews SimulateViews(const Camera& camera,
         break;
       }
       view.points_on_board.push_back(point);
-      view.points_px.push_back(px + Eigen::Vector2d(noise(*rng), noise(*rng)));
+      view.points_px.push_back(px + DrawVector2(noise, rng));
     }
     if (!inside) continue;
     simulated.views.push_back(view);

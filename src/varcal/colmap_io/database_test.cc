@@ -1,5 +1,6 @@
 #include "varcal/colmap_io/database.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
@@ -1178,7 +1179,8 @@ TEST(Database, SwapInvertRuleOnSyntheticScene) {
   std::vector<Eigen::Vector2d> keypoints1(num_points), keypoints2(num_points);
   std::vector<FeatureMatch> matches21;  // (idx in 2, idx in 1)
   for (int i = 0; i < num_points; ++i) {
-    const Eigen::Vector3d ray(0.5 * uniform(rng), 0.4 * uniform(rng), 1);
+    const double ray_y = 0.4 * uniform(rng);  // y before x (random_draws.h: GCC's order)
+    const Eigen::Vector3d ray(0.5 * uniform(rng), ray_y, 1);
     const Eigen::Vector3d point1 = ray * d / n.dot(ray);
     const Eigen::Vector3d point2 = R * point1 + t;
     keypoints1[i] = (K1 * point1).hnormalized();
@@ -1364,9 +1366,10 @@ TEST(TwoViewCovariance, InvertedRoundTripAndNullSpace) {
   std::mt19937 rng(9);
   for (int trial = 0; trial < 20; ++trial) {
     std::uniform_real_distribution<double> uniform(-1.0, 1.0);
-    const Rigid3d pose = MakePose(3 * uniform(rng),
-                                  {uniform(rng), uniform(rng), uniform(rng)},
-                                  {uniform(rng), uniform(rng), uniform(rng)});
+    // The arguments are drawn last first (random_draws.h: GCC's order), each vector in order.
+    const Eigen::Vector3d translation{uniform(rng), uniform(rng), uniform(rng)};
+    const Eigen::Vector3d axis{uniform(rng), uniform(rng), uniform(rng)};
+    const Rigid3d pose = MakePose(3 * uniform(rng), axis, translation);
     const TwoViewCovariance covariance = MakeCovariance(pose.translation, &rng);
     const TwoViewCovariance inverted = covariance.Inverted(pose);
     const TwoViewCovariance back = inverted.Inverted(pose.Inverse());

@@ -4,6 +4,7 @@
 
 #include "varcal/colmap_io/sparse_model.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
@@ -41,11 +42,12 @@ SparseModel MakeModel() {
     image.image_id = id;
     image.camera_id = id == 5 ? 7 : 1;
     image.name = "sub dir/img" + std::to_string(id) + ".png";  // names may hold spaces in .bin
-    image.cam_from_world =
-        Rigid3d(Eigen::Quaterniond(1, 0.1 * normal(rng), 0.1 * normal(rng), 0.1 * normal(rng)),
-                Eigen::Vector3d(normal(rng), normal(rng), normal(rng)));
+    // The translation before the rotation, each vector last component first (random_draws.h).
+    const Eigen::Vector3d translation = DrawVector3(normal, &rng);
+    const Eigen::Vector3d q = 0.1 * DrawVector3(normal, &rng);
+    image.cam_from_world = Rigid3d(Eigen::Quaterniond(1, q.x(), q.y(), q.z()), translation);
     for (int k = 0; k < 4; ++k) {
-      image.points2D.emplace_back(100 * normal(rng) + 320, 100 * normal(rng) + 240);
+      image.points2D.push_back(100 * DrawVector2(normal, &rng) + Eigen::Vector2d(320, 240));
       image.point3D_ids.push_back(k < 2 ? k + 10 : kInvalidPoint3DId);
     }
     model.images[id] = image;
@@ -55,7 +57,7 @@ SparseModel MakeModel() {
   for (uint64_t id : {10u, 11u}) {
     ModelPoint3D point;
     point.point3D_id = id;
-    point.xyz = Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
+    point.xyz = DrawVector3(normal, &rng);
     point.rgb = {static_cast<uint8_t>(id), 128, 255};
     point.error = 0.25 * id;
     point.track = {{2, static_cast<uint32_t>(id - 10)}, {5, static_cast<uint32_t>(id - 10)}};
@@ -277,7 +279,8 @@ TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
   ModelImage image;
   image.camera_id = camera.camera_id;
   for (int k = 0; k < kNumPoints; ++k) {
-    const Eigen::Vector3d in_cam(0.6 * uniform(rng), 0.45 * uniform(rng), 1.0);
+    const double in_cam_y = 0.45 * uniform(rng);  // y before x (random_draws.h: GCC's order)
+    const Eigen::Vector3d in_cam(0.6 * uniform(rng), in_cam_y, 1.0);
     const double depth = 3 + 2 * uniform(rng);
     ModelPoint3D point;
     point.point3D_id = k;
@@ -299,7 +302,7 @@ TEST(ResectionCovariance, MatchesTheSpreadOfResectedPoses) {
   double sum_nees = 0;
   for (int draw = 0; draw < kNumDraws; ++draw) {
     std::vector<Eigen::Vector2d> observed = exact;
-    for (Eigen::Vector2d& p : observed) p += kNoisePx * Eigen::Vector2d(normal(rng), normal(rng));
+    for (Eigen::Vector2d& p : observed) p += kNoisePx * DrawVector2(normal, &rng);
     Rigid3d pose = truth;
     for (int iteration = 0; iteration < 6; ++iteration) {
       Eigen::Matrix<double, Eigen::Dynamic, 6> jacobian(2 * kNumPoints, 6);

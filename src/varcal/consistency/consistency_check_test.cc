@@ -1,5 +1,6 @@
 #include "varcal/consistency/consistency_check.h"
 
+#include "varcal/testing/random_draws.h"
 #include "varcal/util/chi_square.h"
 
 #include <cmath>
@@ -50,7 +51,7 @@ Scene MakeScene(uint64_t seed,
   std::normal_distribution<double> unit;
   for (int p = 0; p < params_std.size(); ++p) true_camera.params[p] += params_std[p] * unit(rng);
   std::vector<Eigen::Vector3d> points(150);
-  for (auto& point : points) point = Eigen::Vector3d(box(rng), box(rng), box(rng));
+  for (auto& point : points) point = DrawVector3(box, &rng);
   std::vector<Rigid3d> cam_from_world;
   Scene scene;
   for (int v = 0; v < num_views; ++v) {
@@ -71,7 +72,7 @@ Scene MakeScene(uint64_t seed,
       const Eigen::Vector2d px =
           true_camera.ImgFromCam((cam_from_world.back() * point).hnormalized());
       const double shift = px.x() > 320 ? (v % 2 == 0 ? 1 : -1) * region_shift_px : 0.0;
-      view.keypoints.emplace_back(px.x() + noise(rng), px.y() + shift + noise(rng));
+      view.keypoints.push_back(px + Eigen::Vector2d(0, shift) + DrawVector2(noise, &rng));
     }
     scene.views[v + 1] = view;
   }

@@ -2,6 +2,7 @@
 
 #include "varcal/estimation/relative_pose.h"
 #include "varcal/estimation/relative_pose_steps.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/synthetic_two_view.h"
 #include "varcal/util/chi_square.h"
 
@@ -355,7 +356,7 @@ PlaneWithRival SynthesizePlaneWithRival(int num_plane, int num_pose, int num_riv
                        std::vector<Eigen::Vector3d>* x2s) {
     for (;;) {
       const Eigen::Vector2d x1 =
-          scene.camera.CamFromImg(Eigen::Vector2d(640 * u(rng), 480 * u(rng)));
+          scene.camera.CamFromImg(Eigen::Vector2d(640, 480).cwiseProduct(DrawVector2(u, &rng)));
       const double depth = on_plane ? 1 / n.dot(x1.homogeneous()) : 3 + 9 * u(rng);
       const Eigen::Vector3d point2 = pose * (depth * x1.homogeneous());
       const Eigen::Vector2d x2_px = scene.camera.ImgFromCam(point2.hnormalized());
@@ -365,9 +366,8 @@ PlaneWithRival SynthesizePlaneWithRival(int num_plane, int num_pose, int num_riv
       }
       x1s->push_back(x1.homogeneous());
       x2s->push_back(point2.hnormalized().homogeneous());
-      scene.points1_px.push_back(scene.camera.ImgFromCam(x1) +
-                                 Eigen::Vector2d(noise(rng), noise(rng)));
-      scene.points2_px.push_back(x2_px + Eigen::Vector2d(noise(rng), noise(rng)));
+      scene.points1_px.push_back(scene.camera.ImgFromCam(x1) + DrawVector2(noise, &rng));
+      scene.points2_px.push_back(x2_px + DrawVector2(noise, &rng));
       return;
     }
   };

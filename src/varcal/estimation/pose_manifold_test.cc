@@ -1,6 +1,7 @@
 #include "varcal/estimation/pose_manifold.h"
 
 #include "varcal/testing/pose_error.h"
+#include "varcal/testing/random_draws.h"
 
 #include <random>
 
@@ -66,7 +67,7 @@ TEST(PoseManifold, RotationExpLogRoundTrip) {
   std::mt19937_64 rng(5);
   std::normal_distribution<double> normal;
   for (const double scale : {1e-13, 1e-6, 0.1, 1.0, 2.5}) {
-    Eigen::Vector3d w(normal(rng), normal(rng), normal(rng));
+    Eigen::Vector3d w = DrawVector3(normal, &rng);
     w = w.normalized() * scale;
     EXPECT_LT((RotationLog(RotationExp(w)) - w).norm(), /*max_error=*/1e-14 + 1e-13 * scale);
   }
@@ -77,8 +78,7 @@ TEST(PoseManifold, RightJacobianInverseMatchesFiniteDifferences) {
   std::normal_distribution<double> normal;
   constexpr double kStep = 1e-6;
   for (const double scale : {1e-5, 0.3, 1.5, 3.0}) {
-    const Eigen::Vector3d phi =
-        scale * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const Eigen::Vector3d phi = scale * DrawVector3(normal, &rng).normalized();
     Eigen::Matrix3d numeric;
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector3d d = kStep * Eigen::Vector3d::Unit(k);

@@ -8,6 +8,7 @@
 // (degrees) and the mean number of inliers and trials.
 
 #include "varcal/estimation/relative_pose_ransac.h"
+#include "varcal/testing/random_draws.h"
 
 #include <cmath>
 #include <random>
@@ -37,7 +38,7 @@ struct Problem {
 
 Eigen::Vector3d RandomUnitVector(std::mt19937_64* rng) {
   std::normal_distribution<double> normal(0.0, 1.0);
-  return Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng)).normalized();
+  return DrawVector3(normal, rng).normalized();
 }
 
 Problem MakeProblem(int num_points, double noise_px, double outlier_ratio, std::mt19937_64* rng) {
@@ -45,12 +46,14 @@ Problem MakeProblem(int num_points, double noise_px, double outlier_ratio, std::
   std::normal_distribution<double> noise(0.0, noise_px);
   Problem problem;
   const double angle = 20.0 / kRadToDeg * u(*rng);
-  problem.cam2_from_cam1 = Rigid3d(
-      Eigen::Quaterniond(Eigen::AngleAxisd(angle, RandomUnitVector(rng))), RandomUnitVector(rng));
+  const Eigen::Vector3d translation = RandomUnitVector(rng);  // before the axis, as GCC drew them
+  problem.cam2_from_cam1 =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, RandomUnitVector(rng))), translation);
   const int num_outliers = static_cast<int>(std::round(outlier_ratio * num_points));
   const Eigen::Vector2d center(0.5 * kWidth, 0.5 * kHeight);
   while (static_cast<int>(problem.x1.size()) < num_points) {
-    const Eigen::Vector2d px1(kWidth * u(*rng), kHeight * u(*rng));
+    const Eigen::Vector2d image_size(kWidth, kHeight);
+    const Eigen::Vector2d px1 = image_size.cwiseProduct(DrawVector2(u, rng));
     const Eigen::Vector3d point_in_cam1 =
         (2.0 + 4.0 * u(*rng)) * ((px1 - center) / kFocalPx).homogeneous();
     const Eigen::Vector3d point_in_cam2 = problem.cam2_from_cam1 * point_in_cam1;
@@ -58,11 +61,11 @@ Problem MakeProblem(int num_points, double noise_px, double outlier_ratio, std::
     Eigen::Vector2d px2 = kFocalPx * point_in_cam2.hnormalized() + center;
     if (px2.x() < 0 || px2.x() > kWidth || px2.y() < 0 || px2.y() > kHeight) continue;
     if (static_cast<int>(problem.x1.size()) < num_outliers) {
-      px2 = Eigen::Vector2d(kWidth * u(*rng), kHeight * u(*rng));
+      px2 = image_size.cwiseProduct(DrawVector2(u, rng));
     } else {
-      px2 += Eigen::Vector2d(noise(*rng), noise(*rng));
+      px2 += DrawVector2(noise, rng);
     }
-    const Eigen::Vector2d noisy1 = px1 + Eigen::Vector2d(noise(*rng), noise(*rng));
+    const Eigen::Vector2d noisy1 = px1 + DrawVector2(noise, rng);
     problem.x1.push_back(((noisy1 - center) / kFocalPx).homogeneous());
     problem.x2.push_back(((px2 - center) / kFocalPx).homogeneous());
     problem.pixel_scales.push_back(kFocalPx);

@@ -2,6 +2,7 @@
 
 #include "varcal/estimation/pose_manifold.h"
 #include "varcal/estimation/relative_pose_ransac.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/synthetic_two_view.h"
 
 #include <cmath>
@@ -207,7 +208,8 @@ TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithPerPointCovarianc
       const double angle = kPi * uniform(rng);
       Eigen::Matrix2d rotation;
       rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
-      const Eigen::Vector2d sigmas(0.1 + 0.9 * uniform(rng), 0.1 + 0.4 * uniform(rng));
+      const double sigma_y = 0.1 + 0.4 * uniform(rng);  // y first (random_draws.h: GCC's order)
+      const Eigen::Vector2d sigmas(0.1 + 0.9 * uniform(rng), sigma_y);
       covariances->push_back(rotation * sigmas.array().square().matrix().asDiagonal() *
                              rotation.transpose());
     }
@@ -217,7 +219,7 @@ TEST(EstimateRelativePose, MonteCarloCovarianceIsConsistentWithPerPointCovarianc
     std::normal_distribution<double> normal(0, 1);
     std::vector<Eigen::Vector2d> noisy = points;
     for (size_t i = 0; i < points.size(); ++i) {
-      noisy[i] += covariances[i].llt().matrixL() * Eigen::Vector2d(normal(rng), normal(rng));
+      noisy[i] += covariances[i].llt().matrixL() * DrawVector2(normal, &rng);
     }
     return noisy;
   };
@@ -569,8 +571,8 @@ TEST(PoseAngles, JacobianMatchesCentralDifferences) {
     return v;
   };
   for (int trial = 0; trial < 20; ++trial) {
-    const Eigen::Vector3d w(normal(rng), normal(rng), normal(rng));
-    const Eigen::Vector3d t(normal(rng), normal(rng), normal(rng));
+    const Eigen::Vector3d w = DrawVector3(normal, &rng);
+    const Eigen::Vector3d t = DrawVector3(normal, &rng);
     const Rigid3d pose(Eigen::Quaterniond(RotationExp(0.6 * w)), t.normalized());
     const Eigen::Matrix<double, 6, 6> analytic = internal::PoseAnglesJacobian(pose);
     const Matrix32d basis = SphereTangentBasis(pose.translation);

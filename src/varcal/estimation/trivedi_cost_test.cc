@@ -1,6 +1,7 @@
 #include "varcal/estimation/trivedi_cost.h"
 
 #include "varcal/estimation/trivedi_refinement.h"
+#include "varcal/testing/random_draws.h"
 
 #include <random>
 
@@ -24,7 +25,8 @@ Scene MakeScene(std::mt19937_64* rng, int num_points, double noise) {
       Rigid3d(Eigen::Quaterniond(RotationExp(w)), Eigen::Vector3d(1, 0.2, 0.1).normalized());
   constexpr double kFocal = 800;
   for (int i = 0; i < num_points; ++i) {
-    const Eigen::Vector3d point(3 * uniform(*rng), 2 * uniform(*rng), 8 + 3 * uniform(*rng));
+    const Eigen::Vector3d draw = DrawVector3(uniform, rng);  // z first (random_draws.h)
+    const Eigen::Vector3d point(3 * draw.x(), 2 * draw.y(), 8 + 3 * draw.z());
     TrivediCorrespondence c;
     c.cov1 << 4, 0.5, 0.5, 1;  // px^2
     c.cov2 << 1, -0.3, -0.3, 2;
@@ -35,8 +37,8 @@ Scene MakeScene(std::mt19937_64* rng, int num_points, double noise) {
     c.x2 = in2 / in2.z();
     const Eigen::Matrix2d l1 = c.cov1.llt().matrixL();
     const Eigen::Matrix2d l2 = c.cov2.llt().matrixL();
-    c.x1.head<2>() += noise * l1 * Eigen::Vector2d(normal(*rng), normal(*rng));
-    c.x2.head<2>() += noise * l2 * Eigen::Vector2d(normal(*rng), normal(*rng));
+    c.x1.head<2>() += noise * l1 * DrawVector2(normal, rng);
+    c.x2.head<2>() += noise * l2 * DrawVector2(normal, rng);
     scene.correspondences.push_back(c);
   }
   return scene;

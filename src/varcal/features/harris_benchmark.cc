@@ -21,6 +21,7 @@
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
 #include "varcal/features/synthetic_image.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/test_utils.h"
 
 #include <algorithm>
@@ -207,7 +208,7 @@ void PrintAccuracyReport() {
         SyntheticCheckerboardOptions board;
         board.angle_deg = angle(random);
         board.square_size_px = square(random);
-        board.origin_px = Eigen::Vector2d(origin(random), origin(random));
+        board.origin_px = DrawVector2(origin, &random);
         board.blur_sigma_px = blur(random);
         board.noise_sigma = 2.0;
         board.random_seed = 11 + i;

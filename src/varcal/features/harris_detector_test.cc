@@ -2,6 +2,7 @@
 
 #include "varcal/features/image.h"
 #include "varcal/features/synthetic_image.h"
+#include "varcal/testing/random_draws.h"
 #include "varcal/testing/test_utils.h"
 
 #include <algorithm>
@@ -54,7 +55,7 @@ std::vector<SyntheticCheckerboardOptions> RandomCheckerboards(int num_images, ui
     SyntheticCheckerboardOptions options;
     options.angle_deg = angle(random);
     options.square_size_px = square(random);
-    options.origin_px = Eigen::Vector2d(origin(random), origin(random));
+    options.origin_px = DrawVector2(origin, &random);
     options.blur_sigma_px = blur(random);
     options.noise_sigma = 2.0;
     options.random_seed = seed + i;
@@ -424,7 +425,7 @@ TEST(AdaptiveNonMaximalSuppression, MatchesBruteForce) {
   std::uniform_real_distribution<double> strength(1.0, 1000.0);
   std::vector<Corner> corners(3000);
   for (Corner& corner : corners) {
-    corner.xy_px = Eigen::Vector2d(position(random), position(random));
+    corner.xy_px = DrawVector2(position, &random);
     corner.strength = strength(random);
   }
   std::sort(corners.begin(), corners.end(), [](const Corner& a, const Corner& b) {

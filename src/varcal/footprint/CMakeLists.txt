@@ -12,7 +12,7 @@ if(VARCAL_TESTS_ENABLED)
   # A simulated aerial survey shared by the footprint tests.
   varcal_add_library(NAME varcal_footprint_test_utils
     SRCS synthetic_survey.h synthetic_survey.cc
-    PUBLIC_LINK_LIBS varcal_footprint)
+    PUBLIC_LINK_LIBS varcal_footprint PRIVATE_LINK_LIBS varcal_testing)
 endif()
 varcal_add_test(NAME closed_form_test SRCS closed_form_test.cc LINK_LIBS varcal_footprint)
 varcal_add_test(NAME ray_casting_test SRCS ray_casting_test.cc LINK_LIBS varcal_footprint)

@@ -25,8 +25,11 @@ TEST(GroundPlane, RansacWithOutliers) {
   for (int i = 0; i < 400; ++i) {
     const bool is_outlier = i % 10 < 3;
     const double height = is_outlier ? off_plane(random) : noise(random);
-    points.push_back(-offset * normal + coordinate(random) * e1 + coordinate(random) * e2 +
-                     height * normal);
+    // Along e2 before e1: the order in which GCC evaluated the sum's operands when the test was
+    // written, kept so that clang draws the same points.
+    const double along_e2 = coordinate(random);
+    const double along_e1 = coordinate(random);
+    points.push_back(-offset * normal + along_e1 * e1 + along_e2 * e2 + height * normal);
     outlier.push_back(is_outlier);
   }
   PlaneRansacOptions options;

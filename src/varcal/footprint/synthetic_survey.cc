@@ -1,5 +1,7 @@
 #include "varcal/footprint/synthetic_survey.h"
 
+#include "varcal/testing/random_draws.h"
+
 #include <random>
 #include <string>
 
@@ -49,8 +51,11 @@ SyntheticSurvey MakeSyntheticSurvey(const std::vector<Eigen::Vector3d>& gcp_offs
       // Looking down (camera z along -z), image x along east, turned by small tilts.
       Eigen::Matrix3d world_from_cam;
       world_from_cam << 1, 0, 0, 0, -1, 0, 0, 0, -1;
-      world_from_cam = Eigen::AngleAxisd(tilt(random), Eigen::Vector3d::UnitX()) *
-                       Eigen::AngleAxisd(tilt(random), Eigen::Vector3d::UnitY()) * world_from_cam;
+      // The tilt about y is drawn first (testing/random_draws.h: GCC's order of the operands).
+      const double tilt_y = tilt(random);
+      const double tilt_x = tilt(random);
+      world_from_cam = Eigen::AngleAxisd(tilt_x, Eigen::Vector3d::UnitX()) *
+                       Eigen::AngleAxisd(tilt_y, Eigen::Vector3d::UnitY()) * world_from_cam;
       const Eigen::Matrix3d model_from_cam = survey.model_from_gcp_rotation * world_from_cam;
       ModelImage image;
       image.image_id = image_id;
@@ -64,7 +69,8 @@ SyntheticSurvey MakeSyntheticSurvey(const std::vector<Eigen::Vector3d>& gcp_offs
   for (uint64_t id = 1; id <= 300; ++id) {
     ModelPoint3D point;
     point.point3D_id = id;
-    point.xyz = survey.ToModel(survey.site + Eigen::Vector3d(ground(random), ground(random), 0));
+    const Eigen::Vector2d east_north = DrawVector2(ground, &random);
+    point.xyz = survey.ToModel(survey.site + Eigen::Vector3d(east_north.x(), east_north.y(), 0));
     survey.model.points3D[id] = point;
   }
   int index = 0;
@@ -75,7 +81,7 @@ SyntheticSurvey MakeSyntheticSurvey(const std::vector<Eigen::Vector3d>& gcp_offs
       const Eigen::Vector3d p = image.cam_from_world * survey.ToModel(gcp);
       if (!(p.z() > 0)) continue;
       const Eigen::Vector2d pixel =
-          camera.ImgFromCam(p.hnormalized()) + Eigen::Vector2d(noise(random), noise(random));
+          camera.ImgFromCam(p.hnormalized()) + DrawVector2(noise, &random);
       if (pixel.x() < 0 || pixel.y() < 0 || pixel.x() > camera.width || pixel.y() > camera.height) {
         continue;
       }

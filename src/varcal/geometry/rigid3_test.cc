@@ -1,5 +1,7 @@
 #include "varcal/geometry/rigid3.h"
 
+#include "varcal/testing/random_draws.h"
+
 #include <cmath>
 #include <random>
 
@@ -14,16 +16,18 @@ constexpr double kPi = 3.14159265358979323846;
 Eigen::Quaterniond RandomRotation(std::mt19937_64* rng) {
   // Normalized 4-D Gaussian: uniform on SO(3).
   std::normal_distribution<double> normal(0.0, 1.0);
-  return Eigen::Quaterniond(normal(*rng), normal(*rng), normal(*rng), normal(*rng)).normalized();
+  const Eigen::Vector3d xyz = DrawVector3(normal, rng);  // before w: GCC's order (random_draws.h)
+  return Eigen::Quaterniond(normal(*rng), xyz.x(), xyz.y(), xyz.z()).normalized();
 }
 
 Eigen::Vector3d RandomVector(std::mt19937_64* rng) {
   std::normal_distribution<double> normal(0.0, 1.0);
-  return Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng));
+  return DrawVector3(normal, rng);
 }
 
 Rigid3d RandomRigid3d(std::mt19937_64* rng) {
-  return Rigid3d(RandomRotation(rng), RandomVector(rng));
+  const Eigen::Vector3d translation = RandomVector(rng);  // before the rotation, as GCC drew them
+  return Rigid3d(RandomRotation(rng), translation);
 }
 
 void ExpectNear(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tol) {
@@ -110,7 +114,9 @@ TEST(EssentialMatrixFromPose, EpipolarConstraintHoldsForProjectedPoints) {
     EXPECT_NEAR(singular_values(1), t_norm, /*tol=*/1e-12);
     EXPECT_NEAR(singular_values(2), 0, /*tol=*/1e-12);
     for (int j = 0; j < 20; ++j) {
-      const Eigen::Vector3d point3D_in_cam1(lateral(rng), lateral(rng), depth(rng));
+      const double z = depth(rng);  // z first, then y (random_draws.h: GCC's order)
+      const Eigen::Vector2d xy = DrawVector2(lateral, &rng);
+      const Eigen::Vector3d point3D_in_cam1(xy.x(), xy.y(), z);
       const Eigen::Vector3d point3D_in_cam2 = cam2_from_cam1 * point3D_in_cam1;
       // Normalized image points (z = 1); the sign of z2 does not matter for the constraint.
       const Eigen::Vector3d x1 = point3D_in_cam1 / point3D_in_cam1.z();

@@ -3,6 +3,7 @@
 #include "varcal/geometry/camera_models.h"
 #include "varcal/geometry/rigid3.h"
 #include "varcal/matching/matching_evaluation.h"
+#include "varcal/testing/random_draws.h"
 
 #include <cmath>
 #include <random>
@@ -121,8 +122,8 @@ TEST(EpipolarBand, IsTheSampsonErrorInPixelsForPinholeCameras) {
   std::mt19937 random(3);
   std::uniform_real_distribution<double> u(20.0, 460.0);
   for (int trial = 0; trial < 20; ++trial) {
-    const Eigen::Vector3d x1(u(random), u(random), 1.0);
-    const Eigen::Vector3d x2(u(random), u(random), 1.0);
+    const Eigen::Vector3d x1 = DrawVector2(u, &random).homogeneous();
+    const Eigen::Vector3d x2 = DrawVector2(u, &random).homogeneous();
     const Eigen::Vector3d fx1 = f * x1;
     const Eigen::Vector3d ftx2 = f.transpose() * x2;
     const double sampson =
@@ -173,17 +174,17 @@ TEST(EpipolarBand, AcceptsTrueCorrespondencesAtTheStatedRate) {
         rig.camera1, rig.camera2, estimate, std::nullopt, options);
     for (int point = 0; point < kPointsPerPose; ++point) {
       // A point in front of both cameras, 1 to 6 m away, inside image 1.
-      const Eigen::Vector2d x1_true(20 + 712 * uniform(random), 20 + 440 * uniform(random));
+      const Eigen::Vector2d x1_true =
+          Eigen::Vector2d(20, 20) +
+          Eigen::Vector2d(712, 440).cwiseProduct(DrawVector2(uniform, &random));
       const Eigen::Vector3d point1 =
           Eigen::Vector3d(rig.camera1.CamFromImg(x1_true).homogeneous()) *
           (1.0 + 5.0 * uniform(random));
       const Eigen::Vector3d point2 = true_rotation * point1 + 0.11 * t;
       const Eigen::Vector2d x2_true = rig.camera2.ImgFromCam(point2.hnormalized());
       if (x2_true.x() < 0 || x2_true.x() > 752 || x2_true.y() < 0 || x2_true.y() > 480) continue;
-      const Eigen::Vector2d x1 =
-          x1_true + sigma_px * Eigen::Vector2d(normal(random), normal(random));
-      const Eigen::Vector2d x2 =
-          x2_true + sigma_px * Eigen::Vector2d(normal(random), normal(random));
+      const Eigen::Vector2d x1 = x1_true + sigma_px * DrawVector2(normal, &random);
+      const Eigen::Vector2d x2 = x2_true + sigma_px * DrawVector2(normal, &random);
       ++num_trials;
       accepted_with_covariance += with_covariance.IsCompatible(x1, x2);
       accepted_without_covariance += without_covariance.IsCompatible(x1, x2);
@@ -218,13 +219,17 @@ TEST(EpipolarBand, ExactPoseAcceptsAtTheStatedRate) {
   int num_trials = 0;
   int accepted = 0;
   for (int trial = 0; trial < 40000; ++trial) {
-    const Eigen::Vector2d x1_true(20 + 712 * uniform(random), 20 + 440 * uniform(random));
+    const Eigen::Vector2d x1_true =
+        Eigen::Vector2d(20, 20) +
+        Eigen::Vector2d(712, 440).cwiseProduct(DrawVector2(uniform, &random));
     const Eigen::Vector3d point1 = Eigen::Vector3d(rig.camera1.CamFromImg(x1_true).homogeneous()) *
                                    (0.8 + 5.0 * uniform(random));
     const Eigen::Vector2d x2_true = rig.camera2.ImgFromCam(
         (rotation * point1 + 0.11 * rig.cam2_from_cam1.translation).hnormalized());
-    const Eigen::Vector2d noise1(0.4 * normal(random), 0.6 * normal(random));
-    const Eigen::Vector2d noise2(0.4 * normal(random), 0.6 * normal(random));
+    const Eigen::Vector2d noise1 =
+        Eigen::Vector2d(0.4, 0.6).cwiseProduct(DrawVector2(normal, &random));
+    const Eigen::Vector2d noise2 =
+        Eigen::Vector2d(0.4, 0.6).cwiseProduct(DrawVector2(normal, &random));
     ++num_trials;
     accepted += band.IsCompatible(x1_true + noise1, x2_true + noise2);
   }

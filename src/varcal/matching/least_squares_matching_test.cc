@@ -3,6 +3,7 @@
 #include "varcal/features/harris_detector.h"
 #include "varcal/features/image.h"
 #include "varcal/matching/matching_evaluation.h"
+#include "varcal/testing/random_draws.h"
 
 #include <algorithm>
 #include <cmath>
@@ -55,7 +56,8 @@ BlobPair RenderBlobPair(const Eigen::Matrix3d& h, uint64_t seed) {
   std::uniform_real_distribution<double> uniform(0, 1);
   std::vector<Blob> blobs;
   for (int i = 0; i < 600; ++i) {
-    blobs.push_back({Eigen::Vector2d(uniform(random) * kWidth, uniform(random) * kHeight),
+    const double y = uniform(random) * kHeight;  // y first (random_draws.h: GCC's order)
+    blobs.push_back({Eigen::Vector2d(uniform(random) * kWidth, y),
                      1.5 + 3 * uniform(random),
                      200 * (uniform(random) - 0.5)});
   }
@@ -300,8 +302,8 @@ TEST(LeastSquaresMatching, LocalAffineOfTheNeighbours) {
   a << 1.1, 0.2, -0.15, 0.9;
   std::vector<Eigen::Vector2d> points1, points2;
   for (int i = 0; i < 200; ++i) {
-    points1.emplace_back(uniform(random), uniform(random));
-    points2.push_back(a * points1.back() + Eigen::Vector2d(5 + noise(random), -3 + noise(random)));
+    points1.push_back(DrawVector2(uniform, &random));
+    points2.push_back(a * points1.back() + (Eigen::Vector2d(5, -3) + DrawVector2(noise, &random)));
   }
   const Eigen::Matrix2d fallback = Eigen::Matrix2d::Identity();
   const Eigen::Matrix2d fit = LocalAffine(points1, points2, 17, 12, 80, fallback);

@@ -73,7 +73,10 @@ GrayImage RenderPolygonTexture(int width, int height, uint64_t seed) {
   const int num_shapes = width * height / 800;
   for (int s = 0; s < num_shapes; ++s) {
     const cv::Scalar grey(20 + 215 * uniform(random));
-    const cv::Point2d centre(uniform(random) * width, uniform(random) * height);
+    // y before x, the order in which GCC evaluated the arguments of cv::Point2d(x, y) when the
+    // tests' textures were made (testing/random_draws.h), so that clang draws the same texture.
+    const double centre_y = uniform(random) * height;
+    const cv::Point2d centre(uniform(random) * width, centre_y);
     const double size = 6.0 + 30.0 * uniform(random);
     if (uniform(random) < 0.75) {
       // A random convex-ish polygon of 3 to 6 vertices at random angles around the centre.

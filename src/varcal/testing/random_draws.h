@@ -6,29 +6,27 @@
 // two scenes, and the bounds of the seeded tests were set on GCC's. These draw in GCC's order, the
 // last component first, which keeps every scene the tests were written against.
 
-#include <random>
-
 #include <Eigen/Core>
 
 namespace varcal {
 
 // (x, y) with x from distribution_x and y from distribution_y; y is drawn first.
-template <typename DistributionX, typename DistributionY>
+template <typename DistributionX, typename DistributionY, typename Rng>
 Eigen::Vector2d DrawVector2(DistributionX& distribution_x,
                             DistributionY& distribution_y,
-                            std::mt19937_64* rng) {
+                            Rng* rng) {
   const double y = distribution_y(*rng);
   return Eigen::Vector2d(distribution_x(*rng), y);
 }
 
-template <typename Distribution>
-Eigen::Vector2d DrawVector2(Distribution& distribution, std::mt19937_64* rng) {
+template <typename Distribution, typename Rng>
+Eigen::Vector2d DrawVector2(Distribution& distribution, Rng* rng) {
   return DrawVector2(distribution, distribution, rng);
 }
 
 // (x, y, z), each from distribution; z is drawn first, then y.
-template <typename Distribution>
-Eigen::Vector3d DrawVector3(Distribution& distribution, std::mt19937_64* rng) {
+template <typename Distribution, typename Rng>
+Eigen::Vector3d DrawVector3(Distribution& distribution, Rng* rng) {
   const double z = distribution(*rng);
   const double y = distribution(*rng);
   return Eigen::Vector3d(distribution(*rng), y, z);
