@@ -279,14 +279,15 @@ struct TexturedPlane {
 };
 
 // A background plane and a nearer panel in front of its left half, both with their own random
-// polygon textures; camera 1 at the origin, camera 2 moved mostly sideways (0.4 units, the
-// planes are at 3 and 5) and turned by about 2.7 degrees.
+// polygon textures (seeds 2 k - 1 and 2 k for the scene's texture_index k); camera 1 at the
+// origin, camera 2 moved mostly sideways (0.4 units, the planes are at 3 and 5) and turned by about
+// 2.7 degrees.
 struct TwoPlaneScene {
   Camera camera;  // both images
   Rigid3d cam2_from_cam1;
   TexturedPlane near_plane, far_plane;
 
-  TwoPlaneScene() {
+  explicit TwoPlaneScene(int texture_index = 1) {
     camera = MakePinholeCamera(/*focal_length_px=*/500, /*width=*/640, /*height=*/480);
     const Eigen::Vector3d rotation_vector(0.01, -0.04, 0.02);
     const Eigen::Quaterniond rotation(
@@ -296,12 +297,12 @@ struct TwoPlaneScene {
     far_plane.depth = 5.0;
     far_plane.x0 = far_plane.y0 = -5.12;
     far_plane.pixels_per_unit = 100;  // about one texture pixel per image pixel at depth 5
-    far_plane.texture = me::RenderPolygonTexture(1024, 1024, /*seed=*/1);
+    far_plane.texture = me::RenderPolygonTexture(1024, 1024, 2 * texture_index - 1);
     near_plane.depth = 3.0;
     near_plane.x0 = -1.9;
     near_plane.y0 = -1.2;
     near_plane.pixels_per_unit = 160;  // 1.07 image pixels per texture pixel at depth 3
-    near_plane.texture = me::RenderPolygonTexture(320, 384, /*seed=*/2);
+    near_plane.texture = me::RenderPolygonTexture(320, 384, 2 * texture_index);
   }
 
   // The first surface seen along the ray (the near panel hides the far plane).
@@ -421,51 +422,79 @@ TEST(MatchTwoView, TwoTexturedPlanesRecoverThePose) {
   EXPECT_GE(num_right_inliers, 0.98 * result.pose.num_inliers);
 }
 
-// Least-squares matching of the final inliers (step 3) on the rendered two-plane scene: the corners
-// of a perspective pair do not sit on the same surface point, the refined points do; the pose from
-// them with their own covariances.
+// Least-squares matching of the final inliers (step 3) on the rendered two-plane scene, over 8
+// textures: the corners of a perspective pair do not sit on the same surface point, the refined
+// points do; the pose from them with their own covariances.
 TEST(MatchTwoView, LeastSquaresMatchingRefinesTheInliers) {
-  const TwoPlaneScene scene;
-  TwoViewMatchingOptions options = TwoPlaneOptions();
-  const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
-  const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
-  const TwoViewMatchingResult corners =
-      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
-  options.least_squares_matching = true;
-  // The render's noise is the fit's own: no floor.
-  options.least_squares_floor_px = 0;
-  const TwoViewMatchingResult refined =
-      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
-  ASSERT_EQ(corners.pose.status, RelativePoseStatus::kSuccess);
-  ASSERT_EQ(refined.pose.status, RelativePoseStatus::kSuccess) << refined.pose.message;
-  EXPECT_FALSE(corners.least_squares_pose);
-  EXPECT_TRUE(refined.least_squares_pose);
-  EXPECT_EQ(refined.matches, corners.matches);
-  const Rigid3d truth(scene.cam2_from_cam1.rotation, scene.cam2_from_cam1.translation.normalized());
-  const auto rotation_error_deg = [&](const TwoViewMatchingResult& result) {
-    return kRadToDeg * RotationAngleBetween(result.pose.cam2_from_cam1.rotation, truth.rotation);
-  };
-  const double nees =
-      RelativePoseNees(refined.pose.cam2_from_cam1, refined.pose.covariance_a_priori, truth);
-  std::cout << "least-squares matching: " << refined.num_least_squares_refined << " of "
-            << corners.pose.num_inliers << " inliers refined, " << refined.pose.num_inliers
-            << " inliers; rotation error " << rotation_error_deg(refined) << " deg (corners "
-            << rotation_error_deg(corners) << "), NEES " << nees << "\n";
-  EXPECT_GE(refined.num_least_squares_refined, 0.8 * corners.pose.num_inliers);
-  EXPECT_GE(refined.pose.num_inliers, 0.7 * corners.pose.num_inliers);
-  // Measured: 493 of 583 refined, 480 inliers; rotation error 0.0022 deg against the corners'
-  // 0.026 deg; NEES 7.9 (one draw; chi2_5(0.999) = 20.5).
-  EXPECT_LT(rotation_error_deg(refined), 0.3 * rotation_error_deg(corners));
-  EXPECT_LT(nees, 20.5);
-
-  // The default floor (0.2 px, for real images) weights the points more alike and claims less:
-  // measured error 0.011 deg, NEES 0.6.
-  options.least_squares_floor_px = TwoViewMatchingOptions().least_squares_floor_px;
-  const TwoViewMatchingResult floored =
-      MatchTwoView(scene.camera, features1, scene.camera, features2, options);
-  ASSERT_EQ(floored.pose.status, RelativePoseStatus::kSuccess) << floored.pose.message;
-  EXPECT_LT(rotation_error_deg(floored), 0.6 * rotation_error_deg(corners));
-  EXPECT_GT(floored.pose.covariance_a_priori.trace(), 4 * refined.pose.covariance_a_priori.trace());
+  constexpr int kNumTextures = 8;
+  double sum_sq_corners = 0, sum_sq_refined = 0, sum_sq_floored = 0;
+  double sum_nees_a_priori = 0, sum_nees = 0;
+  for (int texture = 1; texture <= kNumTextures; ++texture) {
+    const TwoPlaneScene scene(texture);
+    TwoViewMatchingOptions options = TwoPlaneOptions();
+    const ImageFeatures features1 = ExtractImageFeatures(scene.Render(1), options.harris);
+    const ImageFeatures features2 = ExtractImageFeatures(scene.Render(2), options.harris);
+    const TwoViewMatchingResult corners =
+        MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+    options.least_squares_matching = true;
+    // The render's noise is the fit's own: no floor.
+    options.least_squares_floor_px = 0;
+    const TwoViewMatchingResult refined =
+        MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+    // The default floor (0.2 px, for real images) weights the points more alike and claims less.
+    options.least_squares_floor_px = TwoViewMatchingOptions().least_squares_floor_px;
+    const TwoViewMatchingResult floored =
+        MatchTwoView(scene.camera, features1, scene.camera, features2, options);
+    ASSERT_EQ(corners.pose.status, RelativePoseStatus::kSuccess) << texture;
+    ASSERT_EQ(refined.pose.status, RelativePoseStatus::kSuccess) << refined.pose.message;
+    ASSERT_EQ(floored.pose.status, RelativePoseStatus::kSuccess) << floored.pose.message;
+    EXPECT_FALSE(corners.least_squares_pose);
+    EXPECT_TRUE(refined.least_squares_pose);
+    EXPECT_EQ(refined.matches, corners.matches);
+    EXPECT_GE(refined.num_least_squares_refined, 0.8 * corners.pose.num_inliers) << texture;
+    EXPECT_GE(refined.pose.num_inliers, 0.7 * corners.pose.num_inliers) << texture;
+    EXPECT_GT(floored.pose.covariance_a_priori.trace(),
+              4 * refined.pose.covariance_a_priori.trace())
+        << texture;
+    const Rigid3d truth(scene.cam2_from_cam1.rotation,
+                        scene.cam2_from_cam1.translation.normalized());
+    const auto rotation_error_deg = [&](const TwoViewMatchingResult& result) {
+      return kRadToDeg * RotationAngleBetween(result.pose.cam2_from_cam1.rotation, truth.rotation);
+    };
+    const double nees_a_priori =
+        RelativePoseNees(refined.pose.cam2_from_cam1, refined.pose.covariance_a_priori, truth);
+    // The covariance as reported (the default scaling, a_posteriori).
+    const double nees =
+        RelativePoseNees(refined.pose.cam2_from_cam1, refined.pose.covariance, truth);
+    std::cout << "least-squares matching, texture " << texture << ": "
+              << refined.num_least_squares_refined << " of " << corners.pose.num_inliers
+              << " inliers refined, " << refined.pose.num_inliers << " inliers; rotation error "
+              << rotation_error_deg(refined) << " deg (floored " << rotation_error_deg(floored)
+              << ", corners " << rotation_error_deg(corners) << "); NEES " << nees << " (a priori "
+              << nees_a_priori << ", variance factor " << refined.pose.variance_factor << ")\n";
+    sum_sq_corners += std::pow(rotation_error_deg(corners), 2);
+    sum_sq_refined += std::pow(rotation_error_deg(refined), 2);
+    sum_sq_floored += std::pow(rotation_error_deg(floored), 2);
+    sum_nees_a_priori += nees_a_priori;
+    sum_nees += nees;
+  }
+  const double rms_corners = std::sqrt(sum_sq_corners / kNumTextures);
+  const double rms_refined = std::sqrt(sum_sq_refined / kNumTextures);
+  const double rms_floored = std::sqrt(sum_sq_floored / kNumTextures);
+  const double mean_nees = sum_nees / kNumTextures;
+  std::cout << "least-squares matching over " << kNumTextures << " textures: rotation RMS "
+            << rms_refined << " deg (floored " << rms_floored << ", corners " << rms_corners
+            << "); mean NEES " << mean_nees << " (a priori " << sum_nees_a_priori / kNumTextures
+            << ")\n";
+  // Measured: RMS 0.0028 deg against the corners' 0.024 deg (floored 0.011).
+  EXPECT_LT(rms_refined, 0.3 * rms_corners);
+  EXPECT_LT(rms_floored, 0.6 * rms_corners);
+  // The reported covariance is consistent: the mean of 8 NEES (chi-square, 5 dof each) lies in
+  // chi2_40's 99.9 % interval / 8 = [2.11, 9.51]; measured 5.3. The fit's a priori covariance
+  // alone is too small on these renders (mean NEES 13.8; its variance factor is 2.3-3.3 on every
+  // texture), so the residuals' scaling is what makes it right here.
+  EXPECT_GT(mean_nees, 2.11);
+  EXPECT_LT(mean_nees, 9.51);
 }
 
 // The two-plane scene with camera 2 rolled about its optical axis by 90 or 180 degrees (the image
