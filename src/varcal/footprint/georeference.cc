@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -19,6 +20,9 @@ namespace {
 
 // Below this ratio of the second to the first principal extent the points lie on one line.
 constexpr double kMinLinearity = 1e-3;
+// The consistency check tries every triple of control points up to this many, else draws this
+// many.
+constexpr size_t kMaxTriples = 20000;
 
 struct Similarity {
   double scale = 1;
@@ -41,6 +45,99 @@ Similarity EstimateSimilarity(const std::vector<Eigen::Vector3d>& from,
   similarity.rotation = scaled_rotation / similarity.scale;
   similarity.translation = transform.topRightCorner<3, 1>();
   return similarity;
+}
+
+// The residuals |T(model_xyz) - surveyed| of all points under the similarity T fitted to
+// `subset`; nullopt when the subset's surveyed points lie on one line.
+std::optional<std::vector<double>> ResidualsOfFit(const std::vector<Eigen::Vector3d>& model_xyz,
+                                                  const std::vector<Eigen::Vector3d>& surveyed,
+                                                  const std::vector<size_t>& subset) {
+  std::vector<Eigen::Vector3d> from;
+  std::vector<Eigen::Vector3d> to;
+  for (const size_t i : subset) {
+    from.push_back(model_xyz[i]);
+    to.push_back(surveyed[i]);
+  }
+  double linearity = 0;
+  FitPlaneLeastSquares(to, &linearity);
+  if (linearity < kMinLinearity) return std::nullopt;
+  const Similarity similarity = EstimateSimilarity(from, to);
+  std::vector<double> residuals;
+  for (size_t i = 0; i < model_xyz.size(); ++i) {
+    residuals.push_back((similarity.scale * (similarity.rotation * model_xyz[i]) +
+                         similarity.translation - surveyed[i])
+                            .norm());
+  }
+  return residuals;
+}
+
+struct Support {
+  std::vector<size_t> members;  // residual below the threshold
+  double sum_squared = 0;       // of the members' residuals
+  bool BetterThan(const Support& other) const {
+    if (members.size() != other.members.size()) return members.size() > other.members.size();
+    return sum_squared < other.sum_squared;
+  }
+};
+
+Support SupportOf(const std::vector<double>& residuals, double threshold) {
+  Support support;
+  for (size_t i = 0; i < residuals.size(); ++i) {
+    if (residuals[i] < threshold) {
+      support.members.push_back(i);
+      support.sum_squared += residuals[i] * residuals[i];
+    }
+  }
+  return support;
+}
+
+// RANSAC over the control points (GeoreferenceOptions): the residuals of every point under the
+// consensus transform, or nullopt when no three points agree within the threshold.
+std::optional<std::vector<double>> ConsensusResiduals(const std::vector<Eigen::Vector3d>& model_xyz,
+                                                      const std::vector<Eigen::Vector3d>& surveyed,
+                                                      double threshold) {
+  const size_t n = model_xyz.size();
+  std::vector<std::vector<size_t>> triples;
+  if (n * (n - 1) * (n - 2) / 6 <= kMaxTriples) {
+    for (size_t a = 0; a < n; ++a) {
+      for (size_t b = a + 1; b < n; ++b) {
+        for (size_t c = b + 1; c < n; ++c) triples.push_back({a, b, c});
+      }
+    }
+  } else {
+    std::mt19937 random(0);
+    std::uniform_int_distribution<size_t> draw(0, n - 1);
+    while (triples.size() < kMaxTriples) {
+      const size_t a = draw(random);
+      const size_t b = draw(random);
+      const size_t c = draw(random);
+      if (a != b && b != c && a != c) triples.push_back({a, b, c});
+    }
+  }
+  Support best;
+  std::vector<double> best_residuals;
+  for (const auto& triple : triples) {
+    const auto residuals = ResidualsOfFit(model_xyz, surveyed, triple);
+    if (!residuals) continue;
+    Support support = SupportOf(*residuals, threshold);
+    if (support.members.size() >= 3 && support.BetterThan(best)) {
+      best = std::move(support);
+      best_residuals = *residuals;
+    }
+  }
+  if (best.members.size() < 3) return std::nullopt;
+  // Refit to the support until it no longer changes.
+  for (int iteration = 0; iteration < 20; ++iteration) {
+    const auto residuals = ResidualsOfFit(model_xyz, surveyed, best.members);
+    if (!residuals) break;
+    Support support = SupportOf(*residuals, threshold);
+    if (support.members.size() < 3) break;
+    const bool same = support.members == best.members;
+    best = std::move(support);
+    best_residuals = *residuals;
+    if (same) break;
+  }
+  return best_residuals;
 }
 
 struct ControlPoint {
@@ -185,7 +282,9 @@ Rigid3d Georeference::CamFromGcpFrame(const Rigid3d& cam_from_model) const {
 
 Georeference GeoreferenceModel(const SparseModel& model,
                                const std::vector<GcpObservation>& observations,
-                               const std::vector<std::string>& exclude_images) {
+                               const std::vector<std::string>& exclude_images,
+                               const GeoreferenceOptions& options) {
+  THROW_CHECK(options.outlier_threshold >= 0 && std::isfinite(options.outlier_threshold));
   std::map<std::string, const ModelImage*> images_by_name;
   for (const auto& [id, image] : model.images) images_by_name[image.name] = &image;
   const std::set<std::string> excluded(exclude_images.begin(), exclude_images.end());
@@ -230,6 +329,7 @@ Georeference GeoreferenceModel(const SparseModel& model,
       x.push_back(model.cameras.at(image->camera_id).CamFromImg(pixel));
     }
     if (const auto xyz = TriangulateMultiView(poses, x)) {
+      point_result.triangulated = true;
       point_result.used = true;
       point_result.model_xyz = *xyz;
       double sum = 0;
@@ -247,6 +347,31 @@ Georeference GeoreferenceModel(const SparseModel& model,
     throw InputError("only " + std::to_string(used.size()) +
                      " control points are seen in 2 or more registered images (3 are needed to "
                      "georeference); add observations of more points");
+  }
+  result.outlier_threshold = options.outlier_threshold;
+  if (options.outlier_threshold > 0) {
+    std::vector<Eigen::Vector3d> model_xyz;
+    std::vector<Eigen::Vector3d> surveyed;
+    for (const size_t i : used) {
+      model_xyz.push_back(result.points[i].model_xyz);
+      surveyed.push_back(result.points[i].surveyed);
+    }
+    if (const auto residuals = ConsensusResiduals(model_xyz, surveyed, options.outlier_threshold)) {
+      std::vector<size_t> kept;
+      for (size_t k = 0; k < used.size(); ++k) {
+        ControlPointResult& point = result.points[used[k]];
+        point.consensus_residual = (*residuals)[k];
+        point.outlier = !((*residuals)[k] < options.outlier_threshold);
+        if (!point.outlier) ++result.consensus_size;
+        if (point.outlier && options.drop_outliers) {
+          point.dropped = true;
+          point.used = false;
+        } else {
+          kept.push_back(used[k]);
+        }
+      }
+      used = kept;
+    }
   }
   const auto solve = [&](const std::vector<size_t>& subset, Similarity* similarity, Plane* plane) {
     std::vector<Eigen::Vector3d> from;
@@ -277,9 +402,9 @@ Georeference GeoreferenceModel(const SparseModel& model,
   result.scale = similarity.scale;
   result.rotation = similarity.rotation;
   result.translation = similarity.translation;
-  for (const size_t i : used) {
-    result.points[i].residual =
-        (result.Apply(result.points[i].model_xyz) - result.points[i].surveyed).norm();
+  for (auto& point : result.points) {
+    if (point.triangulated)
+      point.residual = (result.Apply(point.model_xyz) - point.surveyed).norm();
   }
   for (size_t i = 0; i < points.size(); ++i) {
     Similarity others_similarity = similarity;

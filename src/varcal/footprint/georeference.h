@@ -6,7 +6,10 @@
 // (Umeyama, Eigen's umeyama), the residual of every point, and a leave-one-out check: the transform
 // from the other points, the point's observations cast to the ground plane of the others, the
 // distance to its surveyed position. Points seen in a single image take no part in the transform
-// and are checked the same way (check points).
+// and are checked the same way (check points). Before the fit the points are checked against each
+// other (RANSAC over them): points that the transform of the others puts far from their surveyed
+// positions are named (a wrong label or coordinate, a point surveyed less well than the rest), and
+// left out of the transform only when asked.
 
 #include "varcal/colmap_io/sparse_model.h"
 #include "varcal/footprint/ground_plane.h"
@@ -47,15 +50,35 @@ GcpList ReadGcpList(const std::string& path);
 std::optional<Eigen::Vector3d> TriangulateMultiView(const std::vector<Rigid3d>& cams_from_world,
                                                     const std::vector<Eigen::Vector2d>& x);
 
+// The consistency check of the control points seen in two or more images: a similarity from every
+// three of them (all triples up to 20000, else 20000 drawn with a fixed seed), its support the
+// points it puts within outlier_threshold of their surveyed positions; the largest support (ties:
+// the smaller sum of squared residuals), refitted to its points until it no longer changes, is the
+// consensus, and the points beyond the threshold under its transform are outliers.
+struct GeoreferenceOptions {
+  // In the control points' units (metres for UTM); 0 turns the check off.
+  double outlier_threshold = 0.5;
+  // Leave the outliers out of the transform and the ground plane (they are then checked as
+  // check points are); otherwise they are only named.
+  bool drop_outliers = false;
+};
+
 struct ControlPointResult {
   std::string name;
   Eigen::Vector3d surveyed = Eigen::Vector3d::Zero();
   int num_observations = 0;                             // in registered images
+  bool triangulated = false;                            // seen in 2 or more images and triangulated
   bool used = false;                                    // triangulated and in the transform
-  Eigen::Vector3d model_xyz = Eigen::Vector3d::Zero();  // triangulated, model frame (when used)
+  Eigen::Vector3d model_xyz = Eigen::Vector3d::Zero();  // model frame (when triangulated)
   double reprojection_rms_px = std::numeric_limits<double>::quiet_NaN();
-  // |T(model_xyz) - surveyed| with the transform from all used points (NaN when not used).
+  // |T(model_xyz) - surveyed| with the final transform (NaN when not triangulated).
   double residual = std::numeric_limits<double>::quiet_NaN();
+  // The consistency check: the residual under the consensus transform (NaN when the check did not
+  // run or the point is not triangulated), whether it is beyond the threshold, and whether the
+  // point was left out of the transform for it (drop_outliers).
+  double consensus_residual = std::numeric_limits<double>::quiet_NaN();
+  bool outlier = false;
+  bool dropped = false;
   // Leave one out: the mean of the point's observations cast to the ground with the transform and
   // plane of the other points, and its distance to the surveyed position (NaN when the others do
   // not determine a transform).
@@ -70,6 +93,10 @@ struct Georeference {
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
   Plane ground;  // through the used points' surveyed positions, up towards the cameras
   std::vector<ControlPointResult> points;  // in the order of first appearance in the list
+  // The consistency check: its threshold, and the number of points of the consensus (0 when the
+  // check is off or no three points agree within the threshold).
+  double outlier_threshold = 0;
+  int consensus_size = 0;
 
   Eigen::Vector3d Apply(const Eigen::Vector3d& x_in_model) const {
     return scale * (rotation * x_in_model) + translation;
@@ -84,6 +111,7 @@ struct Georeference {
 // line. Observations of images listed in `exclude_images` are left out.
 Georeference GeoreferenceModel(const SparseModel& model,
                                const std::vector<GcpObservation>& observations,
-                               const std::vector<std::string>& exclude_images = {});
+                               const std::vector<std::string>& exclude_images = {},
+                               const GeoreferenceOptions& options = GeoreferenceOptions());
 
 }  // namespace varcal

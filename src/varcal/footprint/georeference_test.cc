@@ -4,6 +4,7 @@
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -67,6 +68,95 @@ TEST(Georeference, CheckPointSeenOnce) {
   EXPECT_EQ(check.num_observations, 1);
   EXPECT_TRUE(std::isnan(check.residual));
   EXPECT_LT(check.loo_error, 1e-7);
+}
+
+// The simulated survey with gcp5's surveyed position moved by (1.2, -0.8, 0) m (1.44 m), as a
+// mistyped coordinate or a wrong label would, and 0.5 px of noise.
+std::vector<GcpObservation> WithOneWrongPoint(const SyntheticSurvey& survey) {
+  std::vector<GcpObservation> observations = survey.observations;
+  for (auto& observation : observations) {
+    if (observation.name == "gcp5") observation.xyz += Eigen::Vector3d(1.2, -0.8, 0);
+  }
+  return observations;
+}
+constexpr double kWrongBy = 1.4422;  // m, |(1.2, -0.8, 0)|
+
+// The consistency check names the wrong point, and only it, and by default leaves it in the
+// transform: the other points' leave-one-out errors then carry its error (measured: up to 0.49 m).
+TEST(Georeference, NamesTheWrongPointWithoutDroppingIt) {
+  const SyntheticSurvey survey = MakeSyntheticSurvey(kGcps, 0.5, 7);
+  const Georeference result = GeoreferenceModel(survey.model, WithOneWrongPoint(survey));
+  EXPECT_DOUBLE_EQ(result.outlier_threshold, 0.5);
+  EXPECT_EQ(result.consensus_size, 7);
+  double max_other_loo = 0;
+  for (const auto& point : result.points) {
+    EXPECT_TRUE(point.used) << point.name;
+    EXPECT_FALSE(point.dropped) << point.name;
+    if (point.name == "gcp5") {
+      EXPECT_TRUE(point.outlier);
+      // The others' transform puts it where it is, 1.44 m from the wrong coordinate.
+      EXPECT_NEAR(point.consensus_residual, kWrongBy, 0.05);
+    } else {
+      EXPECT_FALSE(point.outlier) << point.name;
+      EXPECT_LT(point.consensus_residual, 0.05) << point.name;
+      max_other_loo = std::max(max_other_loo, point.loo_error);
+    }
+  }
+  EXPECT_GT(max_other_loo, 0.3);
+}
+
+// With drop_outliers the wrong point is left out of the transform and checked as a check point:
+// its leave-one-out error is its displacement, and the others' are of the order of the noise again
+// (below 5 cm, as in LeaveOneOutWithNoise).
+TEST(Georeference, DropsTheWrongPointWhenAsked) {
+  const SyntheticSurvey survey = MakeSyntheticSurvey(kGcps, 0.5, 7);
+  GeoreferenceOptions options;
+  options.drop_outliers = true;
+  const Georeference result =
+      GeoreferenceModel(survey.model, WithOneWrongPoint(survey), {}, options);
+  EXPECT_EQ(result.consensus_size, 7);
+  for (const auto& point : result.points) {
+    ASSERT_TRUE(std::isfinite(point.loo_error)) << point.name;
+    if (point.name == "gcp5") {
+      EXPECT_TRUE(point.outlier);
+      EXPECT_TRUE(point.dropped);
+      EXPECT_FALSE(point.used);
+      EXPECT_TRUE(point.triangulated);
+      EXPECT_NEAR(point.residual, kWrongBy, 0.05);
+      EXPECT_NEAR(point.loo_error, kWrongBy, 0.05);
+    } else {
+      EXPECT_TRUE(point.used) << point.name;
+      EXPECT_LT(point.residual, 0.05) << point.name;
+      EXPECT_LT(point.loo_error, 0.05) << point.name;
+    }
+  }
+}
+
+// A survey without a wrong point: nothing is named; the check off (threshold 0) runs nothing.
+TEST(Georeference, ConsistentSurveyHasNoOutliers) {
+  const SyntheticSurvey survey = MakeSyntheticSurvey(kGcps, 0.5, 8);
+  const Georeference result = GeoreferenceModel(survey.model, survey.observations);
+  EXPECT_EQ(result.consensus_size, static_cast<int>(kGcps.size()));
+  for (const auto& point : result.points) {
+    EXPECT_FALSE(point.outlier) << point.name;
+    EXPECT_LT(point.consensus_residual, 0.05) << point.name;
+  }
+  GeoreferenceOptions off;
+  off.outlier_threshold = 0;
+  const Georeference unchecked =
+      GeoreferenceModel(survey.model, WithOneWrongPoint(survey), {}, off);
+  EXPECT_EQ(unchecked.consensus_size, 0);
+  for (const auto& point : unchecked.points) {
+    EXPECT_FALSE(point.outlier) << point.name;
+    EXPECT_TRUE(std::isnan(point.consensus_residual)) << point.name;
+  }
+  // A threshold below what any three points agree to names nothing (no consensus).
+  GeoreferenceOptions tiny;
+  tiny.outlier_threshold = 1e-6;
+  tiny.drop_outliers = true;
+  const Georeference none = GeoreferenceModel(survey.model, survey.observations, {}, tiny);
+  EXPECT_EQ(none.consensus_size, 0);
+  for (const auto& point : none.points) EXPECT_TRUE(point.used) << point.name;
 }
 
 TEST(Georeference, BadInput) {
