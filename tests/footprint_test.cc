@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -150,6 +151,51 @@ TEST(Footprint, SimulatedSurveyWithControlPoints) {
   EXPECT_NE(ogr.out.find("image_name: String"), std::string::npos) << ogr.out;
 }
 
+// The simulated survey with one control point's coordinate wrong by 1.44 m: varcal names it on
+// stderr and in gcp_report.csv and keeps it; with --Footprint.gcp_drop_outliers 1 it is left out
+// and the others' leave-one-out errors are a few millimetres again.
+TEST(Footprint, SimulatedSurveyWithAWrongControlPoint) {
+  const std::string dir = CreateTestDir();
+  const SyntheticSurvey survey = MakeSyntheticSurvey(SyntheticSurveyControlPoints(), 0.3, 11);
+  WriteSparseModelText(survey.model, dir + "/sparse");
+  std::vector<GcpObservation> observations = survey.observations;
+  for (auto& observation : observations) {
+    if (observation.name == "gcp5") observation.xyz += Eigen::Vector3d(1.2, -0.8, 0);
+  }
+  WriteGcpList(dir + "/gcp_list.txt", kUtm11, observations);
+  const std::string command =
+      "footprint --model_path " + dir + "/sparse --gcp_path " + dir + "/gcp_list.txt";
+  const CommandResult kept = RunVarcal(command + " --output_path " + dir + "/kept");
+  ASSERT_EQ(kept.status, 0) << kept.err;
+  EXPECT_NE(kept.err.find("1 of 8 control points disagree with the transform of the 7 that agree "
+                          "within 0.500 (--Footprint.gcp_outlier_m): gcp5 1."),
+            std::string::npos)
+      << kept.err;
+  EXPECT_NE(kept.out.find("georeferenced by 8 control points"), std::string::npos) << kept.out;
+  for (const auto& row : ReadCsv(dir + "/kept/gcp_report.csv")) {
+    EXPECT_EQ(row.at("outlier"), row.at("name") == "gcp5" ? "1" : "0") << row.at("name");
+    EXPECT_EQ(row.at("dropped"), "0") << row.at("name");
+    if (row.at("name") == "gcp5") EXPECT_NEAR(Field(row, "consensus_residual"), 1.4422, 0.05);
+  }
+
+  const CommandResult dropped =
+      RunVarcal(command + " --Footprint.gcp_drop_outliers 1 --output_path " + dir + "/dropped");
+  ASSERT_EQ(dropped.status, 0) << dropped.err;
+  EXPECT_NE(dropped.err.find(": gcp5 1."), std::string::npos) << dropped.err;
+  EXPECT_NE(dropped.err.find("left out of the transform"), std::string::npos) << dropped.err;
+  EXPECT_NE(dropped.out.find("georeferenced by 7 control points"), std::string::npos)
+      << dropped.out;
+  for (const auto& row : ReadCsv(dir + "/dropped/gcp_report.csv")) {
+    if (row.at("name") == "gcp5") {
+      EXPECT_EQ(row.at("dropped"), "1");
+      EXPECT_EQ(row.at("used"), "0");
+      EXPECT_NEAR(Field(row, "loo_error"), 1.4422, 0.02);
+    } else {
+      EXPECT_LT(Field(row, "loo_error"), 0.02) << row.at("name");
+    }
+  }
+}
+
 // Without control points: the plane fitted to the model's points, lengths in model units (the
 // survey's 24 m are 1.68 units at its scale of 0.07).
 TEST(Footprint, SimulatedSurveyWithoutControlPoints) {
@@ -198,6 +244,11 @@ TEST(Footprint, BadInput) {
   ExpectBadInput("footprint --model_path " + dir + "/away --output_path " + dir + "/out",
                  "looks away");
 
+  ExpectBadInput("footprint" + model + " --Footprint.gcp_outlier_m -1",
+                 "--Footprint.gcp_outlier_m");
+  ExpectBadInput(
+      "footprint" + model + " --Footprint.gcp_outlier_m 0 --Footprint.gcp_drop_outliers 1",
+      "--Footprint.gcp_drop_outliers");
   ExpectBadInput("footprint --output_path " + dir + "/out", "either --model_path");
   ExpectBadInput("footprint" + model + " --camera_model PINHOLE", "either --model_path");
   ExpectBadInput("footprint --model_path " + dir + "/none --output_path " + dir + "/out", "none");
@@ -255,6 +306,21 @@ TEST(Footprint, CoprAerialPhotographs) {
   const auto observations = ReadCsv(dir + "/gcp_observations.csv");
   for (const auto& row : observations) inside += row.at("inside_footprint") == "1" ? 1 : 0;
   EXPECT_GE(inside, kCoprMinInside) << observations.size();
+  // The consistency check (0.5 m) names the four points that the other four put furthest from
+  // their surveyed positions (measured: gcp06 3.93 m, gcp03 2.06, gcp08 1.63, gcp07 1.57).
+  EXPECT_NE(
+      result.err.find("4 of 8 control points disagree with the transform of the 4 that agree"),
+      std::string::npos)
+      << result.err;
+  const std::set<std::string> kCoprOutliers = {"gcp03", "gcp06", "gcp07", "gcp08"};
+  for (const auto& row : ReadCsv(dir + "/gcp_report.csv")) {
+    if (row.at("outlier").empty()) continue;
+    EXPECT_EQ(row.at("outlier"), kCoprOutliers.count(row.at("name")) > 0 ? "1" : "0")
+        << row.at("name");
+    if (kCoprOutliers.count(row.at("name")) > 0) {
+      EXPECT_GT(Field(row, "consensus_residual"), 1.5) << row.at("name");
+    }
+  }
 }
 
 }  // namespace

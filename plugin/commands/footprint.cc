@@ -52,6 +52,14 @@ void AddFootprintOptions(OptionManager* manager, FootprintControllerOptions* opt
                             &options->footprint.max_range_heights,
                             "Rays that miss the ground or meet it further are clipped at this "
                             "range, in camera heights");
+  manager->AddDefaultOption("Footprint.gcp_outlier_m",
+                            &options->georeference.outlier_threshold,
+                            "Control points that the transform of the others (RANSAC over the "
+                            "points) puts further than this from their surveyed positions are "
+                            "named, in the list's units; 0: off");
+  manager->AddDefaultOption("Footprint.gcp_drop_outliers",
+                            &options->georeference.drop_outliers,
+                            "Leave those control points out of the transform, 0 or 1");
 }
 
 }  // namespace
@@ -68,7 +76,9 @@ int RunFootprint(int argc, char** argv) {
   AddFootprintOptions(&manager, &options);
   if (const int status = manager.Parse(argc, argv); status >= 0) return status;
   StagedProgress progress("footprint");
-  std::cout << RunFootprintController(options, std::ref(progress)).summary;
+  const FootprintControllerResult result = RunFootprintController(options, std::ref(progress));
+  for (const auto& warning : result.warnings) std::cerr << "footprint: " << warning << "\n";
+  std::cout << result.summary;
   return 0;
 }
 

@@ -141,22 +141,68 @@ std::string FootprintsCsv(const FootprintControllerResult& result) {
 std::string GcpReportCsv(const Georeference& georeference) {
   std::ostringstream csv;
   csv << "name,num_observations,used,x,y,z,reprojection_rms_px,fit_x,fit_y,fit_z,residual,loo_x,"
-         "loo_y,loo_z,loo_error\n";
+         "loo_y,loo_z,loo_error,consensus_residual,outlier,dropped\n";
   for (const auto& point : georeference.points) {
     const bool has_loo = std::isfinite(point.loo_error);
+    const bool checked = std::isfinite(point.consensus_residual);
     const Eigen::Vector3d fit = georeference.Apply(point.model_xyz);
     csv << CsvField(point.name) << "," << point.num_observations << "," << (point.used ? 1 : 0)
         << "," << Number(point.surveyed.x(), 4) << "," << Number(point.surveyed.y(), 4) << ","
         << Number(point.surveyed.z(), 4) << "," << Number(point.reprojection_rms_px, 3) << ","
-        << (point.used ? FormatFixed(fit.x(), 4) : "") << ","
-        << (point.used ? FormatFixed(fit.y(), 4) : "") << ","
-        << (point.used ? FormatFixed(fit.z(), 4) : "") << "," << Number(point.residual, 4) << ","
-        << (has_loo ? FormatFixed(point.loo_ground.x(), 4) : "") << ","
+        << (point.triangulated ? FormatFixed(fit.x(), 4) : "") << ","
+        << (point.triangulated ? FormatFixed(fit.y(), 4) : "") << ","
+        << (point.triangulated ? FormatFixed(fit.z(), 4) : "") << "," << Number(point.residual, 4)
+        << "," << (has_loo ? FormatFixed(point.loo_ground.x(), 4) : "") << ","
         << (has_loo ? FormatFixed(point.loo_ground.y(), 4) : "") << ","
         << (has_loo ? FormatFixed(point.loo_ground.z(), 4) : "") << ","
-        << Number(point.loo_error, 4) << "\n";
+        << Number(point.loo_error, 4) << "," << Number(point.consensus_residual, 4) << ","
+        << (checked ? (point.outlier ? "1" : "0") : "") << "," << (point.dropped ? 1 : 0) << "\n";
   }
   return csv.str();
+}
+
+// The consistency check's findings, for stderr (empty when every point agrees).
+std::vector<std::string> ConsistencyWarnings(const Georeference& georeference, bool dropped) {
+  std::vector<const ControlPointResult*> outliers;
+  int checked = 0;
+  for (const auto& point : georeference.points) {
+    if (!std::isfinite(point.consensus_residual)) continue;
+    ++checked;
+    if (point.outlier) outliers.push_back(&point);
+  }
+  std::sort(outliers.begin(), outliers.end(), [](const auto* a, const auto* b) {
+    return a->consensus_residual > b->consensus_residual;
+  });
+  const std::string threshold = FormatFixed(georeference.outlier_threshold, 3);
+  std::vector<std::string> warnings;
+  if (georeference.outlier_threshold > 0 && georeference.consensus_size == 0) {
+    warnings.push_back("no 3 control points agree with the model within " + threshold +
+                       " (--Footprint.gcp_outlier_m): the surveyed positions (or the model) are "
+                       "far off; nothing flagged");
+    return warnings;
+  }
+  if (outliers.empty()) return warnings;
+  std::ostringstream line;
+  line << outliers.size() << " of " << checked
+       << " control points disagree with the transform of the " << georeference.consensus_size
+       << " that agree within " << threshold << " (--Footprint.gcp_outlier_m):";
+  for (size_t i = 0; i < outliers.size(); ++i) {
+    line << (i == 0 ? " " : ", ") << outliers[i]->name << " "
+         << FormatFixed(outliers[i]->consensus_residual, 3);
+  }
+  line << (dropped ? "; left out of the transform (--Footprint.gcp_drop_outliers 1), checked as "
+                     "check points"
+                   : "; check their surveyed positions and names, or leave them out with "
+                     "--Footprint.gcp_drop_outliers 1");
+  warnings.push_back(line.str());
+  if (2 * georeference.consensus_size <= checked) {
+    warnings.push_back("only " + std::to_string(georeference.consensus_size) + " of " +
+                       std::to_string(checked) +
+                       " control points agree: the list's positions as a whole look less "
+                       "accurate than " +
+                       threshold + ", rather than one or two of them wrong");
+  }
+  return warnings;
 }
 
 std::string ObservationsCsv(const std::vector<GcpObservationCheck>& checks) {
@@ -240,6 +286,14 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
   if (!(options.footprint.max_range_heights > 0)) {
     throw InputError("--Footprint.max_range_heights must be positive");
   }
+  if (!(options.georeference.outlier_threshold >= 0) ||
+      !std::isfinite(options.georeference.outlier_threshold)) {
+    throw InputError("--Footprint.gcp_outlier_m must be 0 (off) or positive");
+  }
+  if (options.georeference.drop_outliers && !(options.georeference.outlier_threshold > 0)) {
+    throw InputError(
+        "--Footprint.gcp_drop_outliers 1 needs --Footprint.gcp_outlier_m above 0 to find them");
+  }
   const fs::path dir(options.output_path);
   if (fs::exists(dir) && !fs::is_directory(dir)) {
     throw InputError("--output_path " + options.output_path + " is a file, not a folder");
@@ -275,8 +329,10 @@ FootprintControllerResult RunFootprintController(const FootprintControllerOption
     }
     if (!options.gcp_path.empty()) {
       gcps = ReadGcpList(options.gcp_path);
-      result.georeference =
-          GeoreferenceModel(model, gcps.observations, SplitList(options.gcp_exclude_images));
+      result.georeference = GeoreferenceModel(
+          model, gcps.observations, SplitList(options.gcp_exclude_images), options.georeference);
+      result.warnings =
+          ConsistencyWarnings(*result.georeference, options.georeference.drop_outliers);
       plane = result.georeference->ground;
       epsg = UtmEpsgCode(gcps.projection);
       result.metric = true;

@@ -44,6 +44,9 @@ struct FootprintControllerOptions {
   bool overwrite = false;   // replace footprints in output_path
   double grid_m = 0.5;      // coverage cell side, metres (model units without control points)
   FootprintOptions footprint;
+  // The control points' consistency check (footprint/georeference.h): the threshold in the list's
+  // units (0: off), and whether the points beyond it are left out of the transform.
+  GeoreferenceOptions georeference;
 };
 
 struct FootprintImageResult {
@@ -72,6 +75,8 @@ struct FootprintControllerResult {
   std::vector<GcpObservationCheck> observation_checks;  // with control points
   CoverageRaster coverage;
   std::string summary;  // lines for stdout, each ending in a newline
+  // For stderr, one line each: control points inconsistent with the others.
+  std::vector<std::string> warnings;
 };
 
 // Throws InputError for bad options or input: neither or both of a model and the planning
