@@ -9,9 +9,10 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-# slurm-wlm and munge: the one-node cluster of tests/slurm_test.sh; clang and its runtime: the
-# sanitizer build and the fuzz targets below.
-VARCAL_EXTRA_PACKAGES="slurm-wlm munge clang libclang-rt-14-dev" scripts/setup.sh
+# slurm-wlm and munge: the one-node cluster of tests/slurm_test.sh; gdal-bin: ogrinfo, which reads
+# footprint's GeoJSON in tests/footprint_test.cc; clang and its runtime: the sanitizer build and
+# the fuzz targets below.
+VARCAL_EXTRA_PACKAGES="slurm-wlm munge gdal-bin clang libclang-rt-14-dev" scripts/setup.sh
 # Formatting (clang-format 14, installed by setup.sh) is checked like a test.
 if command -v clang-format >/dev/null 2>&1; then
   mapfile -t sources < <(git ls-files '*.h' '*.cc' 2>/dev/null || true)
