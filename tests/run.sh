@@ -1,11 +1,10 @@
 #!/usr/bin/env bash
 # Runs every test of varcal: installs what is missing, builds (warnings are errors), then ctest
 # runs the unit tests beside the code and the end-to-end tests of tests/ (with the real colmap
-# binary). Tests that need ../shared/data or opencv-doc skip when those are absent. With
-# VARCAL_SANITIZERS=1, the same tests again, built by clang with AddressSanitizer and
-# UndefinedBehaviorSanitizer in build-sanitize/, with the fuzz targets of tests/fuzz (not yet by
-# default: three tests still fail under clang, see the README's "Bad input, sanitizers and
-# fuzzers").
+# binary). Tests that need ../shared/data or opencv-doc skip when those are absent. Then the same
+# tests again, built by clang with AddressSanitizer and UndefinedBehaviorSanitizer in
+# build-sanitize/, with the fuzz targets of tests/fuzz (VARCAL_SANITIZERS=0 leaves them out; see
+# the README's "Bad input, sanitizers and fuzzers").
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -24,7 +23,7 @@ fi
 export QT_QPA_PLATFORM=offscreen
 (cd build && ctest --output-on-failure -j"$(nproc)" --timeout 1200)
 
-if [ "${VARCAL_SANITIZERS:-0}" != 0 ]; then
+if [ "${VARCAL_SANITIZERS:-1}" != 0 ]; then
   cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
     -DVARCAL_TESTS_ENABLED=ON -DVARCAL_BENCHMARKS_ENABLED=OFF -DVARCAL_WERROR_ENABLED=ON \
     -DVARCAL_SANITIZERS_ENABLED=ON -DVARCAL_FUZZERS_ENABLED=ON >/dev/null
