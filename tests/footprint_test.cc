@@ -175,7 +175,9 @@ TEST(Footprint, SimulatedSurveyWithAWrongControlPoint) {
   for (const auto& row : ReadCsv(dir + "/kept/gcp_report.csv")) {
     EXPECT_EQ(row.at("outlier"), row.at("name") == "gcp5" ? "1" : "0") << row.at("name");
     EXPECT_EQ(row.at("dropped"), "0") << row.at("name");
-    if (row.at("name") == "gcp5") EXPECT_NEAR(Field(row, "consensus_residual"), 1.4422, 0.05);
+    if (row.at("name") == "gcp5") {
+      EXPECT_NEAR(Field(row, "consensus_residual"), 1.4422, 0.05);
+    }
   }
 
   const CommandResult dropped =
