@@ -21,7 +21,8 @@ rm -rf "$out"
 mkdir -p "$out/varcal_sparse" "$out/colmap_sparse" "$out/ground_truth"
 
 # One PINHOLE camera from K (the same for every view; principal point + 0.5 for COLMAP's pixel
-# convention), and the ground truth as a COLMAP text model (quaternion from R, Shepperd's method).
+# convention), and the ground truth as a COLMAP text model (quaternion from R, Shepperd's method),
+# its image ids in name order as both databases number the images.
 camera="1520.4,1525.9,302.82,247.37"
 {
   echo "camera K PINHOLE 640 480 ${camera//,/ }"
@@ -36,7 +37,7 @@ awk 'NR > 1 && NF >= 22 {
   else if (e > k) { s = 2 * sqrt(1 + e - a - k); w = (c - g) / s; x = (b + d) / s; y = s / 4; z = (f + h) / s }
   else { s = 2 * sqrt(1 + k - a - e); w = (d - b) / s; x = (c + g) / s; y = (f + h) / s; z = s / 4 }
   printf "%d %.17g %.17g %.17g %.17g %.17g %.17g %.17g 1 %s\n\n", ++n, w, x, y, z, $20, $21, $22, $1
-}' "$data/templeSR_par.txt" > "$out/ground_truth/images.txt"
+}' <(sort -k1,1 "$data/templeSR_par.txt") > "$out/ground_truth/images.txt"
 
 echo "== varcal: import, match (exhaustive), colmap mapper"
 "$varcal" import --format list --input_path "$out/list.txt" --image_path "$data" \
@@ -59,6 +60,55 @@ colmap exhaustive_matcher --database_path "$out/colmap.db" --SiftMatching.use_gp
 colmap mapper --database_path "$out/colmap.db" --image_path "$data" \
   --output_path "$out/colmap_sparse" > "$out/colmap_mapper.log" 2>&1 || true
 
+echo "== the images' own reference: bundle adjustment at the truth's K, from the truth's poses"
+# COLMAP's SIFT tracks triangulated at fixed poses, observations over 1 px dropped, then the poses
+# adjusted with the intrinsics held at the truth's; three rounds, each from the last one's poses.
+# The ground truth's poses are themselves off (README, varcal compare): this model
+# says what the images say at the truth's K, and compare takes its own uncertainty into account.
+# The poses go in under colmap.db's image ids (its feature_extractor numbers them as it reads).
+sqlite3 -separator ' ' "$out/colmap.db" "select name, image_id from images" > "$out/colmap_ids.txt"
+poses=$out/ground_truth
+for round in 1 2 3; do
+  dir=$out/images_reference/round$round
+  mkdir -p "$dir/poses" "$dir/triangulated" "$dir/filtered" "$dir/adjusted"
+  cp "$poses/cameras.txt" "$dir/poses/"
+  awk 'NR == FNR { id[$1] = $2; next }
+       !/^#/ { if (++n % 2) { $1 = id[$10]; print } else print "" }' \
+    "$out/colmap_ids.txt" "$poses/images.txt" > "$dir/poses/images.txt"
+  : > "$dir/poses/points3D.txt"
+  colmap point_triangulator --database_path "$out/colmap.db" --image_path "$data" \
+    --input_path "$dir/poses" --output_path "$dir/triangulated" \
+    --Mapper.ba_refine_focal_length 0 --Mapper.ba_refine_principal_point 0 \
+    --Mapper.ba_refine_extra_params 0 > "$dir/triangulate.log" 2>&1
+  colmap point_filtering --input_path "$dir/triangulated" --output_path "$dir/filtered" \
+    --max_reproj_error 1 > "$dir/filter.log" 2>&1
+  colmap bundle_adjuster --input_path "$dir/filtered" --output_path "$dir/adjusted" \
+    --BundleAdjustment.refine_focal_length 0 --BundleAdjustment.refine_principal_point 0 \
+    --BundleAdjustment.refine_extra_params 0 > "$dir/adjust.log" 2>&1
+  colmap model_converter --input_path "$dir/adjusted" --output_path "$dir/adjusted" \
+    --output_type TXT > /dev/null 2>&1
+  echo "round $round: reprojection cost $(awk '/Initial cost/ {a = $4} /Final cost/ {b = $4} END {print a " -> " b}' "$dir/adjust.log") px"
+  poses=$dir/adjusted
+done
+rm -rf "$out/images_reference/model"
+cp -r "$poses" "$out/images_reference/model"
+# The other way round: the truth's poses held, its K adjusted on the first round's tracks.
+dir=$out/images_reference/truth_poses_k_adjusted
+mkdir -p "$dir"
+colmap bundle_adjuster --input_path "$out/images_reference/round1/filtered" --output_path "$dir" \
+  --BundleAdjustment.refine_extrinsics 0 --BundleAdjustment.refine_principal_point 1 \
+  --BundleAdjustment.refine_extra_params 0 > "$dir.log" 2>&1
+colmap model_converter --input_path "$dir" --output_path "$dir" --output_type TXT > /dev/null 2>&1
+echo "the truth's poses with K adjusted: reprojection cost $(awk '/Initial cost/ {a = $4} /Final cost/ {b = $4} END {print a " -> " b}' "$dir.log") px, K $(awk '!/^#/ {print $5, $6, $7, $8}' "$dir/cameras.txt")"
+
+echo "== varcal with least-squares matching and the empirical variance factor"
+"$varcal" import --format list --input_path "$out/list.txt" --image_path "$data" \
+  --database_path "$out/varcal_lsm.db" > /dev/null
+"$varcal" match --database_path "$out/varcal_lsm.db" --image_path "$data" \
+  --pairs_path "$out/pairs.txt" --report_path "$out/varcal_lsm_pairs.csv" \
+  --Matching.image_rotations 0,180 --LeastSquares.enabled 1 \
+  --Trivedi.covariance_scaling empirical 2>/dev/null | grep "empirical variance factor"
+
 registered() {
   local best=0 model n
   for model in "$1"/*/; do
@@ -78,8 +128,18 @@ echo -n "two-view errors, varcal, common pairs:   "
 python3 examples/two_view_ground_truth.py "$out/varcal.db" "$data/templeSR_par.txt" "$out/colmap.db"
 echo -n "two-view errors, COLMAP, common pairs:   "
 python3 examples/two_view_ground_truth.py "$out/colmap.db" "$data/templeSR_par.txt" "$out/varcal.db"
-echo "== varcal compare against the ground truth"
+echo -n "two-view errors, varcal with least-squares matching:  "
+python3 examples/two_view_ground_truth.py "$out/varcal_lsm.db" "$data/templeSR_par.txt"
+echo -n "the images' own reference against the truth, all pairs:  "
+python3 examples/two_view_ground_truth.py "$out/images_reference/model" "$data/templeSR_par.txt"
+echo "== varcal compare against the ground truth and against the images' own reference"
 "$varcal" compare --database_path "$out/varcal.db" --model_path "$out/ground_truth" \
   --output_path "$out/compare"
+"$varcal" compare --database_path "$out/varcal.db" \
+  --model_path "$out/images_reference/model" --output_path "$out/compare_reference" | sed -n 1p
+"$varcal" compare --database_path "$out/varcal_lsm.db" --model_path "$out/ground_truth" \
+  --output_path "$out/compare_lsm" | sed -n 1p
+"$varcal" compare --database_path "$out/varcal_lsm.db" \
+  --model_path "$out/images_reference/model" --output_path "$out/compare_lsm_reference" | sed -n 1p
 echo "== varcal check: the covariances against the data alone (rotation loops, split halves)"
 "$varcal" check --database_path "$out/varcal.db" --output_path "$out/check"

@@ -384,7 +384,8 @@ int TempleCount(const std::string& out, const std::string& label) {
 // alone linked 15 pairs and registered none), and varcal's two-view rotations are closer to the
 // ground truth than COLMAP's two-view estimates on the pairs both have (measured on 19 pairs:
 // median 0.62 against 1.5 to 1.7 deg, 90th percentile 0.90 against 7.1 to 11 deg; colmap's SIFT
-// is not deterministic), and compare judges varcal's covariances against the truth.
+// is not deterministic), and compare judges varcal's covariances against the truth and against
+// the images' own reference.
 TEST(CompareExample, TempleScriptRuns) {
   if (!ColmapAvailable()) GTEST_SKIP() << "colmap is not installed";
   if (!SharedDataset("middlebury_temple_sparse_ring")) {
@@ -411,6 +412,23 @@ TEST(CompareExample, TempleScriptRuns) {
   EXPECT_GE(check["triplets"]["fraction_inside_gate"].get<double>(), 0.88);
   EXPECT_GE(check["split_halves"]["mean"].get<double>(), 3.5);
   EXPECT_LE(check["split_halves"]["mean"].get<double>(), 7.0);
+  // The ground truth against the images' own reference (COLMAP's SIFT tracks bundle-adjusted at
+  // the truth's K, from the truth's poses): the first round's adjustment lowers the reprojection
+  // cost by a third (measured 0.163 -> 0.106 px), far beyond what 90 pose parameters fit from
+  // noise among 9300 residuals, and leaves the truth 0.15-0.21 deg away (median over the 120
+  // pairs, two runs; the two runs' references differ by 0.074 deg from each other).
+  EXPECT_GT(TempleRotationError(result.out, "own reference against the truth", "median"), 0.1)
+      << result.out;
+  // Least-squares matching with the empirical factor (measured: rotation error median 0.236 deg
+  // against 0.619 for the corners), judged against that reference: mean d^2 11.0-11.5, 84 %
+  // inside the gate, where the truth gives 61 and 58 %.
+  EXPECT_LT(TempleRotationError(result.out, "least-squares matching:", "median"), 0.35)
+      << result.out;
+  const auto lsm = ReadSummary(dir + "/out/compare_lsm_reference");
+  EXPECT_TRUE(lsm["model_uncertainty"].get<bool>());
+  EXPECT_GE(lsm["num_pairs"].get<int>(), 18);
+  EXPECT_LT(lsm["mean_distance2"].get<double>(), 15.0) << result.out;
+  EXPECT_GE(lsm["fraction_inside_gate_95"].get<double>(), 0.75) << result.out;
 }
 
 TEST(Compare, BadInputs) {
