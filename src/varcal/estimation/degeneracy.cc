@@ -1,6 +1,7 @@
 #include "varcal/estimation/degeneracy.h"
 
 #include "varcal/estimation/pose_manifold.h"
+#include "varcal/estimation/trivedi_refinement.h"
 #include "varcal/util/chi_square.h"
 
 #include <algorithm>
@@ -320,6 +321,135 @@ StepStatus CheckPlanar(const std::vector<TrivediCorrespondence>& correspondences
   message << "inliers explained by a homography: chi2 " << homography.chi2 << " < "
           << homography.limit << " (2n - 8 = " << homography.dof
           << " dof); relative pose ambiguous";
+  return {RelativePoseStatus::kDegeneratePlanar, message.str()};
+}
+
+double SignedRankZ(std::vector<double> differences) {
+  const double n = static_cast<double>(differences.size());
+  if (n == 0) return 0;
+  std::sort(differences.begin(), differences.end(), [](double a, double b) {
+    return std::abs(a) < std::abs(b);
+  });
+  // W = sum of the ranks of |d_i| over the positive d_i (ties share their mean rank).
+  double w = 0;
+  for (size_t begin = 0; begin < differences.size();) {
+    size_t end = begin + 1;
+    while (end < differences.size() && std::abs(differences[end]) == std::abs(differences[begin])) {
+      ++end;
+    }
+    const double rank = 0.5 * (begin + 1 + end);
+    for (size_t k = begin; k < end; ++k) w += differences[k] > 0 ? rank : 0;
+    begin = end;
+  }
+  return (w - n * (n + 1) / 4) / std::sqrt(n * (n + 1) * (2 * n + 1) / 24);
+}
+
+std::vector<HomographyPose> DecomposeHomography(const Eigen::Matrix3d& homography) {
+  const double middle = Eigen::JacobiSVD<Eigen::Matrix3d>(homography).singularValues()(1);
+  if (!(middle > 0)) return {};
+  const Eigen::Matrix3d h = homography / middle;
+  // H^T H = V diag(s1^2, 1, s3^2) V^T; the eigenvalues come in increasing order.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(h.transpose() * h);
+  const double s1 = eigen.eigenvalues()(2);
+  const double s3 = eigen.eigenvalues()(0);
+  if (!(s1 - s3 > 1e-12)) return {};
+  const Eigen::Vector3d v1 = eigen.eigenvectors().col(2);
+  const Eigen::Vector3d v2 = eigen.eigenvectors().col(1);
+  const Eigen::Vector3d v3 = eigen.eigenvectors().col(0);
+  const double a = std::sqrt(std::max(0.0, 1 - s3));
+  const double b = std::sqrt(std::max(0.0, s1 - 1));
+  const double c = std::sqrt(s1 - s3);
+  std::vector<HomographyPose> poses;
+  for (const Eigen::Vector3d& u :
+       {Eigen::Vector3d((a * v1 + b * v3) / c), Eigen::Vector3d((a * v1 - b * v3) / c)}) {
+    // H keeps the lengths of v2 and u and their right angle: R maps the frame (v2, u, v2 x u) onto
+    // (H v2, H u, H v2 x H u), and N = v2 x u.
+    Eigen::Matrix3d frame1, frame2;
+    frame1 << v2, u, v2.cross(u);
+    frame2 << h * v2, h * u, (h * v2).cross(h * u);
+    HomographyPose pose;
+    pose.rotation = frame2 * frame1.transpose();
+    pose.normal = v2.cross(u);
+    pose.translation = (h - pose.rotation) * pose.normal;
+    poses.push_back(pose);
+    pose.translation = -pose.translation;
+    pose.normal = -pose.normal;
+    poses.push_back(pose);
+  }
+  return poses;
+}
+
+StepStatus CheckPlanarTwin(const std::vector<TrivediCorrespondence>& correspondences,
+                           const std::vector<int>& indices,
+                           const Rigid3d& pose) {
+  if (indices.size() < 8) return {};
+  // The plane N^T X1 = 1 that best fits the inliers at the pose, from the pose's homography
+  // x2 ~ (R + t N^T) x1, linear in N: [x2]x t (x1^T N) = -[x2]x R x1 (three rows per point).
+  const Eigen::Matrix3d rotation = pose.rotation.toRotationMatrix();
+  const Eigen::Vector3d t = pose.translation.normalized();
+  Eigen::Matrix3d normal_matrix = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d normal_rhs = Eigen::Vector3d::Zero();
+  for (const int i : indices) {
+    const TrivediCorrespondence& c = correspondences[i];
+    const Eigen::Vector3d x1 = c.x1.normalized();
+    const Eigen::Vector3d x2 = c.x2.normalized();
+    const Eigen::Matrix3d rows = x2.cross(t) * x1.transpose();  // [x2]x t x1^T
+    normal_matrix += rows.transpose() * rows;
+    normal_rhs -= rows.transpose() * x2.cross(rotation * x1);
+  }
+  const Eigen::Vector3d plane = normal_matrix.ldlt().solve(normal_rhs);
+  if (!plane.allFinite()) return {};
+  const Eigen::Matrix3d homography = rotation + t * plane.transpose();
+  // Of the decompositions, those with the inliers in front of camera 1 (N^T x1 > 0 for most; H
+  // keeps the sign that gives them positive depths in camera 2 as well): the pose itself and its
+  // twin, the one farthest from it.
+  const HomographyPose* twin = nullptr;
+  double twin_angle = 0;
+  const std::vector<HomographyPose> candidates = DecomposeHomography(homography);
+  for (const HomographyPose& candidate : candidates) {
+    const int in_front = static_cast<int>(std::count_if(indices.begin(), indices.end(), [&](int i) {
+      return candidate.normal.dot(correspondences[i].x1) > 0;
+    }));
+    if (2 * in_front < static_cast<int>(indices.size()) || candidate.translation.norm() == 0) {
+      continue;
+    }
+    const double angle = Eigen::AngleAxisd(candidate.rotation * rotation.transpose()).angle();
+    if (twin == nullptr || angle > twin_angle) {
+      twin = &candidate;
+      twin_angle = angle;
+    }
+  }
+  if (twin == nullptr) return {};
+  Rigid3d rival(Eigen::Quaterniond(twin->rotation), twin->translation.normalized());
+  const TrivediRefinementSummary refined =
+      RefineRelativePoseTrivedi(correspondences, indices, TrivediRefinementOptions(), &rival);
+  if (!refined.success) return {};
+  // Back in the pose's basin (or the decomposition gave the pose itself): no second minimum.
+  constexpr double kSameBasinRad = 0.25 * M_PI / 180;
+  const double rival_angle = rival.rotation.angularDistance(pose.rotation);
+  // t and -t have the same epipolar geometry.
+  const double translation_angle =
+      std::acos(std::min(1.0, std::abs(rival.translation.dot(pose.translation.normalized()))));
+  if (rival_angle < kSameBasinRad && translation_angle < kSameBasinRad) return {};
+  // Which of the two fits the inliers prefer: Wilcoxon's signed-rank test of the per-point
+  // differences d_i = e_i(twin) - e_i(pose), symmetric about 0 when the two fit alike.
+  const std::vector<double> errors = ComputeTrivediErrors(correspondences, pose);
+  const std::vector<double> twin_errors = ComputeTrivediErrors(correspondences, rival);
+  double chi2 = 0;
+  double twin_chi2 = 0;
+  std::vector<double> differences;
+  for (const int i : indices) {
+    chi2 += errors[i];
+    twin_chi2 += twin_errors[i];
+    differences.push_back(twin_errors[i] - errors[i]);
+  }
+  const double z = SignedRankZ(differences);
+  if (!(z < kTwinPreferenceZ)) return {};
+  std::ostringstream message;
+  message << "the plane that best fits the " << indices.size()
+          << " inliers at the pose has a second pose, " << rival_angle * 180 / M_PI
+          << " deg away, that fits them about as well (chi2 " << twin_chi2 << " against " << chi2
+          << ", z " << z << "): relative pose two-fold ambiguous";
   return {RelativePoseStatus::kDegeneratePlanar, message.str()};
 }
 

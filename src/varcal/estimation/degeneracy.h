@@ -104,6 +104,52 @@ StepStatus CheckPlanar(const std::vector<TrivediCorrespondence>& correspondences
                        const std::vector<int>& indices,
                        double noise_scale);
 
+// The relative poses of a plane's homography x2 ~ H x1 (normalized coordinates): H = s (R + T N^T),
+// with X2 = R X1 + t, the plane N^T X1 = d of camera 1 (|N| = 1) and T = t / d. The four
+// decompositions of Ma, Soatto, Kosecka and Sastry ("An Invitation to 3-D Vision", 2004, section
+// 5.3.3), from H scaled to its middle singular value 1 with the sign of `homography`: pairs of
+// (R, T, N) and (R, -T, -N). Empty when H is a rotation up to scale (no translation, no plane).
+// Wilcoxon's signed-rank statistic of paired differences, standardised: (W - n (n + 1) / 4) /
+// sqrt(n (n + 1) (2 n + 1) / 24), W the sum of the ranks of |d_i| over the positive d_i (ties
+// share their mean rank). About N(0, 1) for differences symmetric about 0; positive when most of
+// the larger differences are positive.
+double SignedRankZ(std::vector<double> differences);
+
+struct HomographyPose {
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();  // T = t / d
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();      // N
+};
+std::vector<HomographyPose> DecomposeHomography(const Eigen::Matrix3d& homography);
+
+// Step 7, the plane's twin. A plane's homography is explained by two poses that put it in front of
+// both cameras. When the scene is nearly planar (a ground seen from the air), the points off the
+// plane may be too few or too close to it to tell the two apart, although they keep the homography
+// from explaining the inliers within noise (CheckPlanar). The pose then stands in one of two
+// basins that fit the same inliers alike, with a covariance of its own basin only: seen on colmap's
+// SIFT matches of an aerial survey refined by varcal, poses 42 deg from the survey's bundle
+// adjustment with a stated std of 0.2 deg, the adjustment's pose explaining as many matches.
+// The twin: the plane N^T X1 = 1 that best fits the inliers at the pose (least squares on the
+// pose's homography x2 ~ (R + t N^T) x1, linear in N) has two decompositions with the inliers in
+// front of both cameras, the pose and its twin; the twin is refined (Trivedi) on the same inliers.
+// For a scene far from planar it is far worse, or its refinement slides back to the pose (no
+// rival). Which of two such fits the inliers prefer is a paired test of the per-point differences
+// d_i = e_i(twin) - e_i(pose): Wilcoxon's signed rank (SignedRankZ), whose z is N(0, 1) when the
+// two fit alike. The pair is kDegeneratePlanar when z is below kTwinPreferenceZ: the pose is not
+// preferred at the 99.5 % level. A rank test, because the evidence lies in the points off the
+// plane and grows with the square of their parallax: a few of them hold most of the chi-square
+// difference, and a test of its mean against its spread (Vuong's) stays near sqrt(k) for k such
+// points however large the difference (seen: a pair of 4372 inliers, chi-squares 139411 against
+// 2190, z 1.4). A fixed margin on the difference would not do either: on an exact plane with
+// 0.5 px noise the two differ by up to 20 either way over 100 points. The test is conservative
+// where few points decide: on simulated ground 100 m below with heights of 0.3 m off the plane
+// (parallaxes of about 1 px against 0.5 px noise) it calls 4 of 5 right poses ambiguous, though
+// their twins' chi-squares exceed theirs by 14-103; at 1 m none.
+inline constexpr double kTwinPreferenceZ = 2.58;
+StepStatus CheckPlanarTwin(const std::vector<TrivediCorrespondence>& correspondences,
+                           const std::vector<int>& indices,
+                           const Rigid3d& pose);
+
 // Step 8, rival poses. The tests above ask whether one simpler model explains the inliers; here the
 // question is whether another pose explains the matches about as well. A plane's homography is
 // explained exactly by two poses (its two decompositions) and, within the noise, by the poses near

@@ -2,6 +2,7 @@
 
 #include "varcal/estimation/relative_pose.h"
 #include "varcal/estimation/relative_pose_steps.h"
+#include "varcal/estimation/trivedi_refinement.h"
 #include "varcal/testing/random_draws.h"
 #include "varcal/testing/synthetic_two_view.h"
 #include "varcal/util/chi_square.h"
@@ -279,6 +280,160 @@ TEST(DominantPlane, FindsThePlaneAndOnlyIt) {
     EXPECT_TRUE(
         internal::DominantPlane(minority.Correspondences(kNoisePx), minority.AllIndices(), 1, seed)
             .empty());
+  }
+}
+
+// An aerial pair: camera 1 looks down at a ground plane 100 m below (its normal tilted a little),
+// camera 2 is 30 m to the side and turned about the vertical by 40 deg and about a random axis by
+// up to 5 deg; the ground holds 100 points within its footprint, at heights N(0, relief_m) off the
+// plane, seen with 0.5 px noise by a 1000 px camera of 1068 x 712 pixels.
+// A direction drawn uniformly on the sphere.
+Eigen::Vector3d RandomDirection(std::mt19937_64* rng) {
+  std::normal_distribution<double> normal(0, 1);
+  return DrawVector3(normal, rng).normalized();
+}
+
+Matches AerialPair(uint64_t seed, double relief_m) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> unit(-1, 1);
+  std::normal_distribution<double> relief(0, relief_m);
+  const Camera camera = CameraFromFocalLength(CameraModelId::kPinhole, 1000, 1068, 712);
+  const Eigen::Vector3d axis = RandomDirection(&rng);
+  const double tilt = 5 * kPi / 180 * std::abs(unit(rng));
+  const Eigen::Quaterniond rotation(Eigen::AngleAxisd(40 * kPi / 180, Eigen::Vector3d::UnitZ()) *
+                                    Eigen::AngleAxisd(tilt, axis));
+  // cam2_from_cam1 with camera 2's centre at c2 = (30, 5, 0) in camera 1: t = -R c2.
+  const Rigid3d cam2_from_cam1(rotation, -(rotation * Eigen::Vector3d(30, 5, 0)));
+  const Eigen::Vector3d normal = Eigen::Vector3d(0.1, 0.05, 1).normalized();
+  Matches pair{camera, camera, cam2_from_cam1, {}, {}};
+  while (pair.points1_px.size() < 100) {
+    // A ray through the image (inner 80 %), met with the plane normal^T X = 100, then moved along
+    // the normal by the relief.
+    const double x = 534 + 0.8 * 534 * unit(rng);
+    const double y = 356 + 0.8 * 356 * unit(rng);
+    const Eigen::Vector2d px(x, y);
+    const Eigen::Vector2d xy = camera.CamFromImg(px);
+    const Eigen::Vector3d ray(xy.x(), xy.y(), 1);
+    const Eigen::Vector3d point = ray * (100 / normal.dot(ray)) + relief(rng) * normal;
+    const Eigen::Vector3d in2 = cam2_from_cam1 * point;
+    if (in2.z() <= 0) continue;
+    const Eigen::Vector2d px2 = camera.ImgFromCam(in2.hnormalized());
+    if (px2.x() < 0 || px2.y() < 0 || px2.x() > 1068 || px2.y() > 712) continue;
+    const Eigen::Vector2d px1 = camera.ImgFromCam(point.hnormalized());
+    pair.points1_px.push_back(px1);
+    pair.points2_px.push_back(px2);
+  }
+  pair.points1_px = AddPixelNoise(pair.points1_px, kNoisePx, 1.0, &rng);
+  pair.points2_px = AddPixelNoise(pair.points2_px, kNoisePx, 1.0, &rng);
+  pair.cam2_from_cam1.translation.normalize();
+  return pair;
+}
+
+TEST(DecomposeHomography, OneOfTheFourIsThePlanesPose) {
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> unit(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    SCOPED_TRACE(trial);
+    const double angle = 0.5 * std::abs(unit(rng));
+    const Eigen::Matrix3d rotation =
+        Eigen::AngleAxisd(angle, RandomDirection(&rng)).toRotationMatrix();
+    const Eigen::Vector3d t = RandomDirection(&rng);
+    Eigen::Vector3d normal = RandomDirection(&rng);
+    if (normal.z() < 0) normal = -normal;
+    const double d = 3 + 2 * std::abs(unit(rng));
+    const double scale = 0.1 + std::abs(unit(rng));
+    const Eigen::Matrix3d h = scale * (rotation + t * normal.transpose() / d);
+    const std::vector<internal::HomographyPose> poses = internal::DecomposeHomography(h);
+    ASSERT_EQ(poses.size(), 4u);
+    double best = 1e9;
+    for (const internal::HomographyPose& pose : poses) {
+      // Every decomposition reproduces H up to its scale.
+      const Eigen::Matrix3d again = pose.rotation + pose.translation * pose.normal.transpose();
+      EXPECT_LT((again / again.norm() - h / h.norm()).norm(), 1e-9);
+      EXPECT_NEAR(pose.rotation.determinant(), 1.0, 1e-9);
+      best = std::min(best,
+                      (pose.rotation - rotation).norm() + (pose.translation - t / d).norm() +
+                          (pose.normal - normal).norm());
+    }
+    EXPECT_LT(best, 1e-9);
+  }
+  // A rotation (no translation) has no plane.
+  EXPECT_TRUE(internal::DecomposeHomography(Eigen::Matrix3d::Identity()).empty());
+}
+
+TEST(SignedRankZ, StandardNormalForSymmetricDifferences) {
+  // Heavy-tailed symmetric differences (a Student t with 2 degrees of freedom, no variance), 50
+  // per draw: z's mean and spread over 4000 draws are those of N(0, 1); shifted, z is large.
+  std::mt19937_64 rng(5);
+  std::student_t_distribution<double> heavy(2);
+  double sum = 0, sum2 = 0;
+  constexpr int kDraws = 4000;
+  for (int draw = 0; draw < kDraws; ++draw) {
+    std::vector<double> d(50);
+    for (double& x : d) x = heavy(rng);
+    const double z = internal::SignedRankZ(d);
+    sum += z;
+    sum2 += z * z;
+  }
+  const double mean = sum / kDraws;
+  EXPECT_NEAR(mean, 0, 0.05);  // 3.2 standard errors
+  EXPECT_NEAR(std::sqrt(sum2 / kDraws - mean * mean), 1, 0.04);
+  std::vector<double> shifted(50);
+  for (double& x : shifted) x = heavy(rng) + 2;
+  EXPECT_GT(internal::SignedRankZ(shifted), 4);
+  // Ties share their rank: all equal and positive gives the largest W = n (n + 1) / 2.
+  EXPECT_NEAR(internal::SignedRankZ(std::vector<double>(10, 1.0)),
+              (55 - 27.5) / std::sqrt(10 * 11 * 21 / 24.0),
+              1e-12);
+}
+
+// The number of 5 aerial pairs (seeds 2000-2004) with heights N(0, relief_m) off the ground whose
+// pose, refined from the truth, CheckPlanarTwin calls ambiguous; and how many CheckPlanar calls
+// planar.
+std::pair<int, int> CountPlanarTwins(double relief_m) {
+  int twins = 0;
+  int planar = 0;
+  for (int seed = 0; seed < 5; ++seed) {
+    const Matches pair = AerialPair(2000 + seed, relief_m);
+    const std::vector<TrivediCorrespondence> correspondences = pair.Correspondences(kNoisePx);
+    Rigid3d pose = pair.cam2_from_cam1;
+    RefineRelativePoseTrivedi(
+        correspondences, pair.AllIndices(), TrivediRefinementOptions(), &pose);
+    const internal::StepStatus twin =
+        internal::CheckPlanarTwin(correspondences, pair.AllIndices(), pose);
+    if (!twin.ok()) {
+      EXPECT_EQ(twin.status, RelativePoseStatus::kDegeneratePlanar);
+      EXPECT_NE(twin.message.find("two-fold"), std::string::npos) << twin.message;
+    }
+    twins += !twin.ok();
+    planar += !internal::CheckPlanar(correspondences, pair.AllIndices(), 1).ok();
+  }
+  return {twins, planar};
+}
+
+// Measured (twins, planar of 5): relief 0 m (5, 5), 0.1 m (5, 5), 0.3 m (4, 0), 1 m (0, 0), 3 m
+// (0, 0), 10 m (0, 0). At 0.3 m the homography no longer explains the inliers within noise, and
+// the twin still fits about as well by the rank test (conservative: the right poses' twins fit
+// worse in chi-square by 14-103, carried by a few points; see degeneracy.h).
+TEST(CheckPlanarTwin, NearlyPlanarGroundIsAmbiguous) {
+  EXPECT_EQ(CountPlanarTwins(0.0), std::make_pair(5, 5));
+  EXPECT_EQ(CountPlanarTwins(0.1).first, 5);
+  const auto [twins, planar] = CountPlanarTwins(0.3);
+  EXPECT_EQ(planar, 0);
+  EXPECT_GE(twins, 3);
+  for (const double relief_m : {1.0, 3.0, 10.0}) {
+    EXPECT_EQ(CountPlanarTwins(relief_m), std::make_pair(0, 0)) << relief_m;
+  }
+  // General scenes (depths 4 to 12), at their refined poses: no twin.
+  for (int seed = 0; seed < 20; ++seed) {
+    const Matches general = GeneralPair(2100 + seed);
+    const std::vector<TrivediCorrespondence> correspondences = general.Correspondences(kNoisePx);
+    Rigid3d pose = general.cam2_from_cam1;
+    RefineRelativePoseTrivedi(
+        correspondences, general.AllIndices(), TrivediRefinementOptions(), &pose);
+    const internal::StepStatus twin =
+        internal::CheckPlanarTwin(correspondences, general.AllIndices(), pose);
+    EXPECT_TRUE(twin.ok()) << seed << ": " << twin.message;
   }
 }
 

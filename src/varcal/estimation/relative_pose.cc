@@ -302,6 +302,8 @@ RelativePoseResult EstimateRelativePose(const Camera& camera1,
   if (!step.ok()) return fail(step);
   step = internal::CheckPlanar(matches.correspondences, outcome.indices, outcome.noise_scale);
   if (!step.ok()) return fail(step);
+  step = internal::CheckPlanarTwin(matches.correspondences, outcome.indices, outcome.pose);
+  if (!step.ok()) return fail(step);
 
   // 8. Rival poses of a dominant plane.
   step = internal::CheckRivalPose(matches, outcome.pose, outcome.noise_scale, options.ransac);
