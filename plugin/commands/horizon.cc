@@ -74,6 +74,12 @@ void AddHorizonOptions(OptionManager* manager, HorizonControllerOptions* options
                             "Gaussian smoothing before the vertical gradient, along rows, pixels");
   manager->AddDefaultOption(
       "Horizon.min_gradient", &d.min_gradient, "Least |vertical gradient| of an extremum");
+  manager->AddDefaultOption("Horizon.localization_sigma_along_px",
+                            &d.localization_sigma_along_px,
+                            "Inliers re-measured with this smoothing along rows, pixels (-1: not)");
+  manager->AddDefaultOption("Horizon.localization_max_shift_px",
+                            &d.localization_max_shift_px,
+                            "Re-measured extremum within this many pixels of the inlier's row");
   manager->AddDefaultOption("Horizon.max_extrema_per_column",
                             &d.max_extrema_per_column,
                             "Strongest extrema kept per column (0: all)");

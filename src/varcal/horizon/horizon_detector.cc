@@ -44,12 +44,20 @@ cv::Mat VerticalGradient(const GrayImage& image, double sigma_px, double sigma_a
 
 int Sign(float value) { return value > 0 ? 1 : -1; }
 
+// The sub-pixel offset of an extremum g between its neighbours g0 (before) and g1 (after): the
+// vertex of the parabola through the three, in [-0.5, 0.5].
+double ParabolaOffset(double g0, double g, double g1) {
+  const double curvature = g0 - 2.0 * g + g1;
+  return curvature != 0 ? std::clamp(0.5 * (g0 - g1) / curvature, -0.5, 0.5) : 0.0;
+}
+
 }  // namespace
 
 bool HorizonDetectorOptions::Check() const {
   CHECK_OPTION_GE(smoothing_sigma_px, 0);
   CHECK_OPTION_GE(smoothing_sigma_along_px, 0);
   CHECK_OPTION_GE(min_gradient, 0);
+  CHECK_OPTION_GT(localization_max_shift_px, 0);
   CHECK_OPTION_GE(max_extrema_per_column, 0);
   CHECK_OPTION_GT(inlier_angle_deg, 0);
   CHECK_OPTION_GT(num_ransac_iterations, 0);
@@ -106,12 +114,9 @@ std::vector<HorizonCandidate> FindHorizonCandidates(
           const Eigen::Vector3d ray = sphere.PixelRay(c, x, y).cast<double>();
           if (std::abs(ray.dot(prediction->up)) > max_sin_band) continue;
         }
-        const double curvature = g0 - 2.0 * g + g1;
-        const double offset =
-            curvature != 0 ? std::clamp(0.5 * (g0 - g1) / curvature, -0.5, 0.5) : 0.0;
         HorizonCandidate candidate;
         candidate.camera = c;
-        candidate.point_px = Eigen::Vector2d(x + 0.5, y + 0.5 + offset);
+        candidate.point_px = Eigen::Vector2d(x + 0.5, y + 0.5 + ParabolaOffset(g0, g, g1));
         candidate.gradient = g;
         column.push_back(candidate);
       }
@@ -252,6 +257,57 @@ void RefinePlane(const std::vector<HorizonCandidate>& candidates,
   }
 }
 
+// The inliers' rows re-measured on the gradient of less along-row smoothing (see
+// HorizonDetectorOptions::localization_sigma_along_px): in the inlier's column, the extremum of its
+// sign nearest its row within localization_max_shift_px, sub-pixel by the parabola, replaces the
+// candidate's point, ray and gradient; an inlier without one leaves the inliers.
+void RelocalizeInliers(const std::vector<GrayImage>& images,
+                       const CameraSphere& sphere,
+                       const HorizonDetectorOptions& options,
+                       std::vector<HorizonCandidate>* candidates,
+                       std::vector<int>* inliers) {
+  std::vector<cv::Mat> gradients(images.size());
+  std::vector<int> kept;
+  for (const int i : *inliers) {
+    HorizonCandidate& candidate = (*candidates)[i];
+    const int c = candidate.camera;
+    if (gradients[c].empty()) {
+      gradients[c] = VerticalGradient(
+          images[c], options.smoothing_sigma_px, options.localization_sigma_along_px);
+    }
+    const cv::Mat& gradient = gradients[c];
+    const int x = static_cast<int>(candidate.point_px.x());
+    const double row = candidate.point_px.y() - 0.5;  // of the extremum, in rows
+    const float sign = static_cast<float>(Sign(candidate.gradient));
+    const int y_begin =
+        std::max(2, static_cast<int>(std::floor(row - options.localization_max_shift_px)));
+    const int y_end = std::min(
+        gradient.rows - 3, static_cast<int>(std::ceil(row + options.localization_max_shift_px)));
+    double best_row = 0, best_distance = options.localization_max_shift_px;
+    float best_gradient = 0;
+    bool found = false;
+    for (int y = y_begin; y <= y_end; ++y) {
+      const float g = sign * gradient.at<float>(y, x);
+      const float g0 = sign * gradient.at<float>(y - 1, x);
+      const float g1 = sign * gradient.at<float>(y + 1, x);
+      if (!(g > 0 && g > g0 && g >= g1)) continue;
+      const double refined = y + ParabolaOffset(g0, g, g1);
+      if (std::abs(refined - row) <= best_distance) {
+        best_distance = std::abs(refined - row);
+        best_row = refined;
+        best_gradient = sign * g;
+        found = true;
+      }
+    }
+    if (!found) continue;
+    candidate.point_px.y() = best_row + 0.5;
+    candidate.gradient = best_gradient;
+    candidate.ray = sphere.Ray(c, candidate.point_px.x(), candidate.point_px.y());
+    kept.push_back(i);
+  }
+  *inliers = std::move(kept);
+}
+
 // Whether the planes' horizons cross inside the first camera's image.
 bool PlanesCross(const CameraSphere& sphere, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   Eigen::Vector2d a_left, a_right, b_left, b_right;
@@ -323,6 +379,35 @@ HorizonEstimate DetectHorizon(const std::vector<GrayImage>& images,
     if (l == chosen || planes[l].support < options.ambiguity_ratio * plane.support) continue;
     if (!options.prefer_sky_above || PlanesCross(sphere, plane.normal, planes[l].normal)) {
       estimate.status = HorizonStatus::kAmbiguous;
+    }
+  }
+
+  // The inliers re-measured with less along-row smoothing, and the plane refitted to them.
+  if (options.localization_sigma_along_px >= 0) {
+    std::vector<HorizonCandidate> relocalized = candidates;
+    std::vector<int> inliers = plane.inliers;
+    RelocalizeInliers(images, sphere, options, &relocalized, &inliers);
+    // The least-squares plane of the re-measured inliers, then of those of them within
+    // inlier_angle_deg of it (twice).
+    const double max_dot = std::sin(RadFromDeg(options.inlier_angle_deg));
+    Eigen::Vector3d normal = plane.normal;
+    std::vector<Eigen::Vector3d> rays;
+    for (int round = 0; round < 3 && static_cast<int>(inliers.size()) >= options.min_inliers;
+         ++round) {
+      rays.clear();
+      for (const int i : inliers) rays.push_back(relocalized[i].ray);
+      normal = FitPlaneNormal(rays);
+      if (round == 2) break;
+      std::vector<int> kept;
+      for (const int i : inliers) {
+        if (std::abs(relocalized[i].ray.dot(normal)) < max_dot) kept.push_back(i);
+      }
+      inliers = std::move(kept);
+    }
+    if (static_cast<int>(inliers.size()) >= options.min_inliers) {
+      estimate.candidates = std::move(relocalized);
+      plane.normal = normal.dot(plane.normal) < 0 ? -normal : normal;
+      plane.inliers = std::move(inliers);
     }
   }
 

@@ -27,6 +27,16 @@ struct HorizonDetectorOptions {
   double smoothing_sigma_along_px = 4.0;
   // Least |gradient| of an extremum, grey levels per pixel (of the smoothed image).
   double min_gradient = 0.5;
+  // The chosen plane's inliers re-measured, before the least-squares fit and the covariance, on
+  // the gradient smoothed across the rows (smoothing_sigma_px) and along them by only this much:
+  // the along-row smoothing helps to find the horizon, but it makes the rows of neighbouring
+  // columns share their noise (so the residuals' scatter understates the fit's error) and, on a
+  // tilted horizon whose contrast changes along it, moves each column's extremum by tan(roll)
+  // times the offset of the contrast's centroid under the smoothing (so it overstates it there).
+  // Negative: no re-measurement (the inliers' rows from the detection).
+  double localization_sigma_along_px = 0.0;
+  // The re-measured extremum of an inlier: of its sign, within this many pixels of its row.
+  double localization_max_shift_px = 1.5;
   // The strongest extrema kept per column (0: all).
   int max_extrema_per_column = 0;
   // Inlier test: the angle between a ray and the plane, degrees.

@@ -3,6 +3,7 @@
 #include "varcal/horizon/horizon_test_utils.h"
 #include "varcal/horizon/synthetic_sea.h"
 #include "varcal/testing/test_utils.h"
+#include "varcal/util/chi_square.h"
 #include "varcal/util/logging.h"
 
 #include <cmath>
@@ -144,28 +145,83 @@ TEST(Attitude, UpVectorRoundTripAndJacobian) {
   }
 }
 
-// A rendered sea of known attitude: roll and pitch within 0.02 deg, covariance of the right size.
+// A rendered sea of known attitude: roll within 0.05 deg and pitch within 0.02 deg.
 TEST(HorizonDetector, RenderedSeaAttitude) {
   const Camera camera = PinholeFromFieldOfView(384, 288, 36);
   const CameraSphere sphere(camera);
   const SeaScene scene = MakeSeaScene(1);
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> angle(-RadFromDeg(8), RadFromDeg(8));
-  double sum_chi2 = 0;
   const int num_frames = 20;
   for (int i = 0; i < num_frames; ++i) {
     const Attitude truth{angle(rng), 0.5 * angle(rng), 2 * angle(rng)};
     const GrayImage image = RenderSeaFrame(scene, camera, CamFromLevel(truth), i * 0.3, i);
     const HorizonEstimate estimate = DetectHorizon({image}, sphere, HorizonDetectorOptions{});
     ASSERT_NE(estimate.status, HorizonStatus::kNoHorizon) << i;
+    EXPECT_LT(DegFromRad(std::abs(estimate.attitude.roll - truth.roll)), 0.05) << i;
+    EXPECT_LT(DegFromRad(std::abs(estimate.attitude.pitch - truth.pitch)), 0.02) << i;
+  }
+}
+
+// The roll/pitch covariance against the errors over rendered frames (four scenes, random
+// attitudes, wave phases and noise): the mean chi2 of (roll, pitch) inside the 99.9 % interval of
+// the mean of that many chi2 values of 2 degrees of freedom, overall and for level (|roll| < 2
+// deg) and tilted horizons apart. Before the inliers were re-measured without the along-row
+// smoothing, the mean was right by chance over all frames (2.1 over these 60) and wrong by roll:
+// 5.1 on level horizons (the smoothing shares the noise of neighbouring columns), 1.3 on tilted
+// ones (contrast steps along the horizon shift the smoothed extrema by tan(roll) times the
+// centroid offset, residuals that cancel in pairs in the fit); the first 20 frames gave 4.5.
+// Frames whose plane is not the horizon (error > 0.1 deg, another line) are not part of the
+// check; at most 2.
+TEST(HorizonDetector, RollPitchCovarianceMatchesRenderedErrors) {
+  const Camera camera = PinholeFromFieldOfView(384, 288, 36);
+  const CameraSphere sphere(camera);
+  std::vector<SeaScene> scenes;
+  for (int k = 1; k <= 4; ++k) scenes.push_back(MakeSeaScene(k));
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> angle(-RadFromDeg(8), RadFromDeg(8));
+  const int num_frames = 60;
+  double sum_chi2 = 0, sum_level = 0, sum_tilted = 0;
+  int num_used = 0, num_level = 0, num_tilted = 0, num_other_line = 0;
+  for (int i = 0; i < num_frames; ++i) {
+    const Attitude truth{angle(rng), 0.5 * angle(rng), 2 * angle(rng)};
+    const GrayImage image =
+        RenderSeaFrame(scenes[i % scenes.size()], camera, CamFromLevel(truth), i * 0.3, i);
+    const HorizonEstimate estimate = DetectHorizon({image}, sphere, HorizonDetectorOptions{});
+    ASSERT_NE(estimate.status, HorizonStatus::kNoHorizon) << i;
     const Eigen::Vector2d error(estimate.attitude.roll - truth.roll,
                                 estimate.attitude.pitch - truth.pitch);
-    EXPECT_LT(DegFromRad(std::abs(error.x())), 0.05) << i;
-    EXPECT_LT(DegFromRad(std::abs(error.y())), 0.02) << i;
-    sum_chi2 += error.dot(estimate.covariance.inverse() * error);
+    if (DegFromRad(error.norm()) > 0.1) {
+      ++num_other_line;
+      continue;
+    }
+    const double chi2 = error.dot(estimate.covariance.inverse() * error);
+    sum_chi2 += chi2;
+    ++num_used;
+    if (std::abs(truth.roll) < RadFromDeg(2)) {
+      sum_level += chi2;
+      ++num_level;
+    } else {
+      sum_tilted += chi2;
+      ++num_tilted;
+    }
   }
-  std::cout << "rendered sea: mean chi2 of (roll, pitch) " << sum_chi2 / num_frames
-            << " (2 expected)\n";
+  ASSERT_LE(num_other_line, 2);
+  const MeanInterval interval = ChiSquareMeanInterval(2, num_used, 0.999);
+  const MeanInterval level = ChiSquareMeanInterval(2, num_level, 0.999);
+  const MeanInterval tilted = ChiSquareMeanInterval(2, num_tilted, 0.999);
+  std::cout << "rendered sea, " << num_used << " frames (" << num_other_line
+            << " on another line left out): mean chi2 of (roll, pitch) " << sum_chi2 / num_used
+            << " (99.9 % interval " << interval.low << " - " << interval.high << "); level "
+            << sum_level / num_level << " of " << num_level << " (" << level.low << " - "
+            << level.high << "), tilted " << sum_tilted / num_tilted << " of " << num_tilted << " ("
+            << tilted.low << " - " << tilted.high << ")\n";
+  EXPECT_GT(sum_chi2 / num_used, interval.low);
+  EXPECT_LT(sum_chi2 / num_used, interval.high);
+  EXPECT_GT(sum_level / num_level, level.low);
+  EXPECT_LT(sum_level / num_level, level.high);
+  EXPECT_GT(sum_tilted / num_tilted, tilted.low);
+  EXPECT_LT(sum_tilted / num_tilted, tilted.high);
 }
 
 // A five-camera array (36 degrees each, side by side) through one sphere: the array's attitude
@@ -205,10 +261,10 @@ TEST(HorizonDetector, NoHorizonInAFlatImage) {
 
 // The sea frames against their ground-truth lines, each frame on its own (a pinhole of 30 degrees;
 // the errors are in line space). The targets are a median angle error <= 0.15 deg, a
-// median position error <= 1 px and >= 97 % within 1 deg and 3 px; measured: 0.178 deg, 0.97 px,
-// 88.4 % (the misses: a weak horizon below the strength of a strong plane, lines in the sky,
-// and frames whose marked line lies 3-5 px below the strongest edge). The bounds hold what is
-// reached.
+// median position error <= 1 px and >= 97 % within 1 deg and 3 px; measured: 0.180 deg, 0.95 px,
+// 88.4 % (0.178 deg, 0.97 px, 88.4 % before the inliers were re-measured; the misses: a weak
+// horizon below the strength of a strong plane, lines in the sky, and frames whose marked line lies
+// 3-5 px below the strongest edge). The bounds hold what is reached.
 TEST(HorizonDetector, SeaFramesAgainstGroundTruth) {
   const std::optional<std::string> dir = SeaFramesDir();
   if (!dir) GTEST_SKIP() << "horizon_infml_hdd_sea not found (VARCAL_SHARED_DATA)";
