@@ -43,7 +43,8 @@ if(TARGET e2e_split_test)
   add_dependencies(e2e_split_test varcal)
 endif()
 varcal_add_test(NAME horizon_test SRCS horizon_test.cc
-  LINK_LIBS varcal_e2e_support varcal_horizon varcal_horizon_test_utils ${OpenCV_LIBS})
+  LINK_LIBS varcal_e2e_support varcal_horizon varcal_horizon_test_utils ${OpenCV_LIBS}
+    SQLite::SQLite3)
 if(TARGET e2e_horizon_test)
   add_dependencies(e2e_horizon_test varcal)
 endif()

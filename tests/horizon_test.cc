@@ -1,12 +1,14 @@
 // varcal horizon end to end: the real sea frames against their ground-truth lines (with and
 // without the filter), a simulated sequence with an IMU (images alone, IMU alone, fused), the
-// priors written into a COLMAP 3.8 database and read back, and bad input.
+// priors written into a COLMAP 3.8 database (prior rotations) and a 4.x one (gravity) and read
+// back, and bad input.
 
 #include "tests/e2e_utils.h"
 #include "varcal/colmap_io/database.h"
 #include "varcal/horizon/camera_sphere.h"
 #include "varcal/horizon/horizon_test_utils.h"
 #include "varcal/horizon/synthetic_sea.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 
 #include <cmath>
@@ -20,6 +22,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <sqlite3.h>
 
 namespace varcal {
 namespace {
@@ -227,6 +230,98 @@ TEST(Horizon, PriorsIntoAColmapDatabase) {
   const CommandResult refused = RunVarcal(arguments + "2");
   EXPECT_EQ(refused.status, 2);
   EXPECT_NE(refused.err.find("already has a prior"), std::string::npos) << refused.err;
+}
+
+// One SQL statement on the database at `path` (a blob of doubles bound to ?1 when given); the
+// first column of the first row as an integer (-1: no row).
+int64_t ExecSql(const std::string& path,
+                const std::string& sql,
+                const std::vector<double>& blob = {}) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK) << path;
+  sqlite3_stmt* stmt = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr), SQLITE_OK)
+      << sql << ": " << sqlite3_errmsg(db);
+  if (!blob.empty()) {
+    sqlite3_bind_blob(
+        stmt, 1, blob.data(), static_cast<int>(blob.size() * sizeof(double)), SQLITE_TRANSIENT);
+  }
+  const int rc = sqlite3_step(stmt);
+  EXPECT_TRUE(rc == SQLITE_ROW || rc == SQLITE_DONE) << sql << ": " << sqlite3_errmsg(db);
+  const int64_t value = rc == SQLITE_ROW ? sqlite3_column_int64(stmt, 0) : -1;
+  sqlite3_finalize(stmt);
+  sqlite3_close(db);
+  return value;
+}
+
+// The gravity priors of a COLMAP 4.x database (the 4.1.1 schema, with pose_priors.gravity; its
+// images written by varcal) through the command: one row per image, the gravity in the camera
+// frame of the filtered roll and pitch, within 0.1 deg of the simulated truth; the position of a
+// row already there kept.
+TEST(Horizon, GravityPriorsIntoAColmap4Database) {
+  const std::string dir = CreateTestDir();
+  const SimulatedSequence sequence = MakeSequence(dir, 6);
+  const std::string database_path = dir + "/database.db";
+  CreateColmap411Schema(database_path);
+  camera_t camera_id = 0;
+  {
+    Database database(database_path, Database::OpenMode::kReadWrite);
+    ASSERT_TRUE(database.Layout().pose_priors_have_gravity);
+    ASSERT_FALSE(database.Layout().images_have_priors);
+    Database::Transaction transaction(&database);
+    camera_id = database.WriteCamera(sequence.camera);
+    for (const std::string& name : sequence.names) database.WriteImage({0, name, camera_id});
+    transaction.Commit();
+  }
+  const image_t first_id = [&] {
+    const Database database(database_path, Database::OpenMode::kReadOnly);
+    return database.ReadImageWithName(sequence.names[0])->image_id;
+  }();
+  ExecSql(database_path,
+          "INSERT INTO pose_priors(corr_data_id, corr_sensor_id, corr_sensor_type, position, "
+          "coordinate_system) VALUES(" +
+              std::to_string(first_id) + ", " + std::to_string(camera_id) + ", 0, ?1, 1)",
+          {1, 2, 3});
+
+  const CommandResult result = RunVarcal(
+      "horizon --image_path " + sequence.image_dir + " --times_path " + sequence.times_path +
+      " --database_path " + database_path + " --backup 0 --output_path " + dir + "/out");
+  ASSERT_EQ(result.status, 0) << result.err;
+  EXPECT_NE(result.out.find("wrote 6 gravity priors"), std::string::npos) << result.out;
+  const auto rows = ReadHorizonCsv(dir + "/out/horizon.csv");
+  ASSERT_EQ(rows.size(), sequence.names.size());
+  const Database database(database_path, Database::OpenMode::kReadOnly);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const std::optional<Image> image = database.ReadImageWithName(sequence.names[i]);
+    ASSERT_TRUE(image);
+    const std::optional<Eigen::Vector3d> gravity = database.ReadGravityPrior(image->image_id);
+    ASSERT_TRUE(gravity) << sequence.names[i];
+    EXPECT_NEAR(gravity->norm(), 1.0, 1e-12);
+    // Down in the camera: the level frame's y axis (heading plays no part).
+    const Eigen::Vector3d expected =
+        CamFromLevel({RadFromDeg(Number(rows[i], "filtered_roll_deg")),
+                      RadFromDeg(Number(rows[i], "filtered_pitch_deg")),
+                      0.0}) *
+        Eigen::Vector3d::UnitY();
+    EXPECT_LT((*gravity - expected).norm(), 1e-5) << sequence.names[i];
+    const Vector6d& x = sequence.truth[i].state;
+    const Eigen::Vector3d truth = CamFromLevel({x(0), x(2), 0.0}) * Eigen::Vector3d::UnitY();
+    EXPECT_LT(DegFromRad(std::acos(std::min(1.0, gravity->dot(truth)))), 0.1) << sequence.names[i];
+  }
+  EXPECT_EQ(ExecSql(database_path, "SELECT COUNT(*) FROM pose_priors"), 6);
+  EXPECT_EQ(ExecSql(database_path,
+                    "SELECT COUNT(*) FROM pose_priors WHERE corr_sensor_type = 0 AND "
+                    "corr_sensor_id = " +
+                        std::to_string(camera_id)),
+            6);
+  EXPECT_EQ(ExecSql(database_path,
+                    "SELECT length(position) FROM pose_priors WHERE corr_data_id = " +
+                        std::to_string(first_id)),
+            24);
+  EXPECT_EQ(ExecSql(database_path,
+                    "SELECT coordinate_system FROM pose_priors WHERE corr_data_id = " +
+                        std::to_string(first_id)),
+            1);
 }
 
 TEST(Horizon, BadInputExitsWithTwo) {

@@ -1,6 +1,7 @@
 #include "varcal/colmap_io/database.h"
 
 #include "varcal/testing/random_draws.h"
+#include "varcal/testing/synthetic_database.h"
 #include "varcal/testing/test_utils.h"
 #include "varcal/util/logging.h"
 
@@ -215,57 +216,12 @@ TwoViewCovariance MakeCovariance(const Eigen::Vector3d& t, std::mt19937* rng) {
   return covariance;
 }
 
-// The 4.1.1 schema (colmap.md section 3.1), with one rig, camera, frame and image; the camera is
+// The 4.1.1 schema (CreateColmap411Schema), with one rig, camera, frame and image; the camera is
 // the rig's reference sensor, as 4.x writes a one-camera rig.
 void CreateColmap411Database(const std::string& path) {
+  CreateColmap411Schema(path);
   RawDatabase raw(path);
   raw.Exec(R"sql(
-CREATE TABLE IF NOT EXISTS rigs
-   (rig_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, ref_sensor_id INTEGER NOT NULL,
-    ref_sensor_type INTEGER NOT NULL);
-CREATE UNIQUE INDEX IF NOT EXISTS rig_ref_sensor_assignment ON rigs(ref_sensor_id, ref_sensor_type);
-CREATE TABLE IF NOT EXISTS rig_sensors
-   (rig_id INTEGER NOT NULL, sensor_id INTEGER NOT NULL, sensor_type INTEGER NOT NULL,
-    sensor_from_rig BLOB, FOREIGN KEY(rig_id) REFERENCES rigs(rig_id) ON DELETE CASCADE);
-CREATE UNIQUE INDEX IF NOT EXISTS rig_sensor_assignment ON rig_sensors(sensor_id, sensor_type);
-CREATE TABLE IF NOT EXISTS cameras
-   (camera_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, model INTEGER NOT NULL,
-    width INTEGER NOT NULL, height INTEGER NOT NULL, params BLOB,
-    prior_focal_length INTEGER NOT NULL);
-CREATE TABLE IF NOT EXISTS frames
-   (frame_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, rig_id INTEGER NOT NULL,
-    FOREIGN KEY(rig_id) REFERENCES rigs(rig_id) ON DELETE CASCADE);
-CREATE TABLE IF NOT EXISTS frame_data
-   (frame_id INTEGER NOT NULL, data_id INTEGER NOT NULL, sensor_id INTEGER NOT NULL,
-    sensor_type INTEGER NOT NULL,
-    FOREIGN KEY(frame_id) REFERENCES frames(frame_id) ON DELETE CASCADE);
-CREATE UNIQUE INDEX IF NOT EXISTS frame_sensor_assignment ON frame_data(data_id, sensor_type);
-CREATE TABLE IF NOT EXISTS images
-   (image_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, name TEXT NOT NULL UNIQUE,
-    camera_id INTEGER NOT NULL,
-    CONSTRAINT image_id_check CHECK(image_id >= 0 and image_id < 2147483647),
-    FOREIGN KEY(camera_id) REFERENCES cameras(camera_id));
-CREATE UNIQUE INDEX IF NOT EXISTS index_name ON images(name);
-CREATE TABLE IF NOT EXISTS pose_priors
-   (pose_prior_id INTEGER PRIMARY KEY NOT NULL, corr_data_id INTEGER NOT NULL,
-    corr_sensor_id INTEGER NOT NULL, corr_sensor_type INTEGER NOT NULL, position BLOB,
-    position_covariance BLOB, gravity BLOB, coordinate_system INTEGER NOT NULL);
-CREATE UNIQUE INDEX IF NOT EXISTS pose_prior_data_assignment
-    ON pose_priors(corr_data_id, corr_sensor_id, corr_sensor_type);
-CREATE TABLE IF NOT EXISTS keypoints
-   (image_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB,
-    FOREIGN KEY(image_id) REFERENCES images(image_id) ON DELETE CASCADE);
-CREATE TABLE IF NOT EXISTS descriptors
-   (image_id INTEGER PRIMARY KEY NOT NULL, type INTEGER NOT NULL, rows INTEGER NOT NULL,
-    cols INTEGER NOT NULL, data BLOB,
-    FOREIGN KEY(image_id) REFERENCES images(image_id) ON DELETE CASCADE);
-CREATE TABLE IF NOT EXISTS matches
-   (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB);
-CREATE TABLE IF NOT EXISTS two_view_geometries
-   (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB,
-    config INTEGER NOT NULL, F BLOB, E BLOB, H BLOB, qvec BLOB, tvec BLOB);
-PRAGMA user_version = 4010100;
-PRAGMA journal_mode = WAL;
 INSERT INTO rigs(rig_id, ref_sensor_id, ref_sensor_type) VALUES(1, 1, 0);
 INSERT INTO frames(frame_id, rig_id) VALUES(1, 1);
 INSERT INTO frame_data(frame_id, data_id, sensor_id, sensor_type) VALUES(1, 1, 1, 0);

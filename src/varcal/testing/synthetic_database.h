@@ -62,6 +62,11 @@ std::vector<SyntheticPairTruth> WriteSyntheticRigDatabase(
     const SyntheticRigOptions& options,
     std::mt19937_64* rng);
 
+// A new database at `path` with the tables of COLMAP 4.1.1 (docs/colmap.md section 3.1: rigs,
+// frames, pose_priors with gravity, descriptors with type) and no rows, user_version 4010100, in
+// WAL mode, as 4.x writes it. Throws std::runtime_error when it cannot be written.
+void CreateColmap411Schema(const std::string& path);
+
 // Every row of a table of the database at `path`, each as text (columns separated by '|', blobs
 // in hex, NULL as "NULL"), sorted; empty when the table does not exist. For row-for-row
 // comparisons of databases.
