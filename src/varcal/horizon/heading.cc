@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <map>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -153,7 +155,8 @@ AzimuthSlices MakeAzimuthSlices(const std::vector<VerticalCurve>& curves,
   const Eigen::Matrix3d level_from_sphere =
       CamFromLevel({roll_pitch.roll, roll_pitch.pitch, 0.0}).transpose();
   std::vector<Eigen::Vector2d> elevation_azimuth;
-  for (const VerticalCurve& curve : curves) {
+  for (size_t curve_index = 0; curve_index < curves.size(); ++curve_index) {
+    const VerticalCurve& curve = curves[curve_index];
     elevation_azimuth.clear();
     for (const Eigen::Vector2d& point : curve.points) {
       elevation_azimuth.push_back(
@@ -174,6 +177,8 @@ AzimuthSlices MakeAzimuthSlices(const std::vector<VerticalCurve>& curves,
         const double weight = position - std::floor(position);
         result.slices[s][bin] += static_cast<float>(curve.sign * (1 - weight));
         result.slices[s][(bin + 1) % num_bins] += static_cast<float>(curve.sign * weight);
+        result.crossings.push_back(
+            {s, WrapAngle(azimuth), curve.sign, static_cast<int>(curve_index)});
         ++result.num_crossings;
       }
     }
@@ -204,6 +209,45 @@ std::vector<double> CircularCorrelation(const AzimuthSlices& previous,
   const float* values = correlation.ptr<float>(0);
   return std::vector<double>(values, values + n);
 }
+
+namespace internal {
+
+std::vector<MatchedCrossing> MatchCrossings(const AzimuthSlices& previous,
+                                            const AzimuthSlices& current,
+                                            double shift_rad,
+                                            double window_rad) {
+  // The nearest crossing of `to` (same slice and sign) to `from` moved by `offset`, or -1.
+  auto nearest = [window_rad](const std::vector<SliceCrossing>& to,
+                              const SliceCrossing& from,
+                              double offset) {
+    int best = -1;
+    double best_distance = window_rad;
+    for (size_t k = 0; k < to.size(); ++k) {
+      if (to[k].slice != from.slice || to[k].sign != from.sign) continue;
+      const double distance = std::abs(WrapAngle(to[k].azimuth_rad - from.azimuth_rad - offset));
+      if (distance <= best_distance) {
+        best_distance = distance;
+        best = static_cast<int>(k);
+      }
+    }
+    return best;
+  };
+  std::vector<MatchedCrossing> matches;
+  for (size_t j = 0; j < current.crossings.size(); ++j) {
+    const SliceCrossing& c = current.crossings[j];
+    const int i = nearest(previous.crossings, c, -shift_rad);
+    if (i < 0 ||
+        nearest(current.crossings, previous.crossings[i], shift_rad) != static_cast<int>(j)) {
+      continue;
+    }
+    matches.push_back({c.curve,
+                       c.slice,
+                       WrapAngle(c.azimuth_rad - previous.crossings[i].azimuth_rad - shift_rad)});
+  }
+  return matches;
+}
+
+}  // namespace internal
 
 AzimuthShift EstimateAzimuthShift(const AzimuthSlices& previous,
                                   const AzimuthSlices& current,
@@ -242,6 +286,49 @@ AzimuthShift EstimateAzimuthShift(const AzimuthSlices& previous,
   shift.shift_rad = (best + offset) * current.bin_rad;
   shift.std_rad = std::max(0.05, spread / -curvature) * current.bin_rad;
   shift.peak = w0;
+
+  // Refined by the matched crossings (see heading.h), two rounds.
+  constexpr int kMinMatchedCurves = 3;
+  const double window_rad = std::max(2.0, 2.0 * options.smoothing_bins) * current.bin_rad;
+  double refined_rad = shift.shift_rad;
+  for (int round = 0; round < 2; ++round) {
+    const std::vector<internal::MatchedCrossing> matches =
+        internal::MatchCrossings(previous, current, refined_rad, window_rad);
+    double sum = 0;
+    for (const internal::MatchedCrossing& match : matches) sum += match.residual_rad;
+    const double num = static_cast<double>(matches.size());
+    const double mean = num > 0 ? sum / num : 0.0;
+    // The variance of the mean with the residuals clustered by `key`: G / (G - 1) sum over the
+    // G clusters of (their sum of residuals - mean)^2, / M^2.
+    auto clustered_variance = [&](auto key, int* num_clusters) {
+      std::map<int64_t, double> sums;
+      for (const internal::MatchedCrossing& match : matches) {
+        sums[key(match)] += match.residual_rad - mean;
+      }
+      double variance = 0;
+      for (const auto& [cluster, cluster_sum] : sums) variance += cluster_sum * cluster_sum;
+      const double g = static_cast<double>(sums.size());
+      if (num_clusters != nullptr) *num_clusters = static_cast<int>(sums.size());
+      return g > 1 ? g / (g - 1) * variance / (num * num) : 0.0;
+    };
+    int num_curves = 0;
+    const double by_curve = clustered_variance(
+        [](const internal::MatchedCrossing& m) { return static_cast<int64_t>(m.curve); },
+        &num_curves);
+    if (num_curves < kMinMatchedCurves) break;
+    const double by_slice = clustered_variance(
+        [](const internal::MatchedCrossing& m) { return static_cast<int64_t>(m.slice); }, nullptr);
+    const double by_crossing = clustered_variance(
+        [](const internal::MatchedCrossing& m) {
+          return static_cast<int64_t>(m.curve) * 4096 + m.slice;
+        },
+        nullptr);
+    refined_rad += mean;
+    shift.shift_rad = refined_rad;
+    shift.std_rad = std::sqrt(std::max(by_curve, by_curve + by_slice - by_crossing));
+    shift.num_matched = static_cast<int>(matches.size());
+    shift.num_matched_curves = num_curves;
+  }
   return shift;
 }
 

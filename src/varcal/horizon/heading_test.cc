@@ -2,9 +2,11 @@
 
 #include "varcal/horizon/horizon_detector.h"
 #include "varcal/horizon/synthetic_sea.h"
+#include "varcal/util/chi_square.h"
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -89,6 +91,62 @@ TEST(Heading, RenderedShorelineHeadingChange) {
   std::cout << "heading change: worst error " << worst_px << " px, mean chi2 "
             << sum_chi2 / num_changes << " (1 expected)\n";
   EXPECT_LT(worst_px, 0.1);
+}
+
+// The shift's standard deviation against its errors over pairs of rendered frames (four
+// shorelines, random roll, pitch and heading change in each frame, the waves moved, new noise):
+// the mean chi2 inside the 99.9 % interval of the mean of that many chi2 values of 1 degree of
+// freedom. Before the shift was refined by the matched crossings, its errors were 0.029 px RMS
+// here with a standard deviation of about 0.12 px (mean chi2 0.06); clustering by curve only
+// gave 4.1, by slice only 2.5.
+TEST(Heading, ShiftStdMatchesRenderedErrors) {
+  const Camera camera = PinholeFromFieldOfView(384, 288, 36);
+  const CameraSphere sphere(camera);
+  const HeadingOptions options;
+  const int num_bins = NumAzimuthBins(sphere, options);
+  const double pixel_rad = 1.0 / camera.MeanFocalLength();
+  std::vector<SeaScene> scenes;
+  for (int k = 4; k < 8; ++k) scenes.push_back(MakeSeaScene(k));
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> angle(-RadFromDeg(5), RadFromDeg(5));
+  const int num_pairs = 40;
+  double sum_chi2 = 0, sum_squares = 0;
+  for (int i = 0; i < num_pairs; ++i) {
+    AzimuthSlices slices[2];
+    Attitude truth[2];
+    for (int f = 0; f < 2; ++f) {
+      truth[f] = Attitude{angle(rng),
+                          0.4 * angle(rng),
+                          f == 0 ? 2 * angle(rng) : truth[0].heading + 0.3 * angle(rng)};
+      const GrayImage image = RenderSeaFrame(scenes[i % scenes.size()],
+                                             camera,
+                                             CamFromLevel(truth[f]),
+                                             0.2 * (2 * i + f),
+                                             1000 + 2 * i + f);
+      const HorizonEstimate horizon = DetectHorizon({image}, sphere, HorizonDetectorOptions{});
+      ASSERT_NE(horizon.status, HorizonStatus::kNoHorizon);
+      slices[f] = MakeAzimuthSlices(TraceVerticalCurves({image}, sphere, options),
+                                    sphere,
+                                    horizon.attitude,
+                                    num_bins,
+                                    options);
+    }
+    const AzimuthShift shift = EstimateAzimuthShift(slices[0], slices[1], options);
+    ASSERT_TRUE(shift.valid) << i;
+    EXPECT_GE(shift.num_matched_curves, 3) << i;
+    const double error =
+        HeadingChangeFromShift(shift.shift_rad) - (truth[1].heading - truth[0].heading);
+    sum_chi2 += std::pow(error / shift.std_rad, 2);
+    sum_squares += error * error;
+  }
+  const MeanInterval interval = ChiSquareMeanInterval(1, num_pairs, 0.999);
+  std::cout << "heading change over " << num_pairs << " rendered pairs: RMS error "
+            << std::sqrt(sum_squares / num_pairs) / pixel_rad << " px, mean chi2 "
+            << sum_chi2 / num_pairs << " (99.9 % interval " << interval.low << " - "
+            << interval.high << ")\n";
+  EXPECT_GT(sum_chi2 / num_pairs, interval.low);
+  EXPECT_LT(sum_chi2 / num_pairs, interval.high);
+  EXPECT_LT(std::sqrt(sum_squares / num_pairs), 0.02 * pixel_rad);
 }
 
 }  // namespace
