@@ -387,6 +387,14 @@ TEST(SignedRankZ, StandardNormalForSymmetricDifferences) {
               1e-12);
 }
 
+// CheckPlanarTwin at the pose refined from the truth, as EstimateRelativePose calls it.
+internal::StepStatus TwinAtRefinedPose(const Matches& pair) {
+  const std::vector<TrivediCorrespondence> correspondences = pair.Correspondences(kNoisePx);
+  Rigid3d pose = pair.cam2_from_cam1;
+  RefineRelativePoseTrivedi(correspondences, pair.AllIndices(), TrivediRefinementOptions(), &pose);
+  return internal::CheckPlanarTwin(correspondences, pair.AllIndices(), pose);
+}
+
 // The number of 5 aerial pairs (seeds 2000-2004) with heights N(0, relief_m) off the ground whose
 // pose, refined from the truth, CheckPlanarTwin calls ambiguous; and how many CheckPlanar calls
 // planar.
@@ -395,18 +403,13 @@ std::pair<int, int> CountPlanarTwins(double relief_m) {
   int planar = 0;
   for (int seed = 0; seed < 5; ++seed) {
     const Matches pair = AerialPair(2000 + seed, relief_m);
-    const std::vector<TrivediCorrespondence> correspondences = pair.Correspondences(kNoisePx);
-    Rigid3d pose = pair.cam2_from_cam1;
-    RefineRelativePoseTrivedi(
-        correspondences, pair.AllIndices(), TrivediRefinementOptions(), &pose);
-    const internal::StepStatus twin =
-        internal::CheckPlanarTwin(correspondences, pair.AllIndices(), pose);
+    const internal::StepStatus twin = TwinAtRefinedPose(pair);
     if (!twin.ok()) {
       EXPECT_EQ(twin.status, RelativePoseStatus::kDegeneratePlanar);
       EXPECT_NE(twin.message.find("two-fold"), std::string::npos) << twin.message;
     }
     twins += !twin.ok();
-    planar += !internal::CheckPlanar(correspondences, pair.AllIndices(), 1).ok();
+    planar += !internal::CheckPlanar(pair.Correspondences(kNoisePx), pair.AllIndices(), 1).ok();
   }
   return {twins, planar};
 }
@@ -426,13 +429,7 @@ TEST(CheckPlanarTwin, NearlyPlanarGroundIsAmbiguous) {
   }
   // General scenes (depths 4 to 12), at their refined poses: no twin.
   for (int seed = 0; seed < 20; ++seed) {
-    const Matches general = GeneralPair(2100 + seed);
-    const std::vector<TrivediCorrespondence> correspondences = general.Correspondences(kNoisePx);
-    Rigid3d pose = general.cam2_from_cam1;
-    RefineRelativePoseTrivedi(
-        correspondences, general.AllIndices(), TrivediRefinementOptions(), &pose);
-    const internal::StepStatus twin =
-        internal::CheckPlanarTwin(correspondences, general.AllIndices(), pose);
+    const internal::StepStatus twin = TwinAtRefinedPose(GeneralPair(2100 + seed));
     EXPECT_TRUE(twin.ok()) << seed << ": " << twin.message;
   }
 }
