@@ -65,6 +65,8 @@ echo "== the images' own reference: bundle adjustment at the truth's K, from the
 # adjusted with the intrinsics held at the truth's; three rounds, each from the last one's poses.
 # The ground truth's poses are themselves off (README, varcal compare): this model
 # says what the images say at the truth's K, and compare takes its own uncertainty into account.
+# "initial -> final" reprojection cost of a colmap bundle adjustment's log.
+cost_change() { awk '/Initial cost/ {a = $4} /Final cost/ {b = $4} END {print a " -> " b}' "$1"; }
 # The poses go in under colmap.db's image ids (its feature_extractor numbers them as it reads).
 sqlite3 -separator ' ' "$out/colmap.db" "select name, image_id from images" > "$out/colmap_ids.txt"
 poses=$out/ground_truth
@@ -87,7 +89,7 @@ for round in 1 2 3; do
     --BundleAdjustment.refine_extra_params 0 > "$dir/adjust.log" 2>&1
   colmap model_converter --input_path "$dir/adjusted" --output_path "$dir/adjusted" \
     --output_type TXT > /dev/null 2>&1
-  echo "round $round: reprojection cost $(awk '/Initial cost/ {a = $4} /Final cost/ {b = $4} END {print a " -> " b}' "$dir/adjust.log") px"
+  echo "round $round: reprojection cost $(cost_change "$dir/adjust.log") px"
   poses=$dir/adjusted
 done
 rm -rf "$out/images_reference/model"
@@ -99,7 +101,7 @@ colmap bundle_adjuster --input_path "$out/images_reference/round1/filtered" --ou
   --BundleAdjustment.refine_extrinsics 0 --BundleAdjustment.refine_principal_point 1 \
   --BundleAdjustment.refine_extra_params 0 > "$dir.log" 2>&1
 colmap model_converter --input_path "$dir" --output_path "$dir" --output_type TXT > /dev/null 2>&1
-echo "the truth's poses with K adjusted: reprojection cost $(awk '/Initial cost/ {a = $4} /Final cost/ {b = $4} END {print a " -> " b}' "$dir.log") px, K $(awk '!/^#/ {print $5, $6, $7, $8}' "$dir/cameras.txt")"
+echo "the truth's poses with K adjusted: reprojection cost $(cost_change "$dir.log") px, K $(awk '!/^#/ {print $5, $6, $7, $8}' "$dir/cameras.txt")"
 
 echo "== varcal with least-squares matching and the empirical variance factor"
 "$varcal" import --format list --input_path "$out/list.txt" --image_path "$data" \
