@@ -12,8 +12,10 @@
 #include <functional>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <set>
+#include <sstream>
 
 #include <Eigen/Cholesky>
 
@@ -476,7 +478,53 @@ bool ConsistencyCheckOptions::Check() const {
   CHECK_OPTION_LT(gate_probability, 1.0);
   CHECK_OPTION_GT(interval_probability, 0.0);
   CHECK_OPTION_LT(interval_probability, 1.0);
+  CHECK_OPTION_GE(loop_outlier_probability, 0.0);
+  CHECK_OPTION_LT(loop_outlier_probability, 1.0);
+  CHECK_OPTION_GE(min_loop_outlier_triplets, 1);
   return split_pose.Check();
+}
+
+std::vector<LoopOutlier> FindLoopOutliers(const std::vector<std::array<size_t, 3>>& triplets,
+                                          const std::vector<double>& distance2,
+                                          double threshold) {
+  THROW_CHECK_EQ(triplets.size(), distance2.size());
+  size_t num_pairs = 0;
+  for (const auto& triplet : triplets) {
+    for (const size_t p : triplet) num_pairs = std::max(num_pairs, p + 1);
+  }
+  std::vector<char> counted(triplets.size(), 1);
+  std::vector<LoopOutlier> outliers;
+  while (true) {
+    std::vector<int> loops(num_pairs, 0), failed(num_pairs, 0);
+    for (size_t t = 0; t < triplets.size(); ++t) {
+      if (!counted[t]) continue;
+      for (const size_t p : triplets[t]) {
+        ++loops[p];
+        failed[p] += distance2[t] > threshold;
+      }
+    }
+    std::optional<size_t> worst;
+    for (size_t p = 0; p < num_pairs; ++p) {
+      if (failed[p] < 2 || 2 * failed[p] <= loops[p]) continue;
+      // failed / loops compared without division: f_p l_w > f_w l_p.
+      if (!worst || failed[p] > failed[*worst] ||
+          (failed[p] == failed[*worst] && failed[p] * loops[*worst] > failed[*worst] * loops[p])) {
+        worst = p;
+      }
+    }
+    if (!worst) break;
+    LoopOutlier outlier;
+    outlier.pair = *worst;
+    outlier.num_loops = loops[*worst];
+    outlier.num_failed = failed[*worst];
+    outliers.push_back(outlier);
+    for (size_t t = 0; t < triplets.size(); ++t) {
+      if (std::find(triplets[t].begin(), triplets[t].end(), *worst) != triplets[t].end()) {
+        counted[t] = 0;
+      }
+    }
+  }
+  return outliers;
 }
 
 std::string HalvesSplitToString(HalvesSplit split) {
@@ -643,31 +691,67 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
         StageProgress(progress, "triplets"));
     // At most the number of independent loops of the graph, at most what the triplets' mutual
     // correlation leaves.
-    const double num_loops = NumIndependentLoops(pairs, triplets);
-    const auto effective = [&](bool correlated) {
-      return std::min(num_loops,
-                      EffectiveNumberOfTriplets(
-                          pairs, data, triplets, linearizations, correlated, options.random_seed));
+    const auto effective = [&](const std::vector<std::array<size_t, 3>>& some,
+                               const std::vector<TripletLinearization>& their_linearizations,
+                               bool correlated) {
+      return std::min(
+          static_cast<double>(NumIndependentLoops(pairs, some)),
+          EffectiveNumberOfTriplets(
+              pairs, data, some, their_linearizations, correlated, options.random_seed));
     };
     std::vector<double> distance2, distance2_independent;
     for (const auto& check : report.triplets) {
       distance2.push_back(check.distance2);
       distance2_independent.push_back(check.distance2_independent);
     }
-    report.triplet_summary = SummarizeChiSquareTest(distance2,
-                                                    3,
-                                                    effective(options.shared_corner_correlation),
-                                                    options.gate_probability,
-                                                    options.interval_probability);
-    report.triplet_summary_independent = SummarizeChiSquareTest(distance2_independent,
-                                                                3,
-                                                                effective(false),
-                                                                options.gate_probability,
-                                                                options.interval_probability);
+    report.triplet_summary = SummarizeChiSquareTest(
+        distance2,
+        3,
+        effective(triplets, linearizations, options.shared_corner_correlation),
+        options.gate_probability,
+        options.interval_probability);
+    report.triplet_summary_independent =
+        SummarizeChiSquareTest(distance2_independent,
+                               3,
+                               effective(triplets, linearizations, false),
+                               options.gate_probability,
+                               options.interval_probability);
+    report.triplet_summary_without_outliers = report.triplet_summary;
+    if (options.loop_outlier_probability > 0 &&
+        static_cast<int>(triplets.size()) >= options.min_loop_outlier_triplets) {
+      report.loop_outlier_threshold = report.triplet_summary.variance_factor_median *
+                                      ChiSquareQuantile(options.loop_outlier_probability, 3);
+      report.loop_outliers = FindLoopOutliers(triplets, distance2, report.loop_outlier_threshold);
+    }
+    if (!report.loop_outliers.empty()) {
+      std::vector<char> outlier(pairs.size(), 0);
+      for (LoopOutlier& entry : report.loop_outliers) {
+        entry.image_id1 = pairs[entry.pair].image_id1;
+        entry.image_id2 = pairs[entry.pair].image_id2;
+        outlier[entry.pair] = 1;
+      }
+      std::vector<std::array<size_t, 3>> kept;
+      std::vector<TripletLinearization> kept_linearizations;
+      std::vector<double> kept_distance2;
+      for (size_t t = 0; t < triplets.size(); ++t) {
+        if (outlier[triplets[t][0]] || outlier[triplets[t][1]] || outlier[triplets[t][2]]) continue;
+        kept.push_back(triplets[t]);
+        kept_linearizations.push_back(linearizations[t]);
+        kept_distance2.push_back(distance2[t]);
+      }
+      report.triplet_summary_without_outliers = SummarizeChiSquareTest(
+          kept_distance2,
+          3,
+          kept.empty() ? 0.0
+                       : effective(kept, kept_linearizations, options.shared_corner_correlation),
+          options.gate_probability,
+          options.interval_probability);
+    }
   }
 
-  const ConsistencyVerdict verdicts[3] = {
-      report.triplet_summary.verdict, report.split_summary.verdict, report.spatial_summary.verdict};
+  const ConsistencyVerdict verdicts[3] = {report.triplet_summary_without_outliers.verdict,
+                                          report.split_summary.verdict,
+                                          report.spatial_summary.verdict};
   const auto any = [&](ConsistencyVerdict verdict) {
     return std::find(std::begin(verdicts), std::end(verdicts), verdict) != std::end(verdicts);
   };
@@ -678,7 +762,8 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
   // The triplets see errors that random halves share; spatial halves see errors that depend on
   // where a point lies in the image, which random halves average and loops may not close on.
   report.suggested_variance_factor =
-      std::max(report.triplet_summary.count > 0 ? report.triplet_summary.variance_factor
+      std::max(report.triplet_summary_without_outliers.count > 0
+                   ? report.triplet_summary_without_outliers.variance_factor
                : report.split_summary.count > 0 ? report.split_summary.variance_factor
                                                 : 0.0,
                report.spatial_summary.count > 0 ? report.spatial_summary.variance_factor : 0.0);
@@ -720,12 +805,21 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
   }
   const ConsistencyReport report = CheckConsistency(views, checked, options, progress);
   *factor = std::max(1.0, report.suggested_variance_factor);
+  for (const LoopOutlier& outlier : report.loop_outliers) {
+    RelativePoseResult* result = scaled[outlier.pair];
+    std::ostringstream message;
+    message << "the pose fails " << outlier.num_failed << " of the " << outlier.num_loops
+            << " rotation loops it closes (d^2 above " << report.loop_outlier_threshold << ")";
+    result->status = RelativePoseStatus::kInconsistentLoops;
+    result->message = message.str();
+  }
   // When the spatial halves call for the factor, the excess is an error of the lens model that
   // every pair of these cameras carries alike: it joins the cameras' share, which fusion does not
   // average over pairs. An excess that only loops or random halves see stays each pair's own.
   const bool shared = report.spatial_summary.count > 0 &&
                       report.spatial_summary.variance_factor >= report.suggested_variance_factor;
   for (RelativePoseResult* result : scaled) {
+    if (result->status != RelativePoseStatus::kSuccess) continue;
     const Matrix6d added = (*factor - 1.0) * (result->covariance - result->covariance_intrinsics);
     result->covariance += added;
     if (shared) result->covariance_intrinsics += added;

@@ -37,6 +37,15 @@
 //   their covariance where the random halves agree (README, `varcal check`). The two tests of a
 //   pair are taken as independent (to first order they are, for halves of equal information).
 //
+// - Loop outliers. A wrong pose (a wrong basin, a mismatched pair) fails every loop it closes,
+//   however right its covariance would be for a right pose; a covariance too small by a common
+//   factor makes loops fail everywhere alike. The loops' threshold is therefore the triplets'
+//   median variance factor (median d^2 over chi-square(3)'s median, robust to a minority of wrong
+//   pairs) times chi-square(3)'s loop_outlier_probability quantile, and a pair is singled out when
+//   it fails at least two loops and more than half of the loops it closes (FindLoopOutliers).
+//   The triplets' verdict and variance factor are those of the loops without such pairs: a wrong
+//   pose is reported for removal, not covered by scaling every covariance.
+//
 // Both give a mean, a median and the fraction inside the 95 % gate, the interval that holds the
 // mean of that many independent chi-square variables, and the variance factor that would make the
 // mean consistent (mean / dof). Triplets share pairs and corners, so their distances are far from
@@ -51,6 +60,7 @@
 #include "varcal/util/parallel.h"
 #include "varcal/util/types.h"
 
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -103,6 +113,11 @@ struct ConsistencyCheckOptions {
   // The 95 % gate of each test, and the probability of the mean's interval.
   double gate_probability = 0.95;
   double interval_probability = 0.95;
+  // Loop outliers (see the top of the file): a loop fails above this quantile of chi-square(3)
+  // times the triplets' median variance factor; 0 turns the search off. It needs at least
+  // min_loop_outlier_triplets triplets for that median.
+  double loop_outlier_probability = 0.999;
+  int min_loop_outlier_triplets = 10;
   uint64_t random_seed = 0;
   int num_threads = -1;
   // How the halves are estimated (the pair's own trivedi options replace `trivedi`; the start is
@@ -166,6 +181,23 @@ ChiSquareTestSummary SummarizeChiSquareTest(const std::vector<double>& distance2
                                             double gate_probability,
                                             double interval_probability);
 
+// A pair that the rotation loops single out as wrong.
+struct LoopOutlier {
+  size_t pair = 0;  // index into the checked pairs
+  image_t image_id1 = 0, image_id2 = 0;
+  int num_loops = 0;   // the loops it closed that were still counted when it was taken out
+  int num_failed = 0;  // of them, those above the threshold
+};
+
+// Greedily, the pair in the most failed loops (distance2 > threshold) is taken out while it fails
+// at least two loops and more than half of the loops still counted; its loops then no longer
+// count (a loop through a wrong pair says nothing of its other two). Ties go to the larger failed
+// fraction, then to the lower index. `triplets` hold indices of pairs (any order within a
+// triplet); the outliers come in the order found, image ids left 0.
+std::vector<LoopOutlier> FindLoopOutliers(const std::vector<std::array<size_t, 3>>& triplets,
+                                          const std::vector<double>& distance2,
+                                          double threshold);
+
 struct ConsistencyReport {
   std::vector<TripletCheck> triplets;
   std::vector<SplitHalfCheck> split_halves;
@@ -175,13 +207,19 @@ struct ConsistencyReport {
   ChiSquareTestSummary triplet_summary;
   // Over the same triplets with the pairs taken as independent (for comparison).
   ChiSquareTestSummary triplet_summary_independent;
+  // The pairs the loops single out, the d^2 above which a loop failed (0: not searched), and the
+  // triplets none of whose pairs is among them (= triplet_summary when there are none).
+  std::vector<LoopOutlier> loop_outliers;
+  double loop_outlier_threshold = 0;
+  ChiSquareTestSummary triplet_summary_without_outliers;
   ChiSquareTestSummary split_summary;
   ChiSquareTestSummary spatial_summary;
-  // kOverconfident if any test is, else kConservative if any is, else kConsistent if any test was
-  // judged.
+  // kOverconfident if any test is (the triplets without loop outliers), else kConservative if any
+  // is, else kConsistent if any test was judged.
   ConsistencyVerdict verdict = ConsistencyVerdict::kNotJudged;
   // The variance factor that would make the covariances consistent: the larger of the triplets'
-  // (else the random halves') and the spatial halves'; 0 when nothing was judged.
+  // without loop outliers (else the random halves') and the spatial halves'; 0 when nothing was
+  // judged.
   double suggested_variance_factor = 0;
 };
 
@@ -197,10 +235,11 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 // result's inlier_mask goes with `matches`) are checked as CheckConsistency does, and the part of
 // every successful pair's covariance that comes from its own data (covariance less
 // covariance_intrinsics) is multiplied by max(1, suggested_variance_factor): never below the
-// per-pair covariances. When the spatial halves set that factor, the added part is also added to
-// covariance_intrinsics, the share the cameras give every pair alike (a lens error; `varcal rig`
-// adds it to the fused covariance unaveraged). trivedi is the noise model they were estimated
-// with. Returns the report; *factor receives the factor applied.
+// per-pair covariances. The loop outliers lose their pose (status kInconsistentLoops). When the
+// spatial halves set that factor, the added part is also added to covariance_intrinsics, the share
+// the cameras give every pair alike (a lens error; `varcal rig` adds it to the fused covariance
+// unaveraged). trivedi is the noise model they were estimated with. Returns the report; *factor
+// receives the factor applied.
 struct EstimatedPair {
   image_t image_id1 = 0;
   image_t image_id2 = 0;

@@ -3,9 +3,12 @@
 #include "varcal/testing/random_draws.h"
 #include "varcal/util/chi_square.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -288,6 +291,78 @@ TEST(CheckConsistency, FlagsOverconfidentCovariances) {
   EXPECT_EQ(report.split_summary.verdict, ConsistencyVerdict::kOverconfident);
   EXPECT_NEAR(report.split_summary.variance_factor, 2.25, 0.9);
   EXPECT_NEAR(report.suggested_variance_factor, 2.25, 1.1);
+  // Too small everywhere alike: the loops' threshold follows their median, no pair is singled out.
+  EXPECT_TRUE(report.loop_outliers.empty());
+  EXPECT_GT(report.loop_outlier_threshold, 16.27);
+}
+
+TEST(FindLoopOutliers, SinglesOutThePairThatFailsItsLoops) {
+  // Every triplet of 8 images: pair (0, 1) wrong fails its 6 loops; one loop elsewhere fails by
+  // chance (0.1 % of 56 loops), and a second one that shares a pair with it.
+  std::map<std::pair<int, int>, size_t> index;
+  for (int i = 0; i < 8; ++i) {
+    for (int j = i + 1; j < 8; ++j) index[{i, j}] = index.size();
+  }
+  std::vector<std::array<size_t, 3>> triplets;
+  std::vector<double> distance2;
+  for (int i = 0; i < 8; ++i) {
+    for (int j = i + 1; j < 8; ++j) {
+      for (int k = j + 1; k < 8; ++k) {
+        triplets.push_back({index[{i, j}], index[{j, k}], index[{i, k}]});
+        const bool wrong = i == 0 && j == 1;
+        const bool chance = (i == 2 && j == 3 && (k == 4 || k == 5));
+        distance2.push_back(wrong ? 400 : chance ? 30 : 2);
+      }
+    }
+  }
+  const std::vector<LoopOutlier> outliers = FindLoopOutliers(triplets, distance2, 16.27);
+  ASSERT_EQ(outliers.size(), 1u);
+  const size_t pair01 = index[{0, 1}];
+  EXPECT_EQ(outliers[0].pair, pair01);
+  EXPECT_EQ(outliers[0].num_loops, 6);
+  EXPECT_EQ(outliers[0].num_failed, 6);
+  // Pair (2, 3) fails 2 of its 6 loops: not more than half, kept. With 4 of 6 it goes too.
+  const size_t pair23 = index[{2, 3}];
+  for (size_t t = 0; t < triplets.size(); ++t) {
+    if (triplets[t][0] == pair23 && distance2[t] == 2) {
+      distance2[t] = 30;
+      if (std::count(distance2.begin(), distance2.end(), 30) == 4) break;
+    }
+  }
+  EXPECT_EQ(FindLoopOutliers(triplets, distance2, 16.27).size(), 2u);
+  // One failed loop alone names none of its three pairs.
+  const std::vector<std::array<size_t, 3>> one = {{0, 1, 2}};
+  EXPECT_TRUE(FindLoopOutliers(one, {100}, 16.27).empty());
+}
+
+TEST(CheckConsistency, LoopOutlierIsSingledOutAndLeftOutOfTheVerdict) {
+  // Right covariances, but one pair's rotation turned by 1 degree (a pose in a wrong basin, with
+  // the covariance of its own): its 5 loops fail, the others are consistent.
+  Scene scene = MakeScene(11, 7, /*noise_px=*/0.5, /*claimed_sigma_px=*/0.5);
+  ConsistencyPair& wrong = scene.pairs[7];
+  wrong.cam2_from_cam1.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitX())) *
+      wrong.cam2_from_cam1.rotation;
+  ConsistencyCheckOptions options;
+  options.check_split_halves = false;
+  const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+  ASSERT_EQ(report.loop_outliers.size(), 1u);
+  EXPECT_EQ(report.loop_outliers[0].pair, 7u);
+  EXPECT_EQ(report.loop_outliers[0].image_id1, wrong.image_id1);
+  EXPECT_EQ(report.loop_outliers[0].image_id2, wrong.image_id2);
+  EXPECT_EQ(report.loop_outliers[0].num_failed, 5);
+  EXPECT_EQ(report.triplet_summary.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_EQ(report.triplet_summary_without_outliers.count, 35 - 5);
+  EXPECT_EQ(report.triplet_summary_without_outliers.verdict, ConsistencyVerdict::kConsistent);
+  EXPECT_EQ(report.verdict, ConsistencyVerdict::kConsistent);
+  EXPECT_EQ(report.suggested_variance_factor,
+            report.triplet_summary_without_outliers.variance_factor);
+  EXPECT_LT(report.suggested_variance_factor, 0.1 * report.triplet_summary.variance_factor);
+  // Off, the wrong pair's loops judge the covariances.
+  options.loop_outlier_probability = 0;
+  const ConsistencyReport unsearched = CheckConsistency(scene.views, scene.pairs, options);
+  EXPECT_TRUE(unsearched.loop_outliers.empty());
+  EXPECT_EQ(unsearched.verdict, ConsistencyVerdict::kOverconfident);
 }
 
 TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
@@ -317,10 +392,14 @@ TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
 TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   // The scene's pairs claim sigma 0.4 px for noise of 0.6 px, a priori (variances 2.25 times too
   // small): the factor found on the project itself, applied to every pair, makes its loops
-  // consistent.
+  // consistent. One pair's rotation is 1 degree off: it loses its pose and is not scaled.
   const Eigen::Vector4d no_std = Eigen::Vector4d::Zero();
   Scene scene = MakeScene(
       7, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.4, CovarianceScaling::kAPriori, no_std);
+  const size_t wrong = 7;
+  scene.pairs[wrong].cam2_from_cam1.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitX())) *
+      scene.pairs[wrong].cam2_from_cam1.rotation;
   // The same pairs as estimation results (inlier masks over all 150 point matches).
   std::vector<FeatureMatch> all;
   for (point2D_t p = 0; p < 150; ++p) all.push_back({p, p});
@@ -344,10 +423,17 @@ TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   EXPECT_EQ(before.verdict, ConsistencyVerdict::kOverconfident);
   EXPECT_DOUBLE_EQ(factor, before.suggested_variance_factor);
   EXPECT_GT(factor, 1.3);
+  ASSERT_EQ(before.loop_outliers.size(), 1u);
+  EXPECT_EQ(results[wrong].status, RelativePoseStatus::kInconsistentLoops);
+  EXPECT_NE(results[wrong].message.find("rotation loops"), std::string::npos);
+  EXPECT_EQ(results[wrong].covariance, scene.pairs[wrong].covariance);
   for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    if (p == wrong) continue;
+    EXPECT_EQ(results[p].status, RelativePoseStatus::kSuccess);
     EXPECT_TRUE(results[p].covariance.isApprox(factor * scene.pairs[p].covariance));
     scene.pairs[p].covariance = results[p].covariance;
   }
+  scene.pairs.erase(scene.pairs.begin() + wrong);
   options.check_split_halves = false;  // the halves judge the per-pair noise model, not the factor
   const ConsistencyReport after = CheckConsistency(scene.views, scene.pairs, options);
   EXPECT_NEAR(after.triplet_summary.mean, 3, 0.05);

@@ -19,16 +19,33 @@ namespace fs = std::filesystem;
 
 std::string TripletsCsv(const ConsistencyReport& report,
                         const std::map<image_t, std::string>& names) {
+  std::set<std::pair<image_t, image_t>> outliers;
+  for (const LoopOutlier& o : report.loop_outliers) outliers.insert({o.image_id1, o.image_id2});
   std::ostringstream stream;
   stream << std::setprecision(10);
   stream << "image_id1,image_id2,image_id3,name1,name2,name3,loop_deg,loop_std_deg,distance2,"
-            "distance2_independent,num_shared_corners,inside_gate\n";
+            "distance2_independent,num_shared_corners,inside_gate,through_loop_outlier\n";
   for (const auto& t : report.triplets) {
+    const bool through = outliers.count({t.image_id1, t.image_id2}) ||
+                         outliers.count({t.image_id1, t.image_id3}) ||
+                         outliers.count({t.image_id2, t.image_id3});
     stream << t.image_id1 << "," << t.image_id2 << "," << t.image_id3 << ","
            << CsvField(names.at(t.image_id1)) << "," << CsvField(names.at(t.image_id2)) << ","
            << CsvField(names.at(t.image_id3)) << "," << t.loop_deg << "," << t.loop_std_deg << ","
            << t.distance2 << "," << t.distance2_independent << "," << t.num_shared_corners << ","
-           << (t.distance2 <= report.triplet_summary.gate ? 1 : 0) << "\n";
+           << (t.distance2 <= report.triplet_summary.gate ? 1 : 0) << "," << (through ? 1 : 0)
+           << "\n";
+  }
+  return stream.str();
+}
+
+std::string LoopOutliersCsv(const ConsistencyReport& report,
+                            const std::map<image_t, std::string>& names) {
+  std::ostringstream stream;
+  stream << "image_id1,image_id2,name1,name2,num_loops,num_failed\n";
+  for (const LoopOutlier& o : report.loop_outliers) {
+    stream << o.image_id1 << "," << o.image_id2 << "," << CsvField(names.at(o.image_id1)) << ","
+           << CsvField(names.at(o.image_id2)) << "," << o.num_loops << "," << o.num_failed << "\n";
   }
   return stream.str();
 }
@@ -205,6 +222,7 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   const std::string hint = "check --output_path";
   WriteTextFile((folder / "triplets.csv").string(), TripletsCsv(report, names), hint);
   WriteTextFile((folder / "pairs.csv").string(), PairsCsv(report, names), hint);
+  WriteTextFile((folder / "loop_outliers.csv").string(), LoopOutliersCsv(report, names), hint);
   nlohmann::ordered_json summary;
   summary["database_path"] = options.database_path;
   summary["num_pairs"] = result.num_pairs;
@@ -217,6 +235,10 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   summary["triplets"]["shared_corner_correlation"] = options.check.shared_corner_correlation;
   summary["triplets"]["pairs_taken_as_independent"] =
       SummaryJson(report.triplet_summary_independent);
+  summary["loop_outliers"]["count"] = static_cast<int>(report.loop_outliers.size());
+  summary["loop_outliers"]["threshold"] = report.loop_outlier_threshold;
+  summary["loop_outliers"]["probability"] = options.check.loop_outlier_probability;
+  summary["triplets_without_loop_outliers"] = SummaryJson(report.triplet_summary_without_outliers);
   summary["split_halves"] = SummaryJson(report.split_summary);
   summary["split_halves"]["num_tried"] = static_cast<int>(report.split_halves.size());
   summary["split_halves"]["min_inliers"] = options.check.min_split_inliers;
@@ -238,9 +260,14 @@ std::string ConsistencyVerdictLine(const ConsistencyControllerResult& result) {
     return line.str();
   }
   bool first = true;
-  if (report.triplet_summary.count > 0) {
-    line << "rotation loops of " << report.triplet_summary.count
-         << " triplets: " << Describe(report.triplet_summary);
+  if (!report.loop_outliers.empty()) {
+    line << report.loop_outliers.size() << " pairs fail most of their rotation loops (wrong poses, "
+         << "loop_outliers.csv; all " << report.triplet_summary.count
+         << " triplets: " << Describe(report.triplet_summary) << "); without them, ";
+  }
+  if (report.triplet_summary_without_outliers.count > 0) {
+    line << "rotation loops of " << report.triplet_summary_without_outliers.count
+         << " triplets: " << Describe(report.triplet_summary_without_outliers);
     first = false;
   }
   if (report.split_summary.count > 0) {

@@ -81,6 +81,45 @@ TEST(ConsistencyController, RightCovariancesPassAndTooSmallOnesAreFlagged) {
       << ConsistencyVerdictLine(flagged);
 }
 
+TEST(ConsistencyController, AWrongPairIsNamedAndLeftOutOfTheVerdict) {
+  // One pair's pose turned by 1 degree, its covariance kept: a wrong pose that claims to be right.
+  const Scene scene = MakeScene(0.5, CovarianceScaling::kConservative);
+  image_t id1 = 0;
+  image_t id2 = 0;
+  {
+    Database database(scene.database_path, Database::OpenMode::kReadWrite);
+    std::tie(id1, id2) = database.ReadTwoViewGeometryPairs()[4];
+    TwoViewGeometry geometry = *database.ReadTwoViewGeometry(id1, id2);
+    geometry.cam2_from_cam1->rotation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitZ())) *
+        geometry.cam2_from_cam1->rotation;
+    Database::Transaction transaction(&database);
+    database.WriteTwoViewGeometry(id1, id2, geometry);
+    transaction.Commit();
+  }
+  ConsistencyControllerOptions options;
+  options.database_path = scene.database_path;
+  options.output_path = scene.dir + "/check";
+  const ConsistencyControllerResult result = RunConsistencyController(options);
+  ASSERT_EQ(result.report.loop_outliers.size(), 1u);
+  EXPECT_EQ(result.report.loop_outliers[0].image_id1, id1);
+  EXPECT_EQ(result.report.loop_outliers[0].image_id2, id2);
+  EXPECT_EQ(result.report.triplet_summary.count, 20);
+  EXPECT_EQ(result.report.triplet_summary.verdict, ConsistencyVerdict::kOverconfident);
+  // 4 of the 20 triplets of 6 views hold the pair.
+  EXPECT_EQ(result.report.triplet_summary_without_outliers.count, 16);
+  EXPECT_NE(result.report.triplet_summary_without_outliers.verdict,
+            ConsistencyVerdict::kOverconfident);
+  const std::string line = ConsistencyVerdictLine(result);
+  EXPECT_NE(line.find("1 pairs fail most of their rotation loops"), std::string::npos) << line;
+  std::ifstream csv(fs::path(options.output_path) / "loop_outliers.csv");
+  std::string header, row, extra;
+  std::getline(csv, header);
+  std::getline(csv, row);
+  EXPECT_EQ(row.rfind(std::to_string(id1) + "," + std::to_string(id2) + ",", 0), 0u) << row;
+  EXPECT_FALSE(std::getline(csv, extra));
+}
+
 TEST(ConsistencyController, PairsWithMultipleMotionsAreLeftOut) {
   // One of the 15 pairs rewritten as refine and match write a pair with two motions: config
   // MULTIPLE, the inliers of both motions, no pose, no covariance row.

@@ -194,10 +194,17 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
   std::ostringstream line;
   line << std::setprecision(3) << "empirical variance factor " << factor
        << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of "
-       << report.triplet_summary.count << " triplets: mean d^2 " << report.triplet_summary.mean
-       << ", 3 expected; split halves of " << report.split_summary.count << " pairs: mean d^2 "
-       << report.split_summary.mean << ", spatial halves of " << report.spatial_summary.count
+       << report.triplet_summary_without_outliers.count << " triplets: mean d^2 "
+       << report.triplet_summary_without_outliers.mean << ", 3 expected; split halves of "
+       << report.split_summary.count << " pairs: mean d^2 " << report.split_summary.mean
+       << ", spatial halves of " << report.spatial_summary.count
        << " splits: " << report.spatial_summary.mean << ", 5 expected)";
+  if (!report.loop_outliers.empty()) {
+    line << "; " << report.loop_outliers.size()
+         << " pairs that fail most of their rotation loops lose their pose (inconsistent_loops; "
+         << report.triplet_summary.count << " triplets with them: mean d^2 "
+         << report.triplet_summary.mean << ")";
+  }
   return line.str();
 }
 

@@ -78,6 +78,8 @@ std::string RelativePoseStatusToString(RelativePoseStatus status) {
       return "ambiguous";
     case RelativePoseStatus::kMultipleMotions:
       return "multiple_motions";
+    case RelativePoseStatus::kInconsistentLoops:
+      return "inconsistent_loops";
   }
   return "unknown";
 }
