@@ -34,6 +34,11 @@ void AddCheckOptions(OptionManager* options_manager, ConsistencyControllerOption
   manager.AddDefaultOption("Check.min_split_inliers",
                            &check.min_split_inliers,
                            "Pairs with fewer inliers are not split");
+  manager.AddDefaultOption("Check.loop_outlier_probability",
+                           &check.loop_outlier_probability,
+                           "A loop fails above this quantile of chi-square(3) times the loops' "
+                           "median variance factor; pairs that fail most of their loops are named "
+                           "and left out of the verdict; 0: no search");
   manager.AddDefaultOption("Check.random_seed", &check.random_seed, "Seed of splits and samples");
   manager.AddDefaultOption("Trivedi.aspect_ratio",
                            &check.split_pose.trivedi.aspect_ratio,

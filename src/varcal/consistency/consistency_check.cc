@@ -15,7 +15,6 @@
 #include <optional>
 #include <random>
 #include <set>
-#include <sstream>
 
 #include <Eigen/Cholesky>
 
@@ -805,21 +804,12 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
   }
   const ConsistencyReport report = CheckConsistency(views, checked, options, progress);
   *factor = std::max(1.0, report.suggested_variance_factor);
-  for (const LoopOutlier& outlier : report.loop_outliers) {
-    RelativePoseResult* result = scaled[outlier.pair];
-    std::ostringstream message;
-    message << "the pose fails " << outlier.num_failed << " of the " << outlier.num_loops
-            << " rotation loops it closes (d^2 above " << report.loop_outlier_threshold << ")";
-    result->status = RelativePoseStatus::kInconsistentLoops;
-    result->message = message.str();
-  }
   // When the spatial halves call for the factor, the excess is an error of the lens model that
   // every pair of these cameras carries alike: it joins the cameras' share, which fusion does not
   // average over pairs. An excess that only loops or random halves see stays each pair's own.
   const bool shared = report.spatial_summary.count > 0 &&
                       report.spatial_summary.variance_factor >= report.suggested_variance_factor;
   for (RelativePoseResult* result : scaled) {
-    if (result->status != RelativePoseStatus::kSuccess) continue;
     const Matrix6d added = (*factor - 1.0) * (result->covariance - result->covariance_intrinsics);
     result->covariance += added;
     if (shared) result->covariance_intrinsics += added;

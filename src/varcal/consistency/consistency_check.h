@@ -235,7 +235,8 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 // result's inlier_mask goes with `matches`) are checked as CheckConsistency does, and the part of
 // every successful pair's covariance that comes from its own data (covariance less
 // covariance_intrinsics) is multiplied by max(1, suggested_variance_factor): never below the
-// per-pair covariances. The loop outliers lose their pose (status kInconsistentLoops). When the
+// per-pair covariances. The factor is that of the loops without loop outliers (the report names
+// them); they are scaled alike. When the
 // spatial halves set that factor, the added part is also added to covariance_intrinsics, the share
 // the cameras give every pair alike (a lens error; `varcal rig` adds it to the fused covariance
 // unaveraged). trivedi is the noise model they were estimated with. Returns the report; *factor

@@ -392,7 +392,7 @@ TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
 TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   // The scene's pairs claim sigma 0.4 px for noise of 0.6 px, a priori (variances 2.25 times too
   // small): the factor found on the project itself, applied to every pair, makes its loops
-  // consistent. One pair's rotation is 1 degree off: it loses its pose and is not scaled.
+  // consistent. One pair's rotation is 1 degree off: the factor is that of the other loops.
   const Eigen::Vector4d no_std = Eigen::Vector4d::Zero();
   Scene scene = MakeScene(
       7, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.4, CovarianceScaling::kAPriori, no_std);
@@ -424,12 +424,9 @@ TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   EXPECT_DOUBLE_EQ(factor, before.suggested_variance_factor);
   EXPECT_GT(factor, 1.3);
   ASSERT_EQ(before.loop_outliers.size(), 1u);
-  EXPECT_EQ(results[wrong].status, RelativePoseStatus::kInconsistentLoops);
-  EXPECT_NE(results[wrong].message.find("rotation loops"), std::string::npos);
-  EXPECT_EQ(results[wrong].covariance, scene.pairs[wrong].covariance);
+  EXPECT_EQ(before.loop_outliers[0].pair, wrong);
+  EXPECT_LT(factor, 0.1 * before.triplet_summary.variance_factor);
   for (size_t p = 0; p < scene.pairs.size(); ++p) {
-    if (p == wrong) continue;
-    EXPECT_EQ(results[p].status, RelativePoseStatus::kSuccess);
     EXPECT_TRUE(results[p].covariance.isApprox(factor * scene.pairs[p].covariance));
     scene.pairs[p].covariance = results[p].covariance;
   }

@@ -261,9 +261,11 @@ std::string ConsistencyVerdictLine(const ConsistencyControllerResult& result) {
   }
   bool first = true;
   if (!report.loop_outliers.empty()) {
-    line << report.loop_outliers.size() << " pairs fail most of their rotation loops (wrong poses, "
-         << "loop_outliers.csv; all " << report.triplet_summary.count
-         << " triplets: " << Describe(report.triplet_summary) << "); without them, ";
+    line << report.loop_outliers.size()
+         << " pairs fail most of their rotation loops (a wrong pose, or a covariance far too small "
+            "for it; loop_outliers.csv; all "
+         << report.triplet_summary.count << " triplets: " << Describe(report.triplet_summary)
+         << "); without them, ";
   }
   if (report.triplet_summary_without_outliers.count > 0) {
     line << "rotation loops of " << report.triplet_summary_without_outliers.count

@@ -323,7 +323,9 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
   std::string empirical_line;
   if (options.matching.relative_pose.trivedi.covariance_scaling == CovarianceScaling::kEmpirical) {
     std::map<image_t, ConsistencyView> views;
+    std::map<image_t, std::string> names;
     for (const auto& entry : entries) {
+      names[entry.image.image_id] = entry.image.name;
       ConsistencyView& view = views[entry.image.image_id];
       view.camera = cameras[entry.camera_index];
       view.params_covariance = camera_covariances[entry.camera_index];
@@ -343,7 +345,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       estimated.push_back(pair);
     }
     empirical_line = ApplyEmpiricalScaling(
-        views, estimated, options.matching.relative_pose, options.num_threads, progress);
+        views, names, estimated, options.matching.relative_pose, options.num_threads, progress);
   }
 
   std::string backup_path;

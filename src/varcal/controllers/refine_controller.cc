@@ -170,8 +170,10 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
     for (auto& task : tasks) {
       estimated.push_back({task.image_id1, task.image_id2, &task.matches, &task.result});
     }
+    std::map<image_t, std::string> names;
+    for (const auto& [image_id, image] : images) names[image_id] = image.name;
     empirical_line = ApplyEmpiricalScaling(
-        views, estimated, options.relative_pose, options.num_threads, progress);
+        views, names, estimated, options.relative_pose, options.num_threads, progress);
   }
 
   std::string backup_path;

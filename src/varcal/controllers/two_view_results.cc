@@ -178,6 +178,7 @@ Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
 }
 
 std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
+                                  const std::map<image_t, std::string>& names,
                                   const std::vector<EstimatedPair>& pairs,
                                   const RelativePoseOptions& options,
                                   int num_threads,
@@ -200,10 +201,14 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
        << ", spatial halves of " << report.spatial_summary.count
        << " splits: " << report.spatial_summary.mean << ", 5 expected)";
   if (!report.loop_outliers.empty()) {
-    line << "; " << report.loop_outliers.size()
-         << " pairs that fail most of their rotation loops lose their pose (inconsistent_loops; "
+    line << "; left out of it, " << report.loop_outliers.size()
+         << " pairs that fail most of their rotation loops (a wrong pose, or a covariance far too "
+            "small for it; "
          << report.triplet_summary.count << " triplets with them: mean d^2 "
-         << report.triplet_summary.mean << ")";
+         << report.triplet_summary.mean << "):";
+    for (const LoopOutlier& outlier : report.loop_outliers) {
+      line << " " << names.at(outlier.image_id1) << "/" << names.at(outlier.image_id2);
+    }
   }
   return line.str();
 }

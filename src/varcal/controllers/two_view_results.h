@@ -49,8 +49,9 @@ Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
 // --Trivedi.covariance_scaling empirical for refine and match: ApplyEmpiricalVarianceFactor;
 // returns the line that says what was applied, e.g. "empirical variance
 // factor 1.8 applied (rotation loops of 56 triplets: mean d^2 5.4; split halves of 28 pairs: mean
-// d^2 7.1)".
+// d^2 7.1)", and the loop outliers left out of the factor by image names (`names`).
 std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
+                                  const std::map<image_t, std::string>& names,
                                   const std::vector<EstimatedPair>& pairs,
                                   const RelativePoseOptions& options,
                                   int num_threads,

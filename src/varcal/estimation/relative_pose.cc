@@ -78,8 +78,6 @@ std::string RelativePoseStatusToString(RelativePoseStatus status) {
       return "ambiguous";
     case RelativePoseStatus::kMultipleMotions:
       return "multiple_motions";
-    case RelativePoseStatus::kInconsistentLoops:
-      return "inconsistent_loops";
   }
   return "unknown";
 }

@@ -120,12 +120,9 @@ enum class RelativePoseStatus {
   // RelativePoseOptions::detect_multiple_motions): two motions, no pose for the pair. COLMAP's
   // MULTIPLE configuration.
   kMultipleMotions,
-  // Estimated, but the rotation loops of the project single the pose out as wrong (set by
-  // --Trivedi.covariance_scaling empirical: consistency/consistency_check.h, FindLoopOutliers).
-  kInconsistentLoops,
 };
 // "ok", "too_few_matches", "too_few_inliers", "degenerate_pure_rotation", "degenerate_planar",
-// "no_convergence", "ambiguous", "multiple_motions", "inconsistent_loops".
+// "no_convergence", "ambiguous", "multiple_motions".
 std::string RelativePoseStatusToString(RelativePoseStatus status);
 
 // The correspondence of the matched pixels point1_px, point2_px (COLMAP's pixel convention):
