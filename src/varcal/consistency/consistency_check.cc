@@ -237,6 +237,13 @@ struct TripletLinearization {
   Eigen::Matrix3d m[3];
   Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
   Eigen::Matrix3d information_independent = Eigen::Matrix3d::Zero();
+  // The loop's covariance in parts, for pair covariances scaled by s_x (cross-covariances by
+  // sqrt(s_x s_y), as the check scales them): sum_x s_x own[x] + sum_{x<y} sqrt(s_x s_y)
+  // cross[x][y] (term and transpose; zero when the pairs are taken as independent), and each
+  // pair's number of inliers.
+  Eigen::Matrix3d own[3];
+  Eigen::Matrix3d cross[3][3];
+  double num_inliers[3] = {0, 0, 0};
 };
 
 // Cov(dtheta_p, dtheta_q) of two pairs: the judged covariance for p = q; otherwise the shared
@@ -352,6 +359,87 @@ double EffectiveNumberOfTriplets(const std::vector<ConsistencyPair>& pairs,
   return std::clamp(effective, 1.0, static_cast<double>(count));
 }
 
+// The correlation of a pair's correspondences that the loops call for (see
+// CorrespondenceCorrelationFit): the profile likelihood of Gaussian loop errors,
+//   r_t ~ N(0, k C_t(rho)),  k = mean_t r_t^T C_t(rho)^-1 r_t / 3,
+//   -2 log L = 3 T log k + sum_t log det C_t(rho) + const,
+// C_t(rho) the loop's covariance with each pair's scaled by 1 + (N_x - 1) rho (its
+// cross-covariances by the root of the two scales: the correlated part of the error grows with
+// the pair's, as the check takes a scaled covariance to),
+// minimised over rho on a logarithmic grid, then by golden section between the grid's neighbours;
+// rho is kept only where the likelihood ratio says so at the 1 % level.
+CorrespondenceCorrelationFit FitCorrespondenceCorrelation(
+    const std::vector<Eigen::Vector3d>& loops,
+    const std::vector<const TripletLinearization*>& linearizations,
+    bool correlated) {
+  const auto evaluate = [&](double rho, double* k) {
+    double sum = 0, log_det = 0;
+    int count = 0;
+    for (size_t t = 0; t < loops.size(); ++t) {
+      const TripletLinearization& l = *linearizations[t];
+      double scale[3];
+      Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+      for (int x = 0; x < 3; ++x) {
+        scale[x] = 1 + rho * std::max(0.0, l.num_inliers[x] - 1);
+        covariance += scale[x] * l.own[x];
+      }
+      if (correlated) {
+        for (int x = 0; x < 3; ++x) {
+          for (int y = x + 1; y < 3; ++y) {
+            covariance += std::sqrt(scale[x] * scale[y]) * l.cross[x][y];
+          }
+        }
+      }
+      const Eigen::LLT<Eigen::Matrix3d> llt(covariance);
+      if (llt.info() != Eigen::Success) continue;
+      const double d2 = loops[t].dot(llt.solve(loops[t]));
+      if (!std::isfinite(d2)) continue;
+      sum += d2;
+      log_det += 2 * llt.matrixLLT().diagonal().array().log().sum();
+      ++count;
+    }
+    *k = count > 0 ? sum / (3 * count) : 0;
+    return count > 0 && *k > 0 ? 3 * count * std::log(*k) + log_det
+                               : std::numeric_limits<double>::infinity();
+  };
+  std::vector<double> grid = {0};
+  for (int e = -60; e <= 0; ++e) grid.push_back(std::pow(10.0, e / 10.0));
+  std::vector<double> cost(grid.size());
+  double k = 0;
+  for (size_t g = 0; g < grid.size(); ++g) cost[g] = evaluate(grid[g], &k);
+  const size_t best = std::min_element(cost.begin(), cost.end()) - cost.begin();
+  CorrespondenceCorrelationFit fit;
+  fit.rho = grid[best];
+  if (best > 0 && best + 1 < grid.size()) {
+    double low = grid[best - 1], high = grid[best + 1];
+    const double golden = (std::sqrt(5.0) - 1) / 2;
+    for (int iteration = 0; iteration < 40; ++iteration) {
+      const double a = high - golden * (high - low);
+      const double b = low + golden * (high - low);
+      double unused = 0;
+      if (evaluate(a, &unused) < evaluate(b, &unused)) {
+        high = b;
+      } else {
+        low = a;
+      }
+    }
+    const double middle = (low + high) / 2;
+    double unused = 0;
+    if (evaluate(middle, &unused) < cost[best]) fit.rho = middle;
+  }
+  double k_rho = 0;
+  const double cost_rho = evaluate(fit.rho, &k_rho);
+  const double cost_zero = evaluate(0, &fit.variance_factor);
+  fit.log_likelihood_ratio = (cost_zero - cost_rho) / 2;
+  // rho only where the loops call for it at the 1 % level (Wilks: 2 log LR ~ chi-square(1)).
+  if (fit.log_likelihood_ratio >= ChiSquareQuantile(0.99, 1) / 2) {
+    fit.variance_factor = k_rho;
+  } else {
+    fit.rho = 0;
+  }
+  return fit;
+}
+
 TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
                           const std::vector<PairData>& data,
                           const std::array<size_t, 3>& triplet,
@@ -378,7 +466,10 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
   m[2] = -jl_inverse * loop;
   Eigen::Matrix3d independent = Eigen::Matrix3d::Zero();
   for (int x = 0; x < 3; ++x) {
-    independent += m[x] * pairs[triplet[x]].covariance.topLeftCorner<3, 3>() * m[x].transpose();
+    linearization->own[x] =
+        m[x] * pairs[triplet[x]].covariance.topLeftCorner<3, 3>() * m[x].transpose();
+    linearization->num_inliers[x] = static_cast<double>(pairs[triplet[x]].inlier_matches.size());
+    independent += linearization->own[x];
   }
   Eigen::Matrix3d covariance = independent;
   for (int x = 0; x < 3; ++x) {
@@ -388,7 +479,8 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
           PairCrossCovariance(
               pairs, data, triplet[x], triplet[y], correlated, &check.num_shared_corners) *
           m[y].transpose();
-      covariance += term + term.transpose();
+      linearization->cross[x][y] = term + term.transpose();
+      covariance += linearization->cross[x][y];
     }
   }
   linearization->information = Information(covariance);
@@ -746,6 +838,23 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
           options.gate_probability,
           options.interval_probability);
     }
+    std::vector<Eigen::Vector3d> loops;
+    std::vector<const TripletLinearization*> fitted;
+    for (size_t t = 0; t < triplets.size(); ++t) {
+      if (std::any_of(
+              report.loop_outliers.begin(), report.loop_outliers.end(), [&](const LoopOutlier& o) {
+                return std::find(triplets[t].begin(), triplets[t].end(), o.pair) !=
+                       triplets[t].end();
+              })) {
+        continue;
+      }
+      loops.push_back(report.triplets[t].loop_rad);
+      fitted.push_back(&linearizations[t]);
+    }
+    if (static_cast<int>(loops.size()) >= options.min_correlation_triplets) {
+      report.correspondence_correlation =
+          FitCorrespondenceCorrelation(loops, fitted, options.shared_corner_correlation);
+    }
   }
 
   const ConsistencyVerdict verdicts[3] = {report.triplet_summary_without_outliers.verdict,
@@ -804,13 +913,25 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
   }
   const ConsistencyReport report = CheckConsistency(views, checked, options, progress);
   *factor = std::max(1.0, report.suggested_variance_factor);
+  // With a correlation of the correspondences, each pair's factor follows its number of inliers;
+  // the spatial halves' factor stays a floor under it.
+  const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
+  const bool per_pair = fit.rho > 0;
+  if (per_pair) *factor = std::max(1.0, report.spatial_summary.variance_factor);
   // When the spatial halves call for the factor, the excess is an error of the lens model that
   // every pair of these cameras carries alike: it joins the cameras' share, which fusion does not
   // average over pairs. An excess that only loops or random halves see stays each pair's own.
   const bool shared = report.spatial_summary.count > 0 &&
                       report.spatial_summary.variance_factor >= report.suggested_variance_factor;
-  for (RelativePoseResult* result : scaled) {
-    const Matrix6d added = (*factor - 1.0) * (result->covariance - result->covariance_intrinsics);
+  for (size_t p = 0; p < scaled.size(); ++p) {
+    RelativePoseResult* result = scaled[p];
+    const double pair_factor =
+        per_pair ? std::max(*factor,
+                            fit.variance_factor *
+                                (1 + fit.rho * (checked[p].inlier_matches.size() - 1.0)))
+                 : *factor;
+    const Matrix6d added =
+        (pair_factor - 1.0) * (result->covariance - result->covariance_intrinsics);
     result->covariance += added;
     if (shared) result->covariance_intrinsics += added;
   }

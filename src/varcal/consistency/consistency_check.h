@@ -46,6 +46,15 @@
 //   The triplets' verdict and variance factor are those of the loops without such pairs: a wrong
 //   pose is reported for removal, not covered by scaling every covariance.
 //
+// - Correlated correspondences. Errors that the epipolar fit absorbs (a lens model that fits one
+//   part of the image worse, a surface point that differs between the views) are shared by a
+//   pair's neighbouring correspondences, so that a pair of N of them carries the information of
+//   N / (1 + (N - 1) rho) independent ones, and its covariance does not shrink as 1/N. The loops
+//   measure it: pairs of many inliers fail their loops more often. With enough triplets (the
+//   loops without loop outliers), rho and a common factor k are fitted by the profile likelihood of
+//   Gaussian loop errors, each pair's rotation covariance C_x becoming k C_x (1 + (N_x - 1) rho),
+//   the added part independent between pairs.
+//
 // Both give a mean, a median and the fraction inside the 95 % gate, the interval that holds the
 // mean of that many independent chi-square variables, and the variance factor that would make the
 // mean consistent (mean / dof). Triplets share pairs and corners, so their distances are far from
@@ -118,6 +127,8 @@ struct ConsistencyCheckOptions {
   // min_loop_outlier_triplets triplets for that median.
   double loop_outlier_probability = 0.999;
   int min_loop_outlier_triplets = 10;
+  // The correlation of the correspondences is fitted from at least this many triplets.
+  int min_correlation_triplets = 30;
   uint64_t random_seed = 0;
   int num_threads = -1;
   // How the halves are estimated (the pair's own trivedi options replace `trivedi`; the start is
@@ -198,6 +209,17 @@ std::vector<LoopOutlier> FindLoopOutliers(const std::vector<std::array<size_t, 3
                                           const std::vector<double>& distance2,
                                           double threshold);
 
+// The correlation of each pair's correspondences that the loops call for (see the top of the
+// file): covariance k C (1 + (N - 1) rho). rho 0 and k the loops' plain variance factor when they
+// do not call for it at the 1 % level; all 0 when not fitted.
+struct CorrespondenceCorrelationFit {
+  double rho = 0;
+  double variance_factor = 0;  // k
+  // log L(rho, k) - log L(0, k at 0) at the best rho: the evidence for it (3.3 is p = 0.01 by
+  // Wilks), reported also when rho is set to 0.
+  double log_likelihood_ratio = 0;
+};
+
 struct ConsistencyReport {
   std::vector<TripletCheck> triplets;
   std::vector<SplitHalfCheck> split_halves;
@@ -212,6 +234,8 @@ struct ConsistencyReport {
   std::vector<LoopOutlier> loop_outliers;
   double loop_outlier_threshold = 0;
   ChiSquareTestSummary triplet_summary_without_outliers;
+  // Fitted on the triplets without loop outliers when there are min_correlation_triplets.
+  CorrespondenceCorrelationFit correspondence_correlation;
   ChiSquareTestSummary split_summary;
   ChiSquareTestSummary spatial_summary;
   // kOverconfident if any test is (the triplets without loop outliers), else kConservative if any
@@ -236,7 +260,9 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 // every successful pair's covariance that comes from its own data (covariance less
 // covariance_intrinsics) is multiplied by max(1, suggested_variance_factor): never below the
 // per-pair covariances. The factor is that of the loops without loop outliers (the report names
-// them); they are scaled alike. When the
+// them); they are scaled alike. When the loops call for a correlation of the correspondences
+// (rho > 0), pair x's factor is instead max(spatial halves' factor, 1, k (1 + (N_x - 1) rho)),
+// and *factor receives the first two's maximum. When the
 // spatial halves set that factor, the added part is also added to covariance_intrinsics, the share
 // the cameras give every pair alike (a lens error; `varcal rig` adds it to the fused covariance
 // unaveraged). trivedi is the noise model they were estimated with. Returns the report; *factor

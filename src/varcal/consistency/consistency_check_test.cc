@@ -9,6 +9,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <numeric>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -30,7 +31,10 @@ struct Scene {
 // (fx, fy, cx, cy, k1, k2, p1, p2) without distortion in the nominal camera. With region_shift_px,
 // the points in the right half of every image are moved by that much in y, down in even views and
 // up in odd ones: an error that depends on where a point lies (a local lens defect, a part of the
-// scene that moved).
+// scene that moved). Each pair sees a random subset of min_pair_points to all of the points. With
+// pair_rho >= 0, each pair observes its points anew (keypoints of its own, appended to the views'),
+// with noise noise_px sqrt(1 + (N - 1) pair_rho) for N points: errors that no two pairs share and
+// whose covariance follows CorrespondenceCorrelationFit's model exactly.
 Scene MakeScene(uint64_t seed,
                 int num_views,
                 double noise_px,
@@ -38,7 +42,9 @@ Scene MakeScene(uint64_t seed,
                 CovarianceScaling scaling = CovarianceScaling::kAPriori,
                 const Eigen::VectorXd& params_std = Eigen::Vector4d::Zero(),
                 bool claim_intrinsics = true,
-                double region_shift_px = 0) {
+                double region_shift_px = 0,
+                int min_pair_points = 150,
+                double pair_rho = -1) {
   const bool intrinsics = claim_intrinsics && !params_std.isZero();
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> box(-2, 2);
@@ -56,6 +62,7 @@ Scene MakeScene(uint64_t seed,
   std::vector<Eigen::Vector3d> points(150);
   for (auto& point : points) point = DrawVector3(box, &rng);
   std::vector<Rigid3d> cam_from_world;
+  std::vector<std::vector<Eigen::Vector2d>> clean(num_views);  // the points without noise
   Scene scene;
   for (int v = 0; v < num_views; ++v) {
     const double angle = (v - (num_views - 1) / 2.0) * 6 * M_PI / 180;
@@ -75,7 +82,8 @@ Scene MakeScene(uint64_t seed,
       const Eigen::Vector2d px =
           true_camera.ImgFromCam((cam_from_world.back() * point).hnormalized());
       const double shift = px.x() > 320 ? (v % 2 == 0 ? 1 : -1) * region_shift_px : 0.0;
-      view.keypoints.push_back(px + Eigen::Vector2d(0, shift) + DrawVector2(noise, &rng));
+      clean[v].push_back(px + Eigen::Vector2d(0, shift));
+      view.keypoints.push_back(clean[v].back() + DrawVector2(noise, &rng));
     }
     scene.views[v + 1] = view;
   }
@@ -91,8 +99,34 @@ Scene MakeScene(uint64_t seed,
       const auto& points1 = scene.views[a + 1].keypoints;
       const auto& points2 = scene.views[b + 1].keypoints;
       options.ransac.random_seed = seed * 100 + a * 10 + b;
-      const RelativePoseResult result =
-          EstimateRelativePose(camera, camera, points1, points2, options);
+      // The pair sees a random subset of the points, of min_pair_points to all of them.
+      std::vector<point2D_t> subset(points.size());
+      std::iota(subset.begin(), subset.end(), 0);
+      if (min_pair_points < static_cast<int>(points.size())) {
+        std::shuffle(subset.begin(), subset.end(), rng);
+        subset.resize(std::uniform_int_distribution<size_t>(min_pair_points, points.size())(rng));
+      }
+      std::vector<Eigen::Vector2d> seen1, seen2;
+      std::vector<FeatureMatch> matches;
+      std::normal_distribution<double> pair_noise(
+          0, noise_px * std::sqrt(1 + (subset.size() - 1.0) * std::max(0.0, pair_rho)));
+      for (const point2D_t p : subset) {
+        if (pair_rho < 0) {
+          seen1.push_back(points1[p]);
+          seen2.push_back(points2[p]);
+          matches.push_back({p, p});
+          continue;
+        }
+        seen1.push_back(clean[a][p] + DrawVector2(pair_noise, &rng));
+        seen2.push_back(clean[b][p] + DrawVector2(pair_noise, &rng));
+        auto& keypoints1 = scene.views[a + 1].keypoints;
+        auto& keypoints2 = scene.views[b + 1].keypoints;
+        matches.push_back(
+            {static_cast<point2D_t>(keypoints1.size()), static_cast<point2D_t>(keypoints2.size())});
+        keypoints1.push_back(seen1.back());
+        keypoints2.push_back(seen2.back());
+      }
+      const RelativePoseResult result = EstimateRelativePose(camera, camera, seen1, seen2, options);
       EXPECT_EQ(result.status, RelativePoseStatus::kSuccess) << result.message;
       if (result.status != RelativePoseStatus::kSuccess) continue;
       ConsistencyPair pair;
@@ -101,10 +135,8 @@ Scene MakeScene(uint64_t seed,
       pair.cam2_from_cam1 = result.cam2_from_cam1;
       pair.covariance = result.covariance;
       pair.trivedi = options.trivedi;
-      for (size_t p = 0; p < points.size(); ++p) {
-        if (result.inlier_mask[p]) {
-          pair.inlier_matches.push_back({static_cast<point2D_t>(p), static_cast<point2D_t>(p)});
-        }
+      for (size_t k = 0; k < subset.size(); ++k) {
+        if (result.inlier_mask[k]) pair.inlier_matches.push_back(matches[k]);
       }
       scene.pairs.push_back(pair);
     }
@@ -294,6 +326,54 @@ TEST(CheckConsistency, FlagsOverconfidentCovariances) {
   // Too small everywhere alike: the loops' threshold follows their median, no pair is singled out.
   EXPECT_TRUE(report.loop_outliers.empty());
   EXPECT_GT(report.loop_outlier_threshold, 16.27);
+}
+
+TEST(CheckConsistency, FitsTheCorrelationOfCorrespondences) {
+  // Pairs of 40 to 150 points, each observed anew with noise whose variance grows as
+  // 1 + (N - 1) rho (the sigma claimed stays 0.5 px): the covariance a correlation rho of N
+  // correspondences calls for. Over 8 scenes the loops find the factor it implies at either end
+  // of N (within a scene k and rho trade off, and a range of N of 4 often leaves the evidence
+  // short of the 1 % level); with rho 0, they find no evidence for one.
+  ConsistencyCheckOptions options;
+  options.check_split_halves = false;
+  const double rho_true = 0.02;
+  const auto factor = [](const CorrespondenceCorrelationFit& fit, double n) {
+    return fit.variance_factor * (1 + fit.rho * (n - 1));
+  };
+  std::vector<double> factor40, factor150, ratio, rho_null, ratio_null;
+  for (int s = 0; s < 8; ++s) {
+    for (const double rho : {rho_true, 0.0}) {
+      const Scene scene = MakeScene(300 + s,
+                                    10,
+                                    /*noise_px=*/0.5,
+                                    /*claimed_sigma_px=*/0.5,
+                                    CovarianceScaling::kAPriori,
+                                    Eigen::Vector4d::Zero(),
+                                    true,
+                                    0,
+                                    /*min_pair_points=*/40,
+                                    rho);
+      const ConsistencyReport report = CheckConsistency(scene.views, scene.pairs, options);
+      ASSERT_EQ(report.triplets.size(), 120u);
+      EXPECT_TRUE(report.loop_outliers.empty());
+      const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
+      std::cout << "rho " << rho << ": fitted " << fit.rho << " (k " << fit.variance_factor
+                << ", log-likelihood ratio " << fit.log_likelihood_ratio << ")\n";
+      if (rho > 0) {
+        ratio.push_back(fit.log_likelihood_ratio);
+        factor40.push_back(factor(fit, 40));
+        factor150.push_back(factor(fit, 150));
+      } else {
+        rho_null.push_back(fit.rho);
+        ratio_null.push_back(fit.log_likelihood_ratio);
+      }
+    }
+  }
+  EXPECT_NEAR(Mean(factor40), 1 + 39 * rho_true, 0.3 * (1 + 39 * rho_true));
+  EXPECT_NEAR(Mean(factor150), 1 + 149 * rho_true, 0.3 * (1 + 149 * rho_true));
+  EXPECT_LT(Mean(rho_null), 0.2 * rho_true);
+  EXPECT_GT(Mean(ratio), 3.3);
+  EXPECT_LT(Mean(ratio_null), 3.3);
 }
 
 TEST(FindLoopOutliers, SinglesOutThePairThatFailsItsLoops) {

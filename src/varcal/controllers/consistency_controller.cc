@@ -239,6 +239,11 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   summary["loop_outliers"]["threshold"] = report.loop_outlier_threshold;
   summary["loop_outliers"]["probability"] = options.check.loop_outlier_probability;
   summary["triplets_without_loop_outliers"] = SummaryJson(report.triplet_summary_without_outliers);
+  summary["correspondence_correlation"]["rho"] = report.correspondence_correlation.rho;
+  summary["correspondence_correlation"]["variance_factor"] =
+      report.correspondence_correlation.variance_factor;
+  summary["correspondence_correlation"]["log_likelihood_ratio"] =
+      report.correspondence_correlation.log_likelihood_ratio;
   summary["split_halves"] = SummaryJson(report.split_summary);
   summary["split_halves"]["num_tried"] = static_cast<int>(report.split_halves.size());
   summary["split_halves"]["min_inliers"] = options.check.min_split_inliers;
@@ -283,6 +288,13 @@ std::string ConsistencyVerdictLine(const ConsistencyControllerResult& result) {
   if (result.num_multiple_motions > 0) {
     line << "; " << result.num_multiple_motions
          << " pairs with multiple motions (config MULTIPLE) left out";
+  }
+  const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
+  if (fit.rho > 0) {
+    line << std::setprecision(3) << "; the loops say a pair's correspondences are correlated: "
+         << "covariance " << fit.variance_factor << " (1 + (N - 1) " << fit.rho
+         << ") times the stated one for N inliers (log-likelihood ratio "
+         << fit.log_likelihood_ratio << ")";
   }
   if (report.verdict != ConsistencyVerdict::kConsistent) {
     line << std::fixed << std::setprecision(2) << "; a variance factor of "

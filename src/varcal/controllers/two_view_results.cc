@@ -193,9 +193,21 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
   const ConsistencyReport report =
       ApplyEmpiricalVarianceFactor(views, pairs, options.trivedi, check, &factor, progress);
   std::ostringstream line;
-  line << std::setprecision(3) << "empirical variance factor " << factor
-       << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of "
-       << report.triplet_summary_without_outliers.count << " triplets: mean d^2 "
+  const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
+  if (fit.rho > 0) {
+    const auto at = [&](double n) {
+      return std::max(factor, fit.variance_factor * (1 + fit.rho * (n - 1)));
+    };
+    line << std::setprecision(3) << "empirical variance factor per pair, max(" << factor << ", "
+         << fit.variance_factor << " (1 + (N - 1) " << fit.rho
+         << ")) for N inliers: the loops' correspondences correlated (log-likelihood ratio "
+         << fit.log_likelihood_ratio << "); " << at(50) << " at 50 inliers, " << at(500)
+         << " at 500, " << at(5000) << " at 5000 (rotation loops of ";
+  } else {
+    line << std::setprecision(3) << "empirical variance factor " << factor
+         << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of ";
+  }
+  line << report.triplet_summary_without_outliers.count << " triplets: mean d^2 "
        << report.triplet_summary_without_outliers.mean << ", 3 expected; split halves of "
        << report.split_summary.count << " pairs: mean d^2 " << report.split_summary.mean
        << ", spatial halves of " << report.spatial_summary.count
