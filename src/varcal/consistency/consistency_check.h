@@ -52,8 +52,10 @@
 //   N / (1 + (N - 1) rho) independent ones, and its covariance does not shrink as 1/N. The loops
 //   measure it: pairs of many inliers fail their loops more often. With enough triplets (the
 //   loops without loop outliers), rho and a common factor k are fitted by the profile likelihood of
-//   Gaussian loop errors, each pair's rotation covariance C_x becoming k C_x (1 + (N_x - 1) rho),
-//   the added part independent between pairs.
+//   Gaussian loop errors, each pair's rotation covariance C_x becoming k C_x (1 + (N_x - 1) rho)
+//   and the cross-covariance of two pairs scaling by the root of their two scales (as the check
+//   scales those of any judged covariance). An error added independently to each pair instead
+//   fits this model poorly; where the numbers of inliers span little, k and rho trade off.
 //
 // Both give a mean, a median and the fraction inside the 95 % gate, the interval that holds the
 // mean of that many independent chi-square variables, and the variance factor that would make the
