@@ -814,18 +814,21 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
                                       ChiSquareQuantile(options.loop_outlier_probability, 3);
       report.loop_outliers = FindLoopOutliers(triplets, distance2, report.loop_outlier_threshold);
     }
+    std::vector<char> outlier(pairs.size(), 0);
+    for (LoopOutlier& entry : report.loop_outliers) {
+      entry.image_id1 = pairs[entry.pair].image_id1;
+      entry.image_id2 = pairs[entry.pair].image_id2;
+      outlier[entry.pair] = 1;
+    }
+    const auto through_outlier = [&](size_t t) {
+      return outlier[triplets[t][0]] || outlier[triplets[t][1]] || outlier[triplets[t][2]];
+    };
     if (!report.loop_outliers.empty()) {
-      std::vector<char> outlier(pairs.size(), 0);
-      for (LoopOutlier& entry : report.loop_outliers) {
-        entry.image_id1 = pairs[entry.pair].image_id1;
-        entry.image_id2 = pairs[entry.pair].image_id2;
-        outlier[entry.pair] = 1;
-      }
       std::vector<std::array<size_t, 3>> kept;
       std::vector<TripletLinearization> kept_linearizations;
       std::vector<double> kept_distance2;
       for (size_t t = 0; t < triplets.size(); ++t) {
-        if (outlier[triplets[t][0]] || outlier[triplets[t][1]] || outlier[triplets[t][2]]) continue;
+        if (through_outlier(t)) continue;
         kept.push_back(triplets[t]);
         kept_linearizations.push_back(linearizations[t]);
         kept_distance2.push_back(distance2[t]);
@@ -841,13 +844,7 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
     std::vector<Eigen::Vector3d> loops;
     std::vector<const TripletLinearization*> fitted;
     for (size_t t = 0; t < triplets.size(); ++t) {
-      if (std::any_of(
-              report.loop_outliers.begin(), report.loop_outliers.end(), [&](const LoopOutlier& o) {
-                return std::find(triplets[t].begin(), triplets[t].end(), o.pair) !=
-                       triplets[t].end();
-              })) {
-        continue;
-      }
+      if (through_outlier(t)) continue;
       loops.push_back(report.triplets[t].loop_rad);
       fitted.push_back(&linearizations[t]);
     }
