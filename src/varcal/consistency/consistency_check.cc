@@ -923,10 +923,10 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
   for (size_t p = 0; p < scaled.size(); ++p) {
     RelativePoseResult* result = scaled[p];
     const double pair_factor =
-        per_pair ? std::max(*factor,
-                            fit.variance_factor *
-                                (1 + fit.rho * (checked[p].inlier_matches.size() - 1.0)))
-                 : *factor;
+        per_pair
+            ? std::max(*factor,
+                       fit.VarianceFactorAt(static_cast<double>(checked[p].inlier_matches.size())))
+            : *factor;
     const Matrix6d added =
         (pair_factor - 1.0) * (result->covariance - result->covariance_intrinsics);
     result->covariance += added;

@@ -217,6 +217,10 @@ std::vector<LoopOutlier> FindLoopOutliers(const std::vector<std::array<size_t, 3
 struct CorrespondenceCorrelationFit {
   double rho = 0;
   double variance_factor = 0;  // k
+  // k (1 + (N - 1) rho) for a pair of N inliers.
+  double VarianceFactorAt(double num_inliers) const {
+    return variance_factor * (1 + rho * (num_inliers - 1));
+  }
   // log L(rho, k) - log L(0, k at 0) at the best rho: the evidence for it (3.3 is p = 0.01 by
   // Wilks), reported also when rho is set to 0.
   double log_likelihood_ratio = 0;

@@ -337,9 +337,6 @@ TEST(CheckConsistency, FitsTheCorrelationOfCorrespondences) {
   ConsistencyCheckOptions options;
   options.check_split_halves = false;
   const double rho_true = 0.02;
-  const auto factor = [](const CorrespondenceCorrelationFit& fit, double n) {
-    return fit.variance_factor * (1 + fit.rho * (n - 1));
-  };
   std::vector<double> factor40, factor150, ratio, rho_null, ratio_null;
   for (int s = 0; s < 8; ++s) {
     for (const double rho : {rho_true, 0.0}) {
@@ -361,8 +358,8 @@ TEST(CheckConsistency, FitsTheCorrelationOfCorrespondences) {
                 << ", log-likelihood ratio " << fit.log_likelihood_ratio << ")\n";
       if (rho > 0) {
         ratio.push_back(fit.log_likelihood_ratio);
-        factor40.push_back(factor(fit, 40));
-        factor150.push_back(factor(fit, 150));
+        factor40.push_back(fit.VarianceFactorAt(40));
+        factor150.push_back(fit.VarianceFactorAt(150));
       } else {
         rho_null.push_back(fit.rho);
         ratio_null.push_back(fit.log_likelihood_ratio);

@@ -195,9 +195,7 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
   std::ostringstream line;
   const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
   if (fit.rho > 0) {
-    const auto at = [&](double n) {
-      return std::max(factor, fit.variance_factor * (1 + fit.rho * (n - 1)));
-    };
+    const auto at = [&](double n) { return std::max(factor, fit.VarianceFactorAt(n)); };
     line << std::setprecision(3) << "empirical variance factor per pair, max(" << factor << ", "
          << fit.variance_factor << " (1 + (N - 1) " << fit.rho
          << ")) for N inliers: the loops' correspondences correlated (log-likelihood ratio "
