@@ -5,6 +5,8 @@
 #include "varcal/util/logging.h"
 #include "varcal/util/text_file.h"
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <iomanip>
 #include <set>
@@ -72,6 +74,43 @@ std::string PairsCsv(const ConsistencyReport& report, const std::map<image_t, st
   rows(report.split_halves, report.split_summary.gate);
   rows(report.spatial_halves, report.spatial_summary.gate);
   return stream.str();
+}
+
+// The triplets without loop outliers in four quarters by the largest number of inliers of their
+// three pairs: the largest such number in each quarter and the quarter's mean d^2 (a covariance
+// that shrinks faster than the pairs' errors shows as means growing from quarter to quarter).
+nlohmann::ordered_json LoopsByInliers(const ConsistencyReport& report,
+                                      const std::vector<ConsistencyPair>& pairs) {
+  std::map<std::pair<image_t, image_t>, size_t> num_inliers;
+  for (const ConsistencyPair& pair : pairs) {
+    num_inliers[{pair.image_id1, pair.image_id2}] = pair.inlier_matches.size();
+  }
+  for (const LoopOutlier& o : report.loop_outliers) num_inliers.erase({o.image_id1, o.image_id2});
+  std::vector<std::pair<size_t, double>> loops;  // (largest N, d^2)
+  for (const TripletCheck& t : report.triplets) {
+    const auto ij = num_inliers.find({t.image_id1, t.image_id2});
+    const auto jk = num_inliers.find({t.image_id2, t.image_id3});
+    const auto ik = num_inliers.find({t.image_id1, t.image_id3});
+    if (ij == num_inliers.end() || jk == num_inliers.end() || ik == num_inliers.end() ||
+        !std::isfinite(t.distance2)) {
+      continue;
+    }
+    loops.emplace_back(std::max({ij->second, jk->second, ik->second}), t.distance2);
+  }
+  std::sort(loops.begin(), loops.end());
+  nlohmann::ordered_json json;
+  json["largest_num_inliers"] = nlohmann::ordered_json::array();
+  json["mean"] = nlohmann::ordered_json::array();
+  if (loops.size() < 4) return json;
+  for (size_t q = 0; q < 4; ++q) {
+    const size_t begin = q * loops.size() / 4;
+    const size_t end = (q + 1) * loops.size() / 4;
+    double sum = 0;
+    for (size_t t = begin; t < end; ++t) sum += loops[t].second;
+    json["largest_num_inliers"].push_back(loops[end - 1].first);
+    json["mean"].push_back(sum / (end - begin));
+  }
+  return json;
 }
 
 nlohmann::ordered_json SummaryJson(const ChiSquareTestSummary& summary) {
@@ -239,6 +278,7 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
   summary["loop_outliers"]["threshold"] = report.loop_outlier_threshold;
   summary["loop_outliers"]["probability"] = options.check.loop_outlier_probability;
   summary["triplets_without_loop_outliers"] = SummaryJson(report.triplet_summary_without_outliers);
+  summary["triplets_without_loop_outliers"]["by_inliers_quarter"] = LoopsByInliers(report, pairs);
   summary["correspondence_correlation"]["rho"] = report.correspondence_correlation.rho;
   summary["correspondence_correlation"]["variance_factor"] =
       report.correspondence_correlation.variance_factor;

@@ -18,6 +18,7 @@
 #include <tuple>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 namespace varcal {
 namespace {
@@ -118,6 +119,20 @@ TEST(ConsistencyController, AWrongPairIsNamedAndLeftOutOfTheVerdict) {
   std::getline(csv, row);
   EXPECT_EQ(row.rfind(std::to_string(id1) + "," + std::to_string(id2) + ",", 0), 0u) << row;
   EXPECT_FALSE(std::getline(csv, extra));
+  // The 16 loops without it in quarters of 4 by their pairs' largest number of inliers.
+  std::ifstream summary_file(fs::path(options.output_path) / "summary.json");
+  const nlohmann::json summary = nlohmann::json::parse(summary_file);
+  const nlohmann::json& quarters = summary["triplets_without_loop_outliers"]["by_inliers_quarter"];
+  ASSERT_EQ(quarters["mean"].size(), 4u);
+  double sum = 0;
+  for (size_t q = 0; q < 4; ++q) {
+    sum += quarters["mean"][q].get<double>();
+    if (q > 0) {
+      EXPECT_GE(quarters["largest_num_inliers"][q].get<int>(),
+                quarters["largest_num_inliers"][q - 1].get<int>());
+    }
+  }
+  EXPECT_NEAR(sum / 4, result.report.triplet_summary_without_outliers.mean, 1e-9);
 }
 
 TEST(ConsistencyController, PairsWithMultipleMotionsAreLeftOut) {
