@@ -404,33 +404,41 @@ CorrespondenceCorrelationFit FitCorrespondenceCorrelation(
   };
   std::vector<double> grid = {0};
   for (int e = -60; e <= 0; ++e) grid.push_back(std::pow(10.0, e / 10.0));
-  std::vector<double> cost(grid.size());
-  double k = 0;
-  for (size_t g = 0; g < grid.size(); ++g) cost[g] = evaluate(grid[g], &k);
+  std::vector<double> cost(grid.size()), k(grid.size());
+  for (size_t g = 0; g < grid.size(); ++g) cost[g] = evaluate(grid[g], &k[g]);
   const size_t best = std::min_element(cost.begin(), cost.end()) - cost.begin();
   CorrespondenceCorrelationFit fit;
   fit.rho = grid[best];
+  double cost_rho = cost[best], k_rho = k[best];
   if (best > 0 && best + 1 < grid.size()) {
+    // Golden section between the grid's neighbours, one new point per step.
     double low = grid[best - 1], high = grid[best + 1];
     const double golden = (std::sqrt(5.0) - 1) / 2;
+    double a = high - golden * (high - low), b = low + golden * (high - low);
+    double k_a = 0, k_b = 0;
+    double cost_a = evaluate(a, &k_a), cost_b = evaluate(b, &k_b);
     for (int iteration = 0; iteration < 40; ++iteration) {
-      const double a = high - golden * (high - low);
-      const double b = low + golden * (high - low);
-      double unused = 0;
-      if (evaluate(a, &unused) < evaluate(b, &unused)) {
+      if (cost_a < cost_b) {
         high = b;
+        b = a, cost_b = cost_a, k_b = k_a;
+        a = high - golden * (high - low);
+        cost_a = evaluate(a, &k_a);
       } else {
         low = a;
+        a = b, cost_a = cost_b, k_a = k_b;
+        b = low + golden * (high - low);
+        cost_b = evaluate(b, &k_b);
       }
     }
-    const double middle = (low + high) / 2;
-    double unused = 0;
-    if (evaluate(middle, &unused) < cost[best]) fit.rho = middle;
+    if (std::min(cost_a, cost_b) < cost_rho) {
+      const bool take_a = cost_a < cost_b;
+      fit.rho = take_a ? a : b;
+      cost_rho = take_a ? cost_a : cost_b;
+      k_rho = take_a ? k_a : k_b;
+    }
   }
-  double k_rho = 0;
-  const double cost_rho = evaluate(fit.rho, &k_rho);
-  const double cost_zero = evaluate(0, &fit.variance_factor);
-  fit.log_likelihood_ratio = (cost_zero - cost_rho) / 2;
+  fit.variance_factor = k[0];
+  fit.log_likelihood_ratio = (cost[0] - cost_rho) / 2;
   // rho only where the loops call for it at the 1 % level (Wilks: 2 log LR ~ chi-square(1)).
   if (fit.log_likelihood_ratio >= ChiSquareQuantile(0.99, 1) / 2) {
     fit.variance_factor = k_rho;
