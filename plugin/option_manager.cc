@@ -144,8 +144,9 @@ void OptionManager::AddRelativePoseOptions(RelativePoseOptions* options) {
                    &trivedi_scaling_,
                    "Stored covariance: conservative (a priori scaled by max(1, variance "
                    "factor)), a_posteriori (scaled by the variance factor), a_priori, or "
-                   "empirical (conservative, then all pairs scaled by the factor their rotation "
-                   "loops and split halves call for, if above 1)",
+                   "empirical (conservative, then all pairs rescaled to the corners' noise "
+                   "their random halves measure, with a floor from their rotation loops and "
+                   "spatial halves)",
                    {"a_posteriori", "a_priori", "conservative", "empirical"});
   AddDefaultOption(
       "Trivedi.max_iterations", &trivedi.max_iterations, "Iterations of one minimisation at most");

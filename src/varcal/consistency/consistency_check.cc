@@ -887,9 +887,9 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
                                                const std::vector<EstimatedPair>& pairs,
                                                const TrivediOptions& trivedi,
                                                const ConsistencyCheckOptions& options,
-                                               double* factor,
+                                               EmpiricalFactors* factors,
                                                const StageProgressCallback& progress) {
-  THROW_CHECK(factor != nullptr);
+  THROW_CHECK(factors != nullptr);
   std::vector<ConsistencyPair> checked;
   std::vector<RelativePoseResult*> scaled;
   for (const EstimatedPair& pair : pairs) {
@@ -917,28 +917,35 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
     scaled.push_back(pair.result);
   }
   const ConsistencyReport report = CheckConsistency(views, checked, options, progress);
-  *factor = std::max(1.0, report.suggested_variance_factor);
-  // With a correlation of the correspondences, each pair's factor follows its number of inliers;
+  const ChiSquareTestSummary& random = report.split_summary;
+  const bool noise_judged = random.verdict == ConsistencyVerdict::kConservative ||
+                            random.verdict == ConsistencyVerdict::kOverconfident;
+  factors->noise = noise_judged && random.variance_factor > 0 ? random.variance_factor : 1.0;
+  // With a correlation of the correspondences, each pair's floor follows its number of inliers;
   // the spatial halves' factor stays a floor under it.
   const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
   const bool per_pair = fit.rho > 0;
-  if (per_pair) *factor = std::max(1.0, report.spatial_summary.variance_factor);
-  // When the spatial halves call for the factor, the excess is an error of the lens model that
+  factors->common =
+      per_pair ? report.spatial_summary.variance_factor : report.suggested_variance_factor;
+  // When the spatial halves call for the floor, its excess is an error of the lens model that
   // every pair of these cameras carries alike: it joins the cameras' share, which fusion does not
   // average over pairs. An excess that only loops or random halves see stays each pair's own.
   const bool shared = report.spatial_summary.count > 0 &&
                       report.spatial_summary.variance_factor >= report.suggested_variance_factor;
   for (size_t p = 0; p < scaled.size(); ++p) {
     RelativePoseResult* result = scaled[p];
-    const double pair_factor =
+    const double v = result->variance_factor;
+    const double base = std::max(factors->noise, v) / std::max(1.0, v);
+    const double floor =
         per_pair
-            ? std::max(*factor,
+            ? std::max(factors->common,
                        fit.VarianceFactorAt(static_cast<double>(checked[p].inlier_matches.size())))
-            : *factor;
-    const Matrix6d added =
-        (pair_factor - 1.0) * (result->covariance - result->covariance_intrinsics);
-    result->covariance += added;
-    if (shared) result->covariance_intrinsics += added;
+            : factors->common;
+    const Matrix6d own = result->covariance - result->covariance_intrinsics;
+    result->covariance += (std::max(base, floor) - 1.0) * own;
+    if (shared && floor > base) result->covariance_intrinsics += (floor - base) * own;
+    result->variance_factor /= factors->noise;
+    result->chi2 /= factors->noise;
   }
   return report;
 }

@@ -262,17 +262,32 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
                                    const StageProgressCallback& progress = nullptr);
 
 // --Trivedi.covariance_scaling empirical: the pairs just estimated (image_id1 < image_id2; the
-// result's inlier_mask goes with `matches`) are checked as CheckConsistency does, and the part of
-// every successful pair's covariance that comes from its own data (covariance less
-// covariance_intrinsics) is multiplied by max(1, suggested_variance_factor): never below the
-// per-pair covariances. The factor is that of the loops without loop outliers (the report names
-// them); they are scaled alike. When the loops call for a correlation of the correspondences
-// (rho > 0), pair x's factor is instead max(spatial halves' factor, 1, k (1 + (N_x - 1) rho)),
-// and *factor receives the first two's maximum. When the
-// spatial halves set that factor, the added part is also added to covariance_intrinsics, the share
-// the cameras give every pair alike (a lens error; `varcal rig` adds it to the fused covariance
-// unaveraged). trivedi is the noise model they were estimated with. Returns the report; *factor
-// receives the factor applied.
+// result's inlier_mask goes with `matches`, its covariance scaled as kConservative: the a-priori
+// one A times max(1, v), v the pair's variance_factor) are checked as CheckConsistency does, and
+// the part of every successful pair's covariance that comes from its own data (covariance less
+// covariance_intrinsics) is rescaled from the project's own measurements:
+// - The noise model. When the random halves judge it wrong (their mean outside its interval), the
+//   corners' noise variance is their variance factor f times the one the pairs were estimated
+//   with (factors->noise = f, else 1): colmap's SIFT keypoints are about twice as accurate in
+//   variance as refine's default sigma_px says. A pair's base is then A max(f, v), the
+//   conservative covariance of the measured noise: per pair the residuals may raise it, never
+//   lower it (relative_pose.h), but the halves of every pair together may. Its variance_factor and
+//   chi2 are restated for that noise; the caller records it (sigma_px sqrt(f), and the refined
+//   points' covariances times f).
+// - A floor for the error the noise model leaves out: suggested_variance_factor, the loops without
+//   loop outliers' (the report names those pairs; they are scaled alike) or the spatial halves'.
+//   When the loops call for a correlation of the correspondences (rho > 0), pair x's floor is
+//   instead max(the spatial halves' factor, k (1 + (N_x - 1) rho)).
+// The pair's factor over its covariance is the larger of the two; factors->common receives the
+// floor common to all pairs (the spatial halves' factor when the floor follows N). When the
+// spatial halves set that floor, what it adds over the base is also added to
+// covariance_intrinsics, the share the cameras give every pair alike (a lens error; `varcal rig`
+// adds it to the fused covariance unaveraged). trivedi is the noise model they were estimated
+// with. Returns the report.
+struct EmpiricalFactors {
+  double noise = 1;
+  double common = 1;
+};
 struct EstimatedPair {
   image_t image_id1 = 0;
   image_t image_id2 = 0;
@@ -288,7 +303,7 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
                                                const std::vector<EstimatedPair>& pairs,
                                                const TrivediOptions& trivedi,
                                                const ConsistencyCheckOptions& options,
-                                               double* factor,
+                                               EmpiricalFactors* factors,
                                                const StageProgressCallback& progress = nullptr);
 
 }  // namespace varcal

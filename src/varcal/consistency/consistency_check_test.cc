@@ -23,6 +23,7 @@ namespace {
 struct Scene {
   std::map<image_t, ConsistencyView> views;
   std::vector<ConsistencyPair> pairs;
+  std::vector<double> variance_factors;  // each pair's a-posteriori factor
 };
 
 // With params_std, the images are taken with a camera whose parameters are off by one draw from
@@ -139,9 +140,38 @@ Scene MakeScene(uint64_t seed,
         if (result.inlier_mask[k]) pair.inlier_matches.push_back(matches[k]);
       }
       scene.pairs.push_back(pair);
+      scene.variance_factors.push_back(result.variance_factor);
     }
   }
   return scene;
+}
+
+// The scene's pairs as the estimation results ApplyEmpiricalVarianceFactor scales (inlier masks
+// over all 150 point matches `all`; not for scenes whose pairs observe their points anew).
+std::vector<EstimatedPair> AsEstimated(const Scene& scene,
+                                       const std::vector<FeatureMatch>& all,
+                                       std::vector<RelativePoseResult>* results) {
+  results->assign(scene.pairs.size(), RelativePoseResult());
+  std::vector<EstimatedPair> estimated;
+  for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    RelativePoseResult& result = (*results)[p];
+    result.status = RelativePoseStatus::kSuccess;
+    result.cam2_from_cam1 = scene.pairs[p].cam2_from_cam1;
+    result.covariance = scene.pairs[p].covariance;
+    result.variance_factor = scene.variance_factors[p];
+    result.inlier_mask.assign(all.size(), 0);
+    for (const FeatureMatch& match : scene.pairs[p].inlier_matches) {
+      result.inlier_mask[match.point2D_idx1] = 1;
+    }
+    estimated.push_back({scene.pairs[p].image_id1, scene.pairs[p].image_id2, &all, &result});
+  }
+  return estimated;
+}
+
+std::vector<FeatureMatch> AllMatches() {
+  std::vector<FeatureMatch> all;
+  for (point2D_t p = 0; p < 150; ++p) all.push_back({p, p});
+  return all;
 }
 
 // The distances of several scenes pooled.
@@ -477,27 +507,17 @@ TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   scene.pairs[wrong].cam2_from_cam1.rotation =
       Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitX())) *
       scene.pairs[wrong].cam2_from_cam1.rotation;
-  // The same pairs as estimation results (inlier masks over all 150 point matches).
-  std::vector<FeatureMatch> all;
-  for (point2D_t p = 0; p < 150; ++p) all.push_back({p, p});
-  std::vector<RelativePoseResult> results(scene.pairs.size());
-  std::vector<EstimatedPair> estimated;
-  for (size_t p = 0; p < scene.pairs.size(); ++p) {
-    RelativePoseResult& result = results[p];
-    result.status = RelativePoseStatus::kSuccess;
-    result.cam2_from_cam1 = scene.pairs[p].cam2_from_cam1;
-    result.covariance = scene.pairs[p].covariance;
-    result.inlier_mask.assign(150, 0);
-    for (const FeatureMatch& match : scene.pairs[p].inlier_matches) {
-      result.inlier_mask[match.point2D_idx1] = 1;
-    }
-    estimated.push_back({scene.pairs[p].image_id1, scene.pairs[p].image_id2, &all, &results[p]});
-  }
+  const std::vector<FeatureMatch> all = AllMatches();
+  std::vector<RelativePoseResult> results;
+  const std::vector<EstimatedPair> estimated = AsEstimated(scene, all, &results);
   ConsistencyCheckOptions options;
-  double factor = 0;
+  options.check_split_halves = false;  // the halves judge the per-pair noise model, not the factor
+  EmpiricalFactors factors;
   const ConsistencyReport before = ApplyEmpiricalVarianceFactor(
-      scene.views, estimated, scene.pairs[0].trivedi, options, &factor);
+      scene.views, estimated, scene.pairs[0].trivedi, options, &factors);
+  const double factor = factors.common;
   EXPECT_EQ(before.verdict, ConsistencyVerdict::kOverconfident);
+  EXPECT_EQ(factors.noise, 1);
   EXPECT_DOUBLE_EQ(factor, before.suggested_variance_factor);
   EXPECT_GT(factor, 1.3);
   ASSERT_EQ(before.loop_outliers.size(), 1u);
@@ -508,45 +528,80 @@ TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
     scene.pairs[p].covariance = results[p].covariance;
   }
   scene.pairs.erase(scene.pairs.begin() + wrong);
-  options.check_split_halves = false;  // the halves judge the per-pair noise model, not the factor
   const ConsistencyReport after = CheckConsistency(scene.views, scene.pairs, options);
   EXPECT_NEAR(after.triplet_summary.mean, 3, 0.05);
   EXPECT_EQ(after.verdict, ConsistencyVerdict::kConsistent);
+}
+
+TEST(ApplyEmpiricalVarianceFactor, MeasuresTheNoiseOfTheCorners) {
+  // The pairs claim sigma 0.5 px for corners of 0.3 px, conservatively scaled (as refine's are):
+  // the residuals cannot lower a covariance, and every test finds it too large. The random halves
+  // measure the noise (variance 0.36 of the claimed), each pair's base becomes the conservative
+  // covariance of that noise, and the pairs judged with it (sigma_px 0.5 sqrt(noise)) are
+  // consistent in loops and halves.
+  const double claimed_px = 0.5;
+  Scene scene = MakeScene(31,
+                          7,
+                          /*noise_px=*/0.3,
+                          claimed_px,
+                          CovarianceScaling::kConservative,
+                          Eigen::Vector4d::Zero());
+  const std::vector<FeatureMatch> all = AllMatches();
+  std::vector<RelativePoseResult> results;
+  const std::vector<EstimatedPair> estimated = AsEstimated(scene, all, &results);
+  ConsistencyCheckOptions options;
+  EmpiricalFactors factors;
+  const ConsistencyReport before = ApplyEmpiricalVarianceFactor(
+      scene.views, estimated, scene.pairs[0].trivedi, options, &factors);
+  EXPECT_EQ(before.split_summary.verdict, ConsistencyVerdict::kConservative);
+  EXPECT_EQ(before.triplet_summary.verdict, ConsistencyVerdict::kConservative);
+  EXPECT_NEAR(factors.noise, 0.36, 0.12);
+  EXPECT_LT(factors.common, 1);
+  for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    const double v = scene.variance_factors[p];
+    const double expected = std::max(std::max(factors.noise, v), factors.common * std::max(1.0, v));
+    EXPECT_TRUE(
+        results[p].covariance.isApprox(expected * scene.pairs[p].covariance / std::max(1.0, v)))
+        << "pair " << p << " v " << v;
+    EXPECT_NEAR(results[p].variance_factor, v / factors.noise, 1e-12);
+    scene.pairs[p].covariance = results[p].covariance;
+    scene.pairs[p].trivedi.sigma_px = claimed_px * std::sqrt(factors.noise);
+  }
+  const ConsistencyReport after = CheckConsistency(scene.views, scene.pairs, options);
+  EXPECT_EQ(after.split_summary.verdict, ConsistencyVerdict::kConsistent)
+      << after.split_summary.mean;
+  EXPECT_EQ(after.triplet_summary.verdict, ConsistencyVerdict::kConsistent)
+      << after.triplet_summary.mean;
+  EXPECT_NEAR(after.split_summary.mean, 5, 1.2);
 }
 
 TEST(ApplyEmpiricalVarianceFactor, RegionalErrorJoinsTheCamerasShare) {
   // The regional error of the spatial halves test above, judged by the halves alone (as on a stereo
   // rig, whose pairs form no triplets; here the loops would find it too, and set a larger factor
   // that stays each pair's own): the spatial halves set the factor, and what it adds to every pair
-  // goes into covariance_intrinsics too (the share that the cameras give every pair alike, which
-  // fusion does not average).
+  // over its base goes into covariance_intrinsics too (the share that the cameras give every pair
+  // alike, which fusion does not average). The random halves see a little of the error as well
+  // (a random half is not an even mix of both sides): that part is taken as the corners' noise.
   Scene scene =
       MakeScene(501, 7, 0.5, 0.5, CovarianceScaling::kAPriori, Eigen::Vector4d::Zero(), false, 1.0);
-  std::vector<FeatureMatch> all;
-  for (point2D_t p = 0; p < 150; ++p) all.push_back({p, p});
-  std::vector<RelativePoseResult> results(scene.pairs.size());
-  std::vector<EstimatedPair> estimated;
-  for (size_t p = 0; p < scene.pairs.size(); ++p) {
-    results[p].status = RelativePoseStatus::kSuccess;
-    results[p].cam2_from_cam1 = scene.pairs[p].cam2_from_cam1;
-    results[p].covariance = scene.pairs[p].covariance;
-    results[p].inlier_mask.assign(150, 0);
-    for (const FeatureMatch& match : scene.pairs[p].inlier_matches) {
-      results[p].inlier_mask[match.point2D_idx1] = 1;
-    }
-    estimated.push_back({scene.pairs[p].image_id1, scene.pairs[p].image_id2, &all, &results[p]});
-  }
+  const std::vector<FeatureMatch> all = AllMatches();
+  std::vector<RelativePoseResult> results;
+  const std::vector<EstimatedPair> estimated = AsEstimated(scene, all, &results);
   ConsistencyCheckOptions options;
   options.check_triplets = false;
-  double factor = 0;
+  EmpiricalFactors factors;
   const ConsistencyReport report = ApplyEmpiricalVarianceFactor(
-      scene.views, estimated, scene.pairs[0].trivedi, options, &factor);
+      scene.views, estimated, scene.pairs[0].trivedi, options, &factors);
+  const double factor = factors.common;
   EXPECT_DOUBLE_EQ(factor, report.spatial_summary.variance_factor);
   EXPECT_GT(factor, 1.5);
+  EXPECT_LT(factors.noise, 0.8 * factor);
   for (size_t p = 0; p < scene.pairs.size(); ++p) {
+    const double v = scene.variance_factors[p];
+    const double base = std::max(factors.noise, v) / std::max(1.0, v);
     EXPECT_TRUE(results[p].covariance.isApprox(factor * scene.pairs[p].covariance));
     EXPECT_TRUE(
-        results[p].covariance_intrinsics.isApprox((factor - 1) * scene.pairs[p].covariance));
+        results[p].covariance_intrinsics.isApprox((factor - base) * scene.pairs[p].covariance));
   }
 }
 

@@ -13,6 +13,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <iterator>
 #include <string>
 #include <tuple>
@@ -80,6 +81,44 @@ TEST(ConsistencyController, RightCovariancesPassAndTooSmallOnesAreFlagged) {
   EXPECT_GT(flagged.report.suggested_variance_factor, 4);
   EXPECT_EQ(ConsistencyVerdictLine(flagged).rfind("OVERCONFIDENT", 0), 0u)
       << ConsistencyVerdictLine(flagged);
+}
+
+TEST(ConsistencyController, EmpiricalScalingMeasuresTheNoiseOfTheCorners) {
+  // refine claims sigma 1 px for corners of 0.5 px: conservatively scaled, check finds the split
+  // halves 4 times too small in variance. With the empirical scaling the random halves measure the
+  // noise, every pair records it, and check then finds the halves consistent.
+  ConsistencyControllerOptions options;
+  const Scene conservative = MakeScene(1.0, CovarianceScaling::kConservative);
+  options.database_path = conservative.database_path;
+  options.output_path = conservative.dir + "/check";
+  const ConsistencyControllerResult before = RunConsistencyController(options);
+  EXPECT_EQ(before.report.split_summary.verdict, ConsistencyVerdict::kConservative);
+  EXPECT_LT(before.report.split_summary.mean, 2.5);
+
+  const Scene empirical = MakeScene(1.0, CovarianceScaling::kEmpirical);
+  {
+    const Database database(empirical.database_path, Database::OpenMode::kReadOnly);
+    const auto pairs = database.ReadTwoViewGeometryPairs();
+    ASSERT_EQ(pairs.size(), 15u);
+    for (const auto& [id1, id2] : pairs) {
+      const auto covariance = database.ReadTwoViewCovariance(id1, id2);
+      ASSERT_TRUE(covariance);
+      EXPECT_EQ(covariance->scaling, "empirical");
+      EXPECT_GT(covariance->sigma_px, 0.35);
+      EXPECT_LT(covariance->sigma_px, 0.7);
+    }
+  }
+  options.database_path = empirical.database_path;
+  options.output_path = empirical.dir + "/check";
+  const ConsistencyControllerResult after = RunConsistencyController(options);
+  EXPECT_EQ(after.report.split_summary.verdict, ConsistencyVerdict::kConsistent)
+      << after.report.split_summary.mean;
+  EXPECT_NE(after.report.triplet_summary.verdict, ConsistencyVerdict::kOverconfident)
+      << after.report.triplet_summary.mean;
+  std::cout << "sigma 1 px for 0.5: split halves " << before.report.split_summary.mean
+            << " conservative, " << after.report.split_summary.mean << " empirical; loops "
+            << before.report.triplet_summary.mean << ", " << after.report.triplet_summary.mean
+            << "\n";
 }
 
 TEST(ConsistencyController, AWrongPairIsNamedAndLeftOutOfTheVerdict) {

@@ -14,6 +14,7 @@
 #include "varcal/util/logging.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -320,7 +321,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
         }
       },
       StageProgress(progress, "match"));
-  std::string empirical_line;
+  EmpiricalScaling empirical;
   if (options.matching.relative_pose.trivedi.covariance_scaling == CovarianceScaling::kEmpirical) {
     std::map<image_t, ConsistencyView> views;
     std::map<image_t, std::string> names;
@@ -344,9 +345,12 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
       }
       estimated.push_back(pair);
     }
-    empirical_line = ApplyEmpiricalScaling(
+    empirical = ApplyEmpiricalScaling(
         views, names, estimated, options.matching.relative_pose, options.num_threads, progress);
   }
+  // The noise model the covariances now stand for.
+  TrivediOptions trivedi = options.matching.relative_pose.trivedi;
+  trivedi.sigma_px *= std::sqrt(empirical.noise_factor);
 
   std::string backup_path;
   if (!is_new && !sharded && options.backup && database.HoldsResults()) {
@@ -406,8 +410,8 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
           match_points.push_back(
               {entry1.features.corners[task.result.matches[i].point2D_idx1].xy_px,
                task.result.refined_points2_px[i],
-               task.result.refined_covariances1_px[i],
-               task.result.refined_covariances2_px[i]});
+               empirical.noise_factor * task.result.refined_covariances1_px[i],
+               empirical.noise_factor * task.result.refined_covariances2_px[i]});
         }
       }
       WriteTwoViewResult(entry1.image.image_id,
@@ -416,7 +420,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
                          cameras[entry2.camera_index],
                          task.result.matches,
                          task.result.pose,
-                         options.matching.relative_pose.trivedi,
+                         trivedi,
                          output,
                          match_points);
     }
@@ -448,7 +452,7 @@ MatchControllerResult RunMatchController(const MatchControllerOptions& options,
   summary << num_used << " images, " << num_corners / std::max<size_t>(1, num_used)
           << " corners per image on average; " << SummarizeTwoViewResults("matched", results)
           << "\n";
-  if (!empirical_line.empty()) summary << empirical_line << "\n";
+  if (!empirical.line.empty()) summary << empirical.line << "\n";
   if (options.matching.image_rotations_deg.size() > 1) {
     std::map<int, int> num_pairs_by_rotation;
     for (const int rotation_deg : options.matching.image_rotations_deg) {

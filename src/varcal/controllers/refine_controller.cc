@@ -9,6 +9,7 @@
 #include "varcal/util/logging.h"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <optional>
@@ -159,7 +160,7 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
               keypoints,
               StageProgress(progress, "refine"),
               &tasks);
-  std::string empirical_line;
+  EmpiricalScaling empirical;
   if (options.relative_pose.trivedi.covariance_scaling == CovarianceScaling::kEmpirical) {
     std::map<image_t, ConsistencyView> views;
     for (const auto& [image_id, points] : keypoints) {
@@ -172,9 +173,12 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
     }
     std::map<image_t, std::string> names;
     for (const auto& [image_id, image] : images) names[image_id] = image.name;
-    empirical_line = ApplyEmpiricalScaling(
+    empirical = ApplyEmpiricalScaling(
         views, names, estimated, options.relative_pose, options.num_threads, progress);
   }
+  // The noise model the covariances now stand for.
+  TrivediOptions trivedi = options.relative_pose.trivedi;
+  trivedi.sigma_px *= std::sqrt(empirical.noise_factor);
 
   std::string backup_path;
   if (!sharded && options.backup && database.HoldsResults() && !existing.empty()) {
@@ -206,7 +210,7 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
                          cameras.at(images.at(task.image_id2).camera_id),
                          task.matches,
                          task.result,
-                         options.relative_pose.trivedi,
+                         trivedi,
                          output);
     }
     transaction.Commit();
@@ -229,7 +233,7 @@ RefineControllerResult RunRefineController(const RefineControllerOptions& option
         return task.result.status != RelativePoseStatus::kSuccess;
       }));
   outcome.summary = SummarizeTwoViewResults("refined", results) + "\n";
-  if (!empirical_line.empty()) outcome.summary += empirical_line + "\n";
+  if (!empirical.line.empty()) outcome.summary += empirical.line + "\n";
   if (!backup_path.empty()) outcome.summary += "backup of the database: " + backup_path + "\n";
   return outcome;
 }

@@ -177,33 +177,44 @@ Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
   return variances.asDiagonal();
 }
 
-std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
-                                  const std::map<image_t, std::string>& names,
-                                  const std::vector<EstimatedPair>& pairs,
-                                  const RelativePoseOptions& options,
-                                  int num_threads,
-                                  const StageProgressCallback& progress) {
+EmpiricalScaling ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
+                                       const std::map<image_t, std::string>& names,
+                                       const std::vector<EstimatedPair>& pairs,
+                                       const RelativePoseOptions& options,
+                                       int num_threads,
+                                       const StageProgressCallback& progress) {
   ConsistencyCheckOptions check;
   check.num_threads = num_threads;
   check.split_pose = options;
   check.split_pose.prior_cam2_from_cam1.reset();
   check.split_pose.camera1_params_covariance.resize(0, 0);
   check.split_pose.camera2_params_covariance.resize(0, 0);
-  double factor = 1;
+  EmpiricalFactors factors;
   const ConsistencyReport report =
-      ApplyEmpiricalVarianceFactor(views, pairs, options.trivedi, check, &factor, progress);
+      ApplyEmpiricalVarianceFactor(views, pairs, options.trivedi, check, &factors, progress);
+  EmpiricalScaling scaling;
+  scaling.noise_factor = factors.noise;
   std::ostringstream line;
+  line << std::setprecision(3);
+  if (factors.noise != 1) {
+    line << "noise model: the random halves of " << report.split_summary.count
+         << " pairs (mean d^2 " << report.split_summary.mean
+         << ", 5 expected) put the corners' noise variance at " << factors.noise
+         << " times the one estimated with (sigma_px " << options.trivedi.sigma_px << " -> "
+         << options.trivedi.sigma_px * std::sqrt(factors.noise) << "); ";
+  }
+  const double common = factors.common;
   const CorrespondenceCorrelationFit& fit = report.correspondence_correlation;
   if (fit.rho > 0) {
-    const auto at = [&](double n) { return std::max(factor, fit.VarianceFactorAt(n)); };
-    line << std::setprecision(3) << "empirical variance factor per pair, max(" << factor << ", "
-         << fit.variance_factor << " (1 + (N - 1) " << fit.rho
+    const auto at = [&](double n) { return std::max(common, fit.VarianceFactorAt(n)); };
+    line << "empirical variance factor per pair, max(" << common << ", " << fit.variance_factor
+         << " (1 + (N - 1) " << fit.rho
          << ")) for N inliers: the loops' correspondences correlated (log-likelihood ratio "
          << fit.log_likelihood_ratio << "); " << at(50) << " at 50 inliers, " << at(500)
          << " at 500, " << at(5000) << " at 5000 (rotation loops of ";
   } else {
-    line << std::setprecision(3) << "empirical variance factor " << factor
-         << (factor > 1 ? " applied" : " (1: nothing scaled)") << " (rotation loops of ";
+    line << "empirical variance factor " << common
+         << (common > 1 ? " applied" : " (at most 1: nothing added)") << " (rotation loops of ";
   }
   line << report.triplet_summary_without_outliers.count << " triplets: mean d^2 "
        << report.triplet_summary_without_outliers.mean << ", 3 expected; split halves of "
@@ -220,7 +231,8 @@ std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& view
       line << " " << names.at(outlier.image_id1) << "/" << names.at(outlier.image_id2);
     }
   }
-  return line.str();
+  scaling.line = line.str();
+  return scaling;
 }
 
 }  // namespace varcal

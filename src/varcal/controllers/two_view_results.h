@@ -46,16 +46,22 @@ Eigen::MatrixXd CameraParamsCovariance(const Camera& camera,
                                        const std::vector<double>& params_std,
                                        const std::optional<Eigen::MatrixXd>& stored);
 
-// --Trivedi.covariance_scaling empirical for refine and match: ApplyEmpiricalVarianceFactor;
-// returns the line that says what was applied, e.g. "empirical variance
-// factor 1.8 applied (rotation loops of 56 triplets: mean d^2 5.4; split halves of 28 pairs: mean
-// d^2 7.1)", and the loop outliers left out of the factor by image names (`names`).
-std::string ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
-                                  const std::map<image_t, std::string>& names,
-                                  const std::vector<EstimatedPair>& pairs,
-                                  const RelativePoseOptions& options,
-                                  int num_threads,
-                                  const StageProgressCallback& progress);
+// --Trivedi.covariance_scaling empirical for refine and match: ApplyEmpiricalVarianceFactor.
+// Returns the line that says what was applied, e.g. "empirical variance factor 1.8 applied
+// (rotation loops of 56 triplets: mean d^2 5.4; split halves of 28 pairs: mean d^2 7.1)", with the
+// loop outliers left out of the factor by image names (`names`), and the noise variance the
+// random halves measured over the model's (1: unchanged): the caller records sigma_px times its
+// root and multiplies the refined points' covariances by it.
+struct EmpiricalScaling {
+  std::string line;
+  double noise_factor = 1;
+};
+EmpiricalScaling ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>& views,
+                                       const std::map<image_t, std::string>& names,
+                                       const std::vector<EstimatedPair>& pairs,
+                                       const RelativePoseOptions& options,
+                                       int num_threads,
+                                       const StageProgressCallback& progress);
 
 // One CSV row a pair of the per-pair report (--report_path).
 struct TwoViewReportRow {

@@ -27,10 +27,11 @@ enum class TrivediMinimizer { kLevenbergMarquardt, kNelderMead };
 // small (EuRoC: mean d^2 4.6 against 8.8, 5 expected; opencv-doc 5.2 against 9.7; temple 6.5
 // against 7.1): the epipolar residuals understate the error of the pose, so a variance factor
 // below 1 is not evidence of a pessimistic sigma_px.
-// kEmpirical: kConservative here; the command that estimates a set of pairs then scales them all
-// by the variance factor that their own rotation loops and split halves call for
-// (consistency/consistency_check.h, ApplyEmpiricalVarianceFactor): a floor for the error that the
-// noise model leaves out, measured on the project itself.
+// kEmpirical: kConservative here; the command that estimates a set of pairs then rescales them
+// all to the corners' noise that their random halves measure, and to a floor for the error that
+// the noise model leaves out from their rotation loops and spatial halves
+// (consistency/consistency_check.h, ApplyEmpiricalVarianceFactor): the halves of all pairs
+// together may lower a covariance below the a-priori one, a pair's own residuals may not.
 enum class CovarianceScaling { kAPosteriori, kAPriori, kConservative, kEmpirical };
 
 // "levenberg_marquardt" / "nelder_mead"; "a_posteriori" / "a_priori" /
