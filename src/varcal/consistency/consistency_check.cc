@@ -359,6 +359,85 @@ double EffectiveNumberOfTriplets(const std::vector<ConsistencyPair>& pairs,
   return std::clamp(effective, 1.0, static_cast<double>(count));
 }
 
+// The loop's covariance with its pairs' covariances scaled by scale[x] (their cross-covariances
+// by the root of the two scales, as the check takes a scaled covariance to).
+Eigen::Matrix3d ScaledLoopCovariance(const TripletLinearization& l,
+                                     const double scale[3],
+                                     bool correlated) {
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (int x = 0; x < 3; ++x) covariance += scale[x] * l.own[x];
+  if (correlated) {
+    for (int x = 0; x < 3; ++x) {
+      for (int y = x + 1; y < 3; ++y) {
+        covariance += std::sqrt(scale[x] * scale[y]) * l.cross[x][y];
+      }
+    }
+  }
+  return covariance;
+}
+
+// The factor on each loop outlier's covariance (outliers: pair indices in the order found) that
+// brings the mean d^2 of its loops to 3, the other pairs as judged and the outliers found before it
+// at their factors. Its loops: those whose other two pairs are not outliers still to come, if it
+// has any, else all of them. 1 where they are consistent already, at most 1e12.
+std::vector<double> LoopOutlierFactors(const std::vector<std::array<size_t, 3>>& triplets,
+                                       const std::vector<TripletCheck>& checks,
+                                       const std::vector<TripletLinearization>& linearizations,
+                                       const std::vector<size_t>& outliers,
+                                       bool correlated) {
+  std::map<size_t, double> factor;  // the outliers resolved so far
+  std::vector<double> factors;
+  for (size_t o = 0; o < outliers.size(); ++o) {
+    const size_t pair = outliers[o];
+    const auto pending = [&](size_t p) {
+      return std::find(outliers.begin() + o + 1, outliers.end(), p) != outliers.end();
+    };
+    std::vector<size_t> all, clean;
+    for (size_t t = 0; t < triplets.size(); ++t) {
+      const auto& triplet = triplets[t];
+      if (std::find(triplet.begin(), triplet.end(), pair) == triplet.end()) continue;
+      all.push_back(t);
+      if (std::none_of(triplet.begin(), triplet.end(), pending)) clean.push_back(t);
+    }
+    const std::vector<size_t>& used = clean.empty() ? all : clean;
+    const auto mean_distance2 = [&](double s) {
+      double sum = 0;
+      int count = 0;
+      for (const size_t t : used) {
+        double scale[3];
+        for (int x = 0; x < 3; ++x) {
+          const size_t p = triplets[t][x];
+          scale[x] = p == pair ? s : factor.count(p) ? factor.at(p) : 1.0;
+        }
+        const Eigen::LLT<Eigen::Matrix3d> llt(
+            ScaledLoopCovariance(linearizations[t], scale, correlated));
+        if (llt.info() != Eigen::Success) continue;
+        const Eigen::Vector3d& loop = checks[t].loop_rad;
+        const double d2 = loop.dot(llt.solve(loop));
+        if (!std::isfinite(d2)) continue;
+        sum += d2;
+        ++count;
+      }
+      return count > 0 ? sum / count : 0.0;
+    };
+    // Bisection on log10 s in [0, 12].
+    double low = 0, high = 12;
+    if (mean_distance2(1) <= 3) {
+      high = 0;
+    } else if (mean_distance2(1e12) > 3) {
+      low = 12;
+    } else {
+      for (int iteration = 0; iteration < 50; ++iteration) {
+        const double mid = (low + high) / 2;
+        (mean_distance2(std::pow(10.0, mid)) > 3 ? low : high) = mid;
+      }
+    }
+    factor[pair] = std::pow(10.0, (low + high) / 2);
+    factors.push_back(factor[pair]);
+  }
+  return factors;
+}
+
 // The correlation of a pair's correspondences that the loops call for (see
 // CorrespondenceCorrelationFit): the profile likelihood of Gaussian loop errors,
 //   r_t ~ N(0, k C_t(rho)),  k = mean_t r_t^T C_t(rho)^-1 r_t / 3,
@@ -378,19 +457,8 @@ CorrespondenceCorrelationFit FitCorrespondenceCorrelation(
     for (size_t t = 0; t < loops.size(); ++t) {
       const TripletLinearization& l = *linearizations[t];
       double scale[3];
-      Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-      for (int x = 0; x < 3; ++x) {
-        scale[x] = 1 + rho * std::max(0.0, l.num_inliers[x] - 1);
-        covariance += scale[x] * l.own[x];
-      }
-      if (correlated) {
-        for (int x = 0; x < 3; ++x) {
-          for (int y = x + 1; y < 3; ++y) {
-            covariance += std::sqrt(scale[x] * scale[y]) * l.cross[x][y];
-          }
-        }
-      }
-      const Eigen::LLT<Eigen::Matrix3d> llt(covariance);
+      for (int x = 0; x < 3; ++x) scale[x] = 1 + rho * std::max(0.0, l.num_inliers[x] - 1);
+      const Eigen::LLT<Eigen::Matrix3d> llt(ScaledLoopCovariance(l, scale, correlated));
       if (llt.info() != Eigen::Success) continue;
       const double d2 = loops[t].dot(llt.solve(loops[t]));
       if (!std::isfinite(d2)) continue;
@@ -500,12 +568,48 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
   return check;
 }
 
+// CheckTriplet for every triplet, with the pairs' data that they use (*data, one per pair, empty
+// for the others) and their linearizations.
+std::vector<TripletCheck> CheckTriplets(const std::map<image_t, ConsistencyView>& views,
+                                        const std::vector<ConsistencyPair>& pairs,
+                                        const std::vector<std::array<size_t, 3>>& triplets,
+                                        const ConsistencyCheckOptions& options,
+                                        const StageProgressCallback& progress,
+                                        std::vector<PairData>* data,
+                                        std::vector<TripletLinearization>* linearizations) {
+  data->assign(pairs.size(), PairData());
+  std::vector<char> used(pairs.size(), 0);
+  for (const auto& triplet : triplets) {
+    for (const size_t p : triplet) used[p] = 1;
+  }
+  ParallelFor(
+      pairs.size(),
+      options.num_threads,
+      [&](size_t p) {
+        if (used[p]) (*data)[p] = ComputePairData(views, pairs[p]);
+      },
+      StageProgress(progress, "corner influence"));
+  std::vector<TripletCheck> checks(triplets.size());
+  linearizations->assign(triplets.size(), TripletLinearization());
+  ParallelFor(
+      triplets.size(),
+      options.num_threads,
+      [&](size_t t) {
+        checks[t] = CheckTriplet(
+            pairs, *data, triplets[t], options.shared_corner_correlation, &(*linearizations)[t]);
+      },
+      StageProgress(progress, "triplets"));
+  return checks;
+}
+
 SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
                                 const ConsistencyPair& pair,
                                 const ConsistencyCheckOptions& options,
-                                HalvesSplit split) {
+                                HalvesSplit split,
+                                double covariance_scale) {
   SplitHalfCheck check;
   check.split = split;
+  check.covariance_scale = covariance_scale;
   check.image_id1 = pair.image_id1;
   check.image_id2 = pair.image_id2;
   check.num_inliers = static_cast<int>(pair.inlier_matches.size());
@@ -556,8 +660,9 @@ SplitHalfCheck CheckSplitHalves(const std::map<image_t, ConsistencyView>& views,
   }
   const Rigid3d& pose_b = halves[1].cam2_from_cam1;
   const Vector5d difference = RelativePoseMinus(halves[0].cam2_from_cam1, pose_b);
-  const Matrix5d covariance = ProjectTangentCovariance(halves[0].covariance, pose_b.translation) +
-                              ProjectTangentCovariance(halves[1].covariance, pose_b.translation);
+  const Matrix5d covariance =
+      covariance_scale * (ProjectTangentCovariance(halves[0].covariance, pose_b.translation) +
+                          ProjectTangentCovariance(halves[1].covariance, pose_b.translation));
   check.success = true;
   check.rotation_diff_deg = difference.head<3>().norm() * kDegrees;
   check.translation_diff_deg =
@@ -725,6 +830,15 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
     }
     report.split_halves.resize(splittable.size());
     report.spatial_halves.resize(2 * splittable.size());
+    // The empirical floor of each pair, for its spatial halves (see the header).
+    std::vector<double> floor(splittable.size(), 1.0);
+    ParallelFor(splittable.size(), options.num_threads, [&](size_t s) {
+      const ConsistencyPair& pair = pairs[splittable[s]];
+      if (pair.trivedi.covariance_scaling != CovarianceScaling::kEmpirical) return;
+      const PairData data = ComputePairData(views, pair);
+      if (data.has_influence)
+        floor[s] = std::max(1.0, data.scale / std::max(1.0, pair.variance_factor));
+    });
     ParallelFor(
         3 * splittable.size(),
         options.num_threads,
@@ -732,13 +846,14 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
           const ConsistencyPair& pair = pairs[splittable[k / 3]];
           if (k % 3 == 0) {
             report.split_halves[k / 3] =
-                CheckSplitHalves(views, pair, options, HalvesSplit::kRandom);
+                CheckSplitHalves(views, pair, options, HalvesSplit::kRandom, 1.0);
           } else {
             report.spatial_halves[2 * (k / 3) + k % 3 - 1] =
                 CheckSplitHalves(views,
                                  pair,
                                  options,
-                                 k % 3 == 1 ? HalvesSplit::kLeftRight : HalvesSplit::kTopBottom);
+                                 k % 3 == 1 ? HalvesSplit::kLeftRight : HalvesSplit::kTopBottom,
+                                 floor[k / 3]);
           }
         },
         StageProgress(progress, "split halves"));
@@ -766,28 +881,10 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
       triplets.resize(options.max_triplets);
       std::sort(triplets.begin(), triplets.end());
     }
-    std::vector<PairData> data(pairs.size());
-    std::vector<char> used(pairs.size(), 0);
-    for (const auto& triplet : triplets) {
-      for (const size_t p : triplet) used[p] = 1;
-    }
-    ParallelFor(
-        pairs.size(),
-        options.num_threads,
-        [&](size_t p) {
-          if (used[p]) data[p] = ComputePairData(views, pairs[p]);
-        },
-        StageProgress(progress, "corner influence"));
-    report.triplets.resize(triplets.size());
-    std::vector<TripletLinearization> linearizations(triplets.size());
-    ParallelFor(
-        triplets.size(),
-        options.num_threads,
-        [&](size_t t) {
-          report.triplets[t] = CheckTriplet(
-              pairs, data, triplets[t], options.shared_corner_correlation, &linearizations[t]);
-        },
-        StageProgress(progress, "triplets"));
+    std::vector<PairData> data;
+    std::vector<TripletLinearization> linearizations;
+    report.triplets =
+        CheckTriplets(views, pairs, triplets, options, progress, &data, &linearizations);
     // At most the number of independent loops of the graph, at most what the triplets' mutual
     // correlation leaves.
     const auto effective = [&](const std::vector<std::array<size_t, 3>>& some,
@@ -823,10 +920,21 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
       report.loop_outliers = FindLoopOutliers(triplets, distance2, report.loop_outlier_threshold);
     }
     std::vector<char> outlier(pairs.size(), 0);
+    std::vector<size_t> outlier_pairs;
     for (LoopOutlier& entry : report.loop_outliers) {
       entry.image_id1 = pairs[entry.pair].image_id1;
       entry.image_id2 = pairs[entry.pair].image_id2;
       outlier[entry.pair] = 1;
+      outlier_pairs.push_back(entry.pair);
+    }
+    const std::vector<double> outlier_factors =
+        LoopOutlierFactors(triplets,
+                           report.triplets,
+                           linearizations,
+                           outlier_pairs,
+                           options.shared_corner_correlation);
+    for (size_t o = 0; o < outlier_factors.size(); ++o) {
+      report.loop_outliers[o].variance_factor = outlier_factors[o];
     }
     const auto through_outlier = [&](size_t t) {
       return outlier[triplets[t][0]] || outlier[triplets[t][1]] || outlier[triplets[t][2]];
@@ -902,6 +1010,7 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
     entry.covariance = pair.result->covariance;
     entry.trivedi = trivedi;
     entry.trivedi.covariance_scaling = CovarianceScaling::kConservative;
+    entry.variance_factor = pair.result->variance_factor;
     for (size_t k = 0; k < pair.matches->size(); ++k) {
       if (!pair.result->inlier_mask[k]) continue;
       const FeatureMatch& match = (*pair.matches)[k];
@@ -946,6 +1055,35 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
     if (shared && floor > base) result->covariance_intrinsics += (floor - base) * own;
     result->variance_factor /= factors->noise;
     result->chi2 /= factors->noise;
+  }
+  // A loop outlier's own loops measure its error (a wrong pose, or a covariance far too small for
+  // it): it is scaled further, until they are consistent with the other pairs as now scaled.
+  factors->loop_outliers.clear();
+  if (report.loop_outliers.empty()) return report;
+  std::map<std::pair<image_t, image_t>, size_t> index;
+  for (size_t p = 0; p < checked.size(); ++p) {
+    checked[p].covariance = scaled[p]->covariance;
+    index[{checked[p].image_id1, checked[p].image_id2}] = p;
+  }
+  std::vector<size_t> outlier_pairs;
+  for (const LoopOutlier& outlier : report.loop_outliers) outlier_pairs.push_back(outlier.pair);
+  const auto is_outlier = [&](size_t p) {
+    return std::find(outlier_pairs.begin(), outlier_pairs.end(), p) != outlier_pairs.end();
+  };
+  std::vector<std::array<size_t, 3>> through;
+  for (const auto& triplet : FindTriplets(index)) {
+    if (std::any_of(triplet.begin(), triplet.end(), is_outlier)) through.push_back(triplet);
+  }
+  std::vector<PairData> data;
+  std::vector<TripletLinearization> linearizations;
+  const std::vector<TripletCheck> loops =
+      CheckTriplets(views, checked, through, options, progress, &data, &linearizations);
+  factors->loop_outliers = LoopOutlierFactors(
+      through, loops, linearizations, outlier_pairs, options.shared_corner_correlation);
+  for (size_t o = 0; o < outlier_pairs.size(); ++o) {
+    RelativePoseResult* result = scaled[outlier_pairs[o]];
+    result->covariance +=
+        (factors->loop_outliers[o] - 1.0) * (result->covariance - result->covariance_intrinsics);
   }
   return report;
 }

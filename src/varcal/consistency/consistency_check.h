@@ -36,6 +36,10 @@
 //   lenses (EuRoC, opencv-doc's stereo pairs) the spatial halves disagree by about four times
 //   their covariance where the random halves agree (README, `varcal check`). The two tests of a
 //   pair are taken as independent (to first order they are, for halves of equal information).
+//   A pair scaled by --Trivedi.covariance_scaling empirical claims a floor for such errors over
+//   its noise model: its spatial halves' covariances carry it (the judged covariance's scale over
+//   the one the model gives, k / max(1, v), at least 1), so that the test judges what the pair
+//   claims. The random halves test the noise model alone and are never scaled.
 //
 // - Loop outliers. A wrong pose (a wrong basin, a mismatched pair) fails every loop it closes,
 //   however right its covariance would be for a right pose; a covariance too small by a common
@@ -44,7 +48,9 @@
 //   pairs) times chi-square(3)'s loop_outlier_probability quantile, and a pair is singled out when
 //   it fails at least two loops and more than half of the loops it closes (FindLoopOutliers).
 //   The triplets' verdict and variance factor are those of the loops without such pairs: a wrong
-//   pose is reported for removal, not covered by scaling every covariance.
+//   pose is reported, not covered by scaling every covariance. Each such pair's own loops measure
+//   how far off it is: the factor on its covariance that would make them consistent
+//   (LoopOutlier::variance_factor), which --Trivedi.covariance_scaling empirical applies to it.
 //
 // - Correlated correspondences. Errors that the epipolar fit absorbs (a lens model that fits one
 //   part of the image worse, a surface point that differs between the views) are shared by a
@@ -101,6 +107,9 @@ struct ConsistencyPair {
   // estimated with it, and the judged covariance's scale over the a-priori one of this model (the
   // applied variance factor, k below) is measured against it.
   TrivediOptions trivedi;
+  // Its variance factor a posteriori under that model (stored with it): with the scaling, the
+  // covariance the model gives the pair (a-priori times max(1, v) when conservative or empirical).
+  double variance_factor = 1;
   std::vector<FeatureMatch> inlier_matches;
   // The inliers' own points and pixel covariances (one per inlier match, in that order) when the
   // pair was estimated from refined points (least-squares matching): the halves and the
@@ -164,6 +173,7 @@ struct SplitHalfCheck {
   double rotation_diff_deg = 0;
   double translation_diff_deg = 0;
   double distance2 = 0;
+  double covariance_scale = 1;  // on the halves' covariances: the empirical floor (see the top)
 };
 
 enum class ConsistencyVerdict { kNotJudged, kConsistent, kOverconfident, kConservative };
@@ -200,6 +210,10 @@ struct LoopOutlier {
   image_t image_id1 = 0, image_id2 = 0;
   int num_loops = 0;   // the loops it closed that were still counted when it was taken out
   int num_failed = 0;  // of them, those above the threshold
+  // The factor on its covariance that brings the mean d^2 of its loops to 3, the other pairs as
+  // judged and the outliers found before it at their factors (its loops: those without outliers
+  // found after it, if it has any); 1 where they are consistent already, at most 1e12.
+  double variance_factor = 1;
 };
 
 // Greedily, the pair in the most failed loops (distance2 > threshold) is taken out while it fails
@@ -275,7 +289,7 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 //   chi2 are restated for that noise; the caller records it (sigma_px sqrt(f), and the refined
 //   points' covariances times f).
 // - A floor for the error the noise model leaves out: suggested_variance_factor, the loops without
-//   loop outliers' (the report names those pairs; they are scaled alike) or the spatial halves'.
+//   loop outliers' or the spatial halves'.
 //   When the loops call for a correlation of the correspondences (rho > 0), pair x's floor is
 //   instead max(the spatial halves' factor, k (1 + (N_x - 1) rho)).
 // The pair's factor over its covariance is the larger of the two; factors->common receives the
@@ -284,9 +298,13 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 // covariance_intrinsics, the share the cameras give every pair alike (a lens error; `varcal rig`
 // adds it to the fused covariance unaveraged). trivedi is the noise model they were estimated
 // with. Returns the report.
+// Each loop outlier is then scaled further, by the factor that brings the mean d^2 of its loops
+// to 3 with the other pairs as now scaled (LoopOutlier::variance_factor, measured anew):
+// factors->loop_outliers, in the order of the report's loop_outliers.
 struct EmpiricalFactors {
   double noise = 1;
   double common = 1;
+  std::vector<double> loop_outliers;
 };
 struct EstimatedPair {
   image_t image_id1 = 0;

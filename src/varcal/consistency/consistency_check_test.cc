@@ -499,7 +499,8 @@ TEST(CheckConsistency, AcceptsAPosterioriScaledCovariances) {
 TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   // The scene's pairs claim sigma 0.4 px for noise of 0.6 px, a priori (variances 2.25 times too
   // small): the factor found on the project itself, applied to every pair, makes its loops
-  // consistent. One pair's rotation is 1 degree off: the factor is that of the other loops.
+  // consistent. One pair's rotation is 1 degree off: the factor is that of the other loops, and
+  // the pair's own loops scale it further, until they are consistent too.
   const Eigen::Vector4d no_std = Eigen::Vector4d::Zero();
   Scene scene = MakeScene(
       7, 7, /*noise_px=*/0.6, /*claimed_sigma_px=*/0.4, CovarianceScaling::kAPriori, no_std);
@@ -523,10 +524,35 @@ TEST(ApplyEmpiricalVarianceFactor, ScalesOverconfidentPairsUntilConsistent) {
   ASSERT_EQ(before.loop_outliers.size(), 1u);
   EXPECT_EQ(before.loop_outliers[0].pair, wrong);
   EXPECT_LT(factor, 0.1 * before.triplet_summary.variance_factor);
+  ASSERT_EQ(factors.loop_outliers.size(), 1u);
+  const double outlier_factor = factors.loop_outliers[0];
+  // Judged with the others unscaled, the pair needed more.
+  EXPECT_GT(before.loop_outliers[0].variance_factor, outlier_factor);
+  EXPECT_GT(outlier_factor, 20);
   for (size_t p = 0; p < scene.pairs.size(); ++p) {
-    EXPECT_TRUE(results[p].covariance.isApprox(factor * scene.pairs[p].covariance));
+    EXPECT_TRUE(results[p].covariance.isApprox((p == wrong ? outlier_factor : 1.0) * factor *
+                                               scene.pairs[p].covariance));
     scene.pairs[p].covariance = results[p].covariance;
   }
+  const ConsistencyReport with_wrong = CheckConsistency(scene.views, scene.pairs, options);
+  EXPECT_TRUE(with_wrong.loop_outliers.empty());
+  double sum = 0;
+  int count = 0;
+  for (const TripletCheck& t : with_wrong.triplets) {
+    const bool through = (t.image_id1 == scene.pairs[wrong].image_id1 &&
+                          (t.image_id2 == scene.pairs[wrong].image_id2 ||
+                           t.image_id3 == scene.pairs[wrong].image_id2)) ||
+                         (t.image_id2 == scene.pairs[wrong].image_id1 &&
+                          t.image_id3 == scene.pairs[wrong].image_id2);
+    if (!through) continue;
+    sum += t.distance2;
+    ++count;
+  }
+  EXPECT_EQ(count, 5);
+  EXPECT_NEAR(sum / count, 3, 1e-3);
+  std::cout << "1 deg off: its covariance scaled by " << outlier_factor << " over the factor "
+            << factor << " (" << before.loop_outliers[0].variance_factor
+            << " with the others unscaled)\n";
   scene.pairs.erase(scene.pairs.begin() + wrong);
   const ConsistencyReport after = CheckConsistency(scene.views, scene.pairs, options);
   EXPECT_NEAR(after.triplet_summary.mean, 3, 0.05);
@@ -582,8 +608,10 @@ TEST(ApplyEmpiricalVarianceFactor, RegionalErrorJoinsTheCamerasShare) {
   // over its base goes into covariance_intrinsics too (the share that the cameras give every pair
   // alike, which fusion does not average). The random halves see a little of the error as well
   // (a random half is not an even mix of both sides): that part is taken as the corners' noise.
-  Scene scene =
-      MakeScene(501, 7, 0.5, 0.5, CovarianceScaling::kAPriori, Eigen::Vector4d::Zero(), false, 1.0);
+  // Judged afterwards as check judges the database, the spatial halves carry each pair's floor
+  // and agree with it; without it they would not.
+  Scene scene = MakeScene(
+      501, 7, 0.5, 0.5, CovarianceScaling::kConservative, Eigen::Vector4d::Zero(), false, 1.0);
   const std::vector<FeatureMatch> all = AllMatches();
   std::vector<RelativePoseResult> results;
   const std::vector<EstimatedPair> estimated = AsEstimated(scene, all, &results);
@@ -603,6 +631,28 @@ TEST(ApplyEmpiricalVarianceFactor, RegionalErrorJoinsTheCamerasShare) {
     EXPECT_TRUE(
         results[p].covariance_intrinsics.isApprox((factor - base) * scene.pairs[p].covariance));
   }
+  std::vector<ConsistencyPair> stored = scene.pairs;
+  for (size_t p = 0; p < stored.size(); ++p) {
+    stored[p].covariance = results[p].covariance;
+    stored[p].trivedi.covariance_scaling = CovarianceScaling::kEmpirical;
+    stored[p].trivedi.sigma_px *= std::sqrt(factors.noise);
+    stored[p].variance_factor = results[p].variance_factor;
+  }
+  const ConsistencyReport judged = CheckConsistency(scene.views, stored, options);
+  EXPECT_NEAR(judged.split_summary.mean, 5, 1.2);
+  EXPECT_NEAR(judged.spatial_summary.mean, 5, 1.2);
+  EXPECT_NE(judged.verdict, ConsistencyVerdict::kOverconfident);
+  for (const SplitHalfCheck& check : judged.spatial_halves) {
+    EXPECT_GT(check.covariance_scale, 1.2);
+  }
+  for (ConsistencyPair& pair : stored)
+    pair.trivedi.covariance_scaling = CovarianceScaling::kConservative;
+  const ConsistencyReport unscaled = CheckConsistency(scene.views, stored, options);
+  EXPECT_EQ(unscaled.spatial_summary.verdict, ConsistencyVerdict::kOverconfident);
+  std::cout << "regional error: noise factor " << factors.noise << ", spatial floor " << factor
+            << "; judged as stored: random halves " << judged.split_summary.mean
+            << ", spatial halves " << judged.spatial_summary.mean << " ("
+            << unscaled.spatial_summary.mean << " without the floor)\n";
 }
 
 TEST(CheckConsistency, NotJudgedWithoutTripletsOrSplittablePairs) {

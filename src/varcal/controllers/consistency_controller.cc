@@ -44,10 +44,11 @@ std::string TripletsCsv(const ConsistencyReport& report,
 std::string LoopOutliersCsv(const ConsistencyReport& report,
                             const std::map<image_t, std::string>& names) {
   std::ostringstream stream;
-  stream << "image_id1,image_id2,name1,name2,num_loops,num_failed\n";
+  stream << "image_id1,image_id2,name1,name2,num_loops,num_failed,variance_factor\n";
   for (const LoopOutlier& o : report.loop_outliers) {
     stream << o.image_id1 << "," << o.image_id2 << "," << CsvField(names.at(o.image_id1)) << ","
-           << CsvField(names.at(o.image_id2)) << "," << o.num_loops << "," << o.num_failed << "\n";
+           << CsvField(names.at(o.image_id2)) << "," << o.num_loops << "," << o.num_failed << ","
+           << o.variance_factor << "\n";
   }
   return stream.str();
 }
@@ -56,7 +57,7 @@ std::string PairsCsv(const ConsistencyReport& report, const std::map<image_t, st
   std::ostringstream stream;
   stream << std::setprecision(10);
   stream << "image_id1,image_id2,name1,name2,num_inliers,halves,split,rotation_diff_deg,"
-            "translation_diff_deg,distance2,inside_gate,message\n";
+            "translation_diff_deg,distance2,inside_gate,covariance_scale,message\n";
   const auto rows = [&](const std::vector<SplitHalfCheck>& checks, double gate) {
     for (const SplitHalfCheck& h : checks) {
       stream << h.image_id1 << "," << h.image_id2 << "," << CsvField(names.at(h.image_id1)) << ","
@@ -68,7 +69,7 @@ std::string PairsCsv(const ConsistencyReport& report, const std::map<image_t, st
       } else {
         stream << ",,,";
       }
-      stream << "," << CsvField(h.message) << "\n";
+      stream << "," << h.covariance_scale << "," << CsvField(h.message) << "\n";
     }
   };
   rows(report.split_halves, report.split_summary.gate);
@@ -204,6 +205,7 @@ ConsistencyControllerResult RunConsistencyController(const ConsistencyController
       pair.inlier_matches = geometry->inlier_matches;
       pair.trivedi = options.check.split_pose.trivedi;
       pair.trivedi.sigma_px = covariance->sigma_px;
+      pair.variance_factor = covariance->variance_factor;
       if (!CovarianceScalingFromString(covariance->scaling, &pair.trivedi.covariance_scaling)) {
         throw InputError("varcal_two_view_covariances: pair " + names.at(id1) + " " +
                          names.at(id2) + " has the unknown scaling '" + covariance->scaling +

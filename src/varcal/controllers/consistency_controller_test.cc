@@ -157,6 +157,11 @@ TEST(ConsistencyController, AWrongPairIsNamedAndLeftOutOfTheVerdict) {
   std::getline(csv, header);
   std::getline(csv, row);
   EXPECT_EQ(row.rfind(std::to_string(id1) + "," + std::to_string(id2) + ",", 0), 0u) << row;
+  // Its last column: the factor its loops call for, far above the others' (1 degree off).
+  EXPECT_GT(std::stod(row.substr(row.rfind(',') + 1)), 20) << row;
+  EXPECT_NEAR(std::stod(row.substr(row.rfind(',') + 1)),
+              result.report.loop_outliers[0].variance_factor,
+              1e-3 * result.report.loop_outliers[0].variance_factor);
   EXPECT_FALSE(std::getline(csv, extra));
   // The 16 loops without it in quarters of 4 by their pairs' largest number of inliers.
   std::ifstream summary_file(fs::path(options.output_path) / "summary.json");

@@ -226,9 +226,12 @@ EmpiricalScaling ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>&
          << " pairs that fail most of their rotation loops (a wrong pose, or a covariance far too "
             "small for it; "
          << report.triplet_summary.count << " triplets with them: mean d^2 "
-         << report.triplet_summary.mean << "):";
-    for (const LoopOutlier& outlier : report.loop_outliers) {
-      line << " " << names.at(outlier.image_id1) << "/" << names.at(outlier.image_id2);
+         << report.triplet_summary.mean
+         << "), each then scaled further by the factor its own loops call for:";
+    for (size_t o = 0; o < report.loop_outliers.size(); ++o) {
+      const LoopOutlier& outlier = report.loop_outliers[o];
+      line << " " << names.at(outlier.image_id1) << "/" << names.at(outlier.image_id2) << " x"
+           << factors.loop_outliers[o];
     }
   }
   scaling.line = line.str();
