@@ -831,13 +831,14 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
     report.split_halves.resize(splittable.size());
     report.spatial_halves.resize(2 * splittable.size());
     // The empirical floor of each pair, for its spatial halves (see the header).
-    std::vector<double> floor(splittable.size(), 1.0);
+    std::vector<double> floors(splittable.size(), 1.0);
     ParallelFor(splittable.size(), options.num_threads, [&](size_t s) {
       const ConsistencyPair& pair = pairs[splittable[s]];
       if (pair.trivedi.covariance_scaling != CovarianceScaling::kEmpirical) return;
       const PairData data = ComputePairData(views, pair);
-      if (data.has_influence)
-        floor[s] = std::max(1.0, data.scale / std::max(1.0, pair.variance_factor));
+      if (data.has_influence) {
+        floors[s] = std::max(1.0, data.scale / std::max(1.0, pair.variance_factor));
+      }
     });
     ParallelFor(
         3 * splittable.size(),
@@ -853,7 +854,7 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
                                  pair,
                                  options,
                                  k % 3 == 1 ? HalvesSplit::kLeftRight : HalvesSplit::kTopBottom,
-                                 floor[k / 3]);
+                                 floors[k / 3]);
           }
         },
         StageProgress(progress, "split halves"));
@@ -1045,14 +1046,14 @@ ConsistencyReport ApplyEmpiricalVarianceFactor(const std::map<image_t, Consisten
     RelativePoseResult* result = scaled[p];
     const double v = result->variance_factor;
     const double base = std::max(factors->noise, v) / std::max(1.0, v);
-    const double floor =
+    const double pair_floor =
         per_pair
             ? std::max(factors->common,
                        fit.VarianceFactorAt(static_cast<double>(checked[p].inlier_matches.size())))
             : factors->common;
     const Matrix6d own = result->covariance - result->covariance_intrinsics;
-    result->covariance += (std::max(base, floor) - 1.0) * own;
-    if (shared && floor > base) result->covariance_intrinsics += (floor - base) * own;
+    result->covariance += (std::max(base, pair_floor) - 1.0) * own;
+    if (shared && pair_floor > base) result->covariance_intrinsics += (pair_floor - base) * own;
     result->variance_factor /= factors->noise;
     result->chi2 /= factors->noise;
   }

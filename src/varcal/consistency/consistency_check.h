@@ -296,11 +296,11 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
 // floor common to all pairs (the spatial halves' factor when the floor follows N). When the
 // spatial halves set that floor, what it adds over the base is also added to
 // covariance_intrinsics, the share the cameras give every pair alike (a lens error; `varcal rig`
-// adds it to the fused covariance unaveraged). trivedi is the noise model they were estimated
-// with. Returns the report.
-// Each loop outlier is then scaled further, by the factor that brings the mean d^2 of its loops
-// to 3 with the other pairs as now scaled (LoopOutlier::variance_factor, measured anew):
-// factors->loop_outliers, in the order of the report's loop_outliers.
+// adds it to the fused covariance unaveraged). Each loop outlier is then scaled further, by the
+// factor that brings the mean d^2 of its loops to 3 with the other pairs as now scaled
+// (LoopOutlier::variance_factor, measured anew): factors->loop_outliers, in the order of the
+// report's loop_outliers. trivedi is the noise model the pairs were estimated with. Returns the
+// report.
 struct EmpiricalFactors {
   double noise = 1;
   double common = 1;
