@@ -239,10 +239,10 @@ struct TripletLinearization {
   Eigen::Matrix3d information_independent = Eigen::Matrix3d::Zero();
   // The loop's covariance in parts, for pair covariances scaled by s_x (cross-covariances by
   // sqrt(s_x s_y), as the check scales them): sum_x s_x own[x] + sum_{x<y} sqrt(s_x s_y)
-  // cross[x][y] (term and transpose; zero when the pairs are taken as independent), and each
+  // cross[x + y - 1] (term and transpose; zero when the pairs are taken as independent), and each
   // pair's number of inliers.
   Eigen::Matrix3d own[3];
-  Eigen::Matrix3d cross[3][3];
+  Eigen::Matrix3d cross[3];
   double num_inliers[3] = {0, 0, 0};
 };
 
@@ -297,18 +297,19 @@ Eigen::Matrix3d CachedPairCrossCovariance(
 //   m_t[y]^T
 // (I the loops' information, Var(d^2) = 6). Triplets share pairs and corners, so their d^2 are far
 // from independent; rho is estimated on a random sample of at most kMaxSampledTriplets triplets.
+// Over the triplets `which` (indices into triplets and linearizations).
 constexpr int kMaxSampledTriplets = 300;
 
 double EffectiveNumberOfTriplets(const std::vector<ConsistencyPair>& pairs,
                                  const std::vector<PairData>& data,
                                  const std::vector<std::array<size_t, 3>>& triplets,
                                  const std::vector<TripletLinearization>& linearizations,
+                                 const std::vector<size_t>& which,
                                  bool correlated,
                                  uint64_t seed) {
-  const size_t count = triplets.size();
+  const size_t count = which.size();
   if (count < 2) return static_cast<double>(count);
-  std::vector<size_t> sample(count);
-  std::iota(sample.begin(), sample.end(), 0);
+  std::vector<size_t> sample = which;
   if (count > static_cast<size_t>(kMaxSampledTriplets)) {
     std::mt19937_64 rng(seed);
     std::shuffle(sample.begin(), sample.end(), rng);
@@ -369,7 +370,7 @@ Eigen::Matrix3d ScaledLoopCovariance(const TripletLinearization& l,
   if (correlated) {
     for (int x = 0; x < 3; ++x) {
       for (int y = x + 1; y < 3; ++y) {
-        covariance += std::sqrt(scale[x] * scale[y]) * l.cross[x][y];
+        covariance += std::sqrt(scale[x] * scale[y]) * l.cross[x + y - 1];
       }
     }
   }
@@ -555,8 +556,8 @@ TripletCheck CheckTriplet(const std::vector<ConsistencyPair>& pairs,
           PairCrossCovariance(
               pairs, data, triplet[x], triplet[y], correlated, &check.num_shared_corners) *
           m[y].transpose();
-      linearization->cross[x][y] = term + term.transpose();
-      covariance += linearization->cross[x][y];
+      linearization->cross[x + y - 1] = term + term.transpose();
+      covariance += linearization->cross[x + y - 1];
     }
   }
   linearization->information = Information(covariance);
@@ -888,31 +889,32 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
         CheckTriplets(views, pairs, triplets, options, progress, &data, &linearizations);
     // At most the number of independent loops of the graph, at most what the triplets' mutual
     // correlation leaves.
-    const auto effective = [&](const std::vector<std::array<size_t, 3>>& some,
-                               const std::vector<TripletLinearization>& their_linearizations,
-                               bool correlated) {
+    const auto effective = [&](const std::vector<size_t>& which, bool correlated) {
+      std::vector<std::array<size_t, 3>> some;
+      for (const size_t t : which) some.push_back(triplets[t]);
       return std::min(
           static_cast<double>(NumIndependentLoops(pairs, some)),
           EffectiveNumberOfTriplets(
-              pairs, data, some, their_linearizations, correlated, options.random_seed));
+              pairs, data, triplets, linearizations, which, correlated, options.random_seed));
     };
+    std::vector<size_t> all(triplets.size());
+    std::iota(all.begin(), all.end(), 0);
     std::vector<double> distance2, distance2_independent;
     for (const auto& check : report.triplets) {
       distance2.push_back(check.distance2);
       distance2_independent.push_back(check.distance2_independent);
     }
-    report.triplet_summary = SummarizeChiSquareTest(
-        distance2,
-        3,
-        effective(triplets, linearizations, options.shared_corner_correlation),
-        options.gate_probability,
-        options.interval_probability);
-    report.triplet_summary_independent =
-        SummarizeChiSquareTest(distance2_independent,
+    report.triplet_summary =
+        SummarizeChiSquareTest(distance2,
                                3,
-                               effective(triplets, linearizations, false),
+                               effective(all, options.shared_corner_correlation),
                                options.gate_probability,
                                options.interval_probability);
+    report.triplet_summary_independent = SummarizeChiSquareTest(distance2_independent,
+                                                                3,
+                                                                effective(all, false),
+                                                                options.gate_probability,
+                                                                options.interval_probability);
     report.triplet_summary_without_outliers = report.triplet_summary;
     if (options.loop_outlier_probability > 0 &&
         static_cast<int>(triplets.size()) >= options.min_loop_outlier_triplets) {
@@ -941,20 +943,17 @@ ConsistencyReport CheckConsistency(const std::map<image_t, ConsistencyView>& vie
       return outlier[triplets[t][0]] || outlier[triplets[t][1]] || outlier[triplets[t][2]];
     };
     if (!report.loop_outliers.empty()) {
-      std::vector<std::array<size_t, 3>> kept;
-      std::vector<TripletLinearization> kept_linearizations;
+      std::vector<size_t> kept;
       std::vector<double> kept_distance2;
       for (size_t t = 0; t < triplets.size(); ++t) {
         if (through_outlier(t)) continue;
-        kept.push_back(triplets[t]);
-        kept_linearizations.push_back(linearizations[t]);
+        kept.push_back(t);
         kept_distance2.push_back(distance2[t]);
       }
       report.triplet_summary_without_outliers = SummarizeChiSquareTest(
           kept_distance2,
           3,
-          kept.empty() ? 0.0
-                       : effective(kept, kept_linearizations, options.shared_corner_correlation),
+          kept.empty() ? 0.0 : effective(kept, options.shared_corner_correlation),
           options.gate_probability,
           options.interval_probability);
     }
