@@ -214,7 +214,8 @@ EmpiricalScaling ApplyEmpiricalScaling(const std::map<image_t, ConsistencyView>&
          << " at 500, " << at(5000) << " at 5000 (rotation loops of ";
   } else {
     line << "empirical variance factor " << common
-         << (common > 1 ? " applied" : " (at most 1: nothing added)") << " (rotation loops of ";
+         << (common > factors.noise ? " applied" : " (not above the noise model: nothing added)")
+         << " (rotation loops of ";
   }
   line << report.triplet_summary_without_outliers.count << " triplets: mean d^2 "
        << report.triplet_summary_without_outliers.mean << ", 3 expected; split halves of "
